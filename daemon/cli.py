@@ -1,0 +1,62 @@
+"""``fwid-daemon``: the stability controller daemon on a CAN interface."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+from pathlib import Path
+
+from config.loader import ConfigError, exit_on_config_error
+from config.vehicle import CONFIG_DIR, load_vehicle
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(
+        prog="fwid-daemon",
+        description="Integrated lateral-stability and rollover-prevention controller: reads the "
+                    "chassis CAN bus, runs estimation, supervisor and MPC, writes motor torques.")
+    parser.add_argument("--channel", help="CAN channel (default: daemon.yaml bus.channel)")
+    parser.add_argument("--interface", help="python-can interface (default: daemon.yaml)")
+    parser.add_argument("--config", type=Path, default=CONFIG_DIR / "daemon.yaml",
+                        help="daemon settings (loop, inputs, safety, bus)")
+    parser.add_argument("--controller-config", type=Path, default=CONFIG_DIR / "controller.yaml",
+                        help="controller tuning (supervisor, MPC)")
+    parser.add_argument("--vehicle", type=Path, default=CONFIG_DIR / "vehicle.yaml",
+                        help="vehicle description")
+    parser.add_argument("--rate", type=float, help="override loop.rate_hz")
+    parser.add_argument("--log-level", default="INFO",
+                        choices=["DEBUG", "INFO", "WARNING", "ERROR"])
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    logging.basicConfig(stream=sys.stderr, level=args.log_level,
+                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    # Imports after argument parsing keep --help fast.
+    from daemon.core.controller import StabilityController
+    from daemon.core.tuning import load_tuning
+    from daemon.service import DaemonService
+    from daemon.settings import load_daemon_settings
+
+    try:
+        settings = load_daemon_settings(args.config)
+        vehicle = load_vehicle(args.vehicle)
+        tuning = load_tuning(args.controller_config)
+    except ConfigError as error:
+        exit_on_config_error(error)
+    if args.rate is not None:
+        from dataclasses import replace
+        settings = replace(settings, loop=replace(settings.loop, rate_hz=args.rate))
+    service = DaemonService(settings, vehicle, StabilityController(vehicle, tuning),
+                            channel=args.channel or settings.bus.channel,
+                            interface=args.interface or settings.bus.interface)
+    signal.signal(signal.SIGTERM, lambda *_: service.request_stop())
+    signal.signal(signal.SIGINT, lambda *_: service.request_stop())
+    return service.run()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,60 @@
+"""Turn the signal store into the core's immutable :class:`Measurements` snapshot."""
+
+from __future__ import annotations
+
+from daemon.core.measurements import WHEELS, InputValidity, Measurements
+from daemon.signal_store import SignalStore
+
+# Input group (InputValidity field) -> the CAN message that carries it.
+INPUT_MESSAGES = {
+    "wheel_speeds": "WHEEL_SPEEDS",
+    "motor_torques": "MOTOR_TORQUE_FB",
+    "suspension": "SUSPENSION_DISP",
+    "imu": "IMU",
+    "steering": "STEERING",
+    "driver": "DRIVER",
+}
+
+# Neutral values used for a message that has never been received (its validity flag is False).
+_NEUTRAL = {
+    "WHEEL_SPEEDS": {f"WHEEL_SPEED_{w}": 0.0 for w in WHEELS},
+    "MOTOR_TORQUE_FB": {f"TORQUE_FB_{w}": 0.0 for w in WHEELS},
+    "SUSPENSION_DISP": {f"SUSP_DISP_{w}": 0.0 for w in WHEELS},
+    "IMU": {"YAW_RATE": 0.0, "LAT_ACCEL": 0.0, "LONG_ACCEL": 0.0, "ROLL_RATE": 0.0},
+    "STEERING": {"STEER_WHEEL_ANGLE": 0.0, "STEER_WHEEL_RATE": 0.0},
+    "DRIVER": {"ACCEL_PEDAL": 0.0, "BRAKE_PEDAL": 0.0, "CTRL_ENABLE_REQ": 0.0},
+}
+
+
+def validity(store: SignalStore, now: float) -> InputValidity:
+    return InputValidity(**{group: store.valid(message, now)
+                            for group, message in INPUT_MESSAGES.items()})
+
+
+def snapshot(store: SignalStore, now: float) -> Measurements:
+    """The newest value of every input, SI units, with a validity flag per input group."""
+    def latest(message: str) -> dict[str, float]:
+        return store.values(message) or _NEUTRAL[message]
+
+    wheels = latest("WHEEL_SPEEDS")
+    torques = latest("MOTOR_TORQUE_FB")
+    suspension = latest("SUSPENSION_DISP")
+    imu = latest("IMU")
+    steering = latest("STEERING")
+    driver = latest("DRIVER")
+    return Measurements(
+        time=now,
+        wheel_speeds=tuple(wheels[f"WHEEL_SPEED_{w}"] for w in WHEELS),
+        motor_torques=tuple(torques[f"TORQUE_FB_{w}"] for w in WHEELS),
+        suspension_displacements=tuple(suspension[f"SUSP_DISP_{w}"] for w in WHEELS),
+        yaw_rate=imu["YAW_RATE"],
+        lateral_accel=imu["LAT_ACCEL"],
+        longitudinal_accel=imu["LONG_ACCEL"],
+        roll_rate=imu["ROLL_RATE"],
+        steering_wheel_angle=steering["STEER_WHEEL_ANGLE"],
+        steering_wheel_rate=steering["STEER_WHEEL_RATE"],
+        accel_pedal=driver["ACCEL_PEDAL"],
+        brake_pedal=driver["BRAKE_PEDAL"],
+        enable_request=driver["CTRL_ENABLE_REQ"] >= 0.5,
+        validity=validity(store, now),
+    )

@@ -1,0 +1,61 @@
+"""Schema of ``daemon.yaml``: the real-time loop, input validity and the safety limiter."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from config.loader import bounds, load_file
+from config.vehicle import CONFIG_DIR
+
+
+class SafeCommand(enum.Enum):
+    DRIVER_SPLIT = "driver_split"   # the driver's request split equally (passive vehicle)
+    ZERO_TORQUE = "zero_torque"
+
+
+@dataclass(frozen=True)
+class LoopSettings:
+    rate_hz: float = field(metadata=bounds(10.0, 1000.0))
+    realtime_priority: int = field(metadata=bounds(0, 99))   # SCHED_FIFO priority, 0 = off
+    cpu_affinity: tuple[int, ...] = field(metadata=bounds(0, 1023))
+    lock_memory: bool
+    freeze_gc: bool
+
+
+@dataclass(frozen=True)
+class InputSettings:
+    timeout_cycles: float = field(metadata=bounds(1.0, 100.0))
+    error_threshold: int = field(metadata=bounds(1, 100))
+    recovery_hold: float = field(metadata=bounds(0.0, 10.0))
+
+
+@dataclass(frozen=True)
+class SafetySettings:
+    max_torque: float = field(metadata=bounds(0.0, 2000.0))
+    max_torque_rate: float = field(metadata=bounds(100.0, 1_000_000.0))
+    safe_command: SafeCommand
+    shutdown_ramp_time: float = field(metadata=bounds(0.0, 0.9))
+
+
+@dataclass(frozen=True)
+class BusSettings:
+    interface: str
+    channel: str
+    send_retry_budget: float = field(metadata=bounds(0.0, 0.01))
+    reconnect_backoff_min: float = field(metadata=bounds(0.01, 10.0))
+    reconnect_backoff_max: float = field(metadata=bounds(0.01, 60.0))
+
+
+@dataclass(frozen=True)
+class DaemonSettings:
+    loop: LoopSettings
+    inputs: InputSettings
+    safety: SafetySettings
+    bus: BusSettings
+    diag_period: float = field(metadata=bounds(0.01, 10.0))
+
+
+def load_daemon_settings(path: str | Path = CONFIG_DIR / "daemon.yaml") -> DaemonSettings:
+    return load_file(path, DaemonSettings)

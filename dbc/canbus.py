@@ -1,0 +1,40 @@
+"""Opening a python-can bus and sending on it without ever blocking the caller's loop."""
+
+from __future__ import annotations
+
+import errno
+import time
+
+import can
+
+# Kernel filters are cheap, Python-side filtering is not (python-can on socketcan).
+ERROR_FRAMES = {"can_id": 0, "can_mask": 0, "extended": False}
+
+
+def open_bus(channel: str, interface: str = "socketcan",
+             receive_ids: tuple[int, ...] | None = None) -> can.BusABC:
+    """Open ``channel``; with ``receive_ids`` only those identifiers pass the kernel filter."""
+    filters = None
+    if receive_ids is not None:
+        filters = [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in receive_ids]
+    kwargs: dict[str, object] = {"interface": interface, "channel": channel,
+                                 "can_filters": filters}
+    if interface == "socketcan":
+        kwargs["receive_own_messages"] = False
+    return can.Bus(**kwargs)
+
+
+def send_frame(bus: can.BusABC, frame_id: int, payload: bytes, retry_budget: float) -> bool:
+    """Send one classic frame; retry ENOBUFS (python-can raises it at once) for at most
+    ``retry_budget`` seconds, then give up. Returns whether the frame went out."""
+    message = can.Message(arbitration_id=frame_id, data=payload, is_extended_id=False)
+    give_up_at = time.monotonic() + retry_budget
+    while True:
+        try:
+            bus.send(message, timeout=0)
+            return True
+        except can.CanOperationError as exc:
+            no_buffer = exc.error_code == errno.ENOBUFS or "No buffer space" in str(exc)
+            if not no_buffer or time.monotonic() >= give_up_at:
+                raise
+            time.sleep(0.0002)

@@ -1,0 +1,207 @@
+"""Encode and check frames against the DBC contract.
+
+Every message carries ``CRC8`` (byte 0) and ``ALIVE_COUNTER`` (low nibble of byte 1), see
+:mod:`dbc.crc8`. :class:`FrameEncoder` fills both; :class:`FrameChecker` verifies DLC, CRC,
+counter progression and signal ranges and returns physical values in SI units with a verdict.
+Decoding never raises on bus data.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cantools
+
+from dbc import DBC_PATH
+from dbc.crc8 import e2e_crc
+from dbc.units import si_factor
+
+CRC_SIGNAL = "CRC8"
+COUNTER_SIGNAL = "ALIVE_COUNTER"
+COUNTER_MODULO = 16
+E2E_SIGNALS = (CRC_SIGNAL, COUNTER_SIGNAL)
+
+
+class Verdict(enum.Enum):
+    """What the contract check found; the first failing check wins."""
+
+    OK = "ok"
+    FIRST = "first"                    # first frame of this message: counter accepted as start
+    COUNTER_SKIPPED = "counter_skipped"  # frames were lost; this one is fresh and usable
+    COUNTER_REPEATED = "counter_repeated"
+    BAD_CRC = "bad_crc"
+    BAD_DLC = "bad_dlc"
+    OUT_OF_RANGE = "out_of_range"
+    UNKNOWN_ID = "unknown_id"
+
+    @property
+    def usable(self) -> bool:
+        """The values may be used (the frame is intact and new)."""
+        return self in (Verdict.OK, Verdict.FIRST, Verdict.COUNTER_SKIPPED)
+
+    @property
+    def is_error(self) -> bool:
+        """Counts against the message's error counter."""
+        return self not in (Verdict.OK, Verdict.FIRST)
+
+
+@dataclass(frozen=True)
+class SignalSpec:
+    name: str
+    unit: str
+    si_factor: float
+    minimum: float
+    maximum: float
+    choices: Mapping[int, str] | None
+
+
+@dataclass(frozen=True)
+class MessageSpec:
+    name: str
+    frame_id: int
+    length: int
+    cycle_time: float          # s
+    data_id: int
+    sender: str
+    signals: tuple[SignalSpec, ...]
+    comment: str
+
+    @property
+    def data_signals(self) -> tuple[SignalSpec, ...]:
+        return tuple(s for s in self.signals if s.name not in E2E_SIGNALS)
+
+
+@dataclass(frozen=True)
+class DecodedFrame:
+    frame_id: int
+    name: str | None
+    verdict: Verdict
+    signals: dict[str, float] = field(default_factory=dict)   # SI units; empty if undecodable
+    out_of_range: tuple[str, ...] = ()
+    counter: int | None = None
+    lost_frames: int = 0
+
+
+class Contract:
+    """The parsed DBC: message specs by name and by ID, and the cantools database."""
+
+    def __init__(self, path: str | Path = DBC_PATH) -> None:
+        self.database = cantools.database.load_file(str(path), strict=True)
+        self.messages: dict[str, MessageSpec] = {}
+        self.by_id: dict[int, MessageSpec] = {}
+        for message in self.database.messages:
+            spec = _message_spec(message)
+            self.messages[spec.name] = spec
+            self.by_id[spec.frame_id] = spec
+
+    def sent_by(self, node: str) -> tuple[MessageSpec, ...]:
+        return tuple(m for m in self.messages.values() if m.sender == node)
+
+
+def _message_spec(message: cantools.database.Message) -> MessageSpec:
+    attributes = message.dbc.attributes
+    signals = tuple(
+        SignalSpec(
+            name=s.name,
+            unit=s.unit or "",
+            si_factor=si_factor(s.unit),
+            minimum=float(s.minimum),
+            maximum=float(s.maximum),
+            choices={int(k): str(v) for k, v in s.choices.items()} if s.choices else None,
+        )
+        for s in message.signals
+    )
+    names = {s.name for s in signals}
+    if not set(E2E_SIGNALS) <= names:
+        raise ValueError(f"{message.name}: lacks {CRC_SIGNAL}/{COUNTER_SIGNAL}")
+    return MessageSpec(
+        name=message.name,
+        frame_id=message.frame_id,
+        length=message.length,
+        cycle_time=message.cycle_time / 1000.0,
+        data_id=int(attributes["E2EDataID"].value),
+        sender=message.senders[0],
+        signals=signals,
+        comment=message.comment or "",
+    )
+
+
+class FrameEncoder:
+    """Encodes SI values into payloads, filling the alive counter and the CRC."""
+
+    def __init__(self, contract: Contract) -> None:
+        self._contract = contract
+        self._counters: dict[str, int] = {}
+
+    def encode(self, name: str, values_si: Mapping[str, float]) -> tuple[int, bytes]:
+        """Return (frame ID, payload). Values outside the DBC range saturate at its limits,
+        as a sensor's output does; a missing or non-finite value raises ValueError."""
+        spec = self._contract.messages[name]
+        counter = self._counters.get(name, -1) + 1
+        counter %= COUNTER_MODULO
+        self._counters[name] = counter
+        physical: dict[str, float] = {CRC_SIGNAL: 0, COUNTER_SIGNAL: counter}
+        for signal in spec.data_signals:
+            value = values_si.get(signal.name)
+            if value is None:
+                raise ValueError(f"{name}: no value for {signal.name}")
+            value = float(value) / signal.si_factor
+            if not math.isfinite(value):
+                raise ValueError(f"{name}: {signal.name} is not finite")
+            physical[signal.name] = min(max(value, signal.minimum), signal.maximum)
+        message = self._contract.database.get_message_by_name(name)
+        payload = bytearray(message.encode(physical, scaling=True, strict=False))
+        payload[0] = e2e_crc(spec.data_id, payload)
+        return spec.frame_id, bytes(payload)
+
+
+class FrameChecker:
+    """Checks received frames; keeps the last counter of each message for progression."""
+
+    def __init__(self, contract: Contract) -> None:
+        self._contract = contract
+        self._last_counter: dict[int, int] = {}
+
+    def reset(self) -> None:
+        """Forget counters (after a bus reconnect every message starts afresh)."""
+        self._last_counter.clear()
+
+    def check(self, frame_id: int, data: bytes | bytearray) -> DecodedFrame:
+        spec = self._contract.by_id.get(frame_id)
+        if spec is None:
+            return DecodedFrame(frame_id, None, Verdict.UNKNOWN_ID)
+        if len(data) != spec.length:
+            return DecodedFrame(frame_id, spec.name, Verdict.BAD_DLC)
+        if e2e_crc(spec.data_id, data) != data[0]:
+            return DecodedFrame(frame_id, spec.name, Verdict.BAD_CRC)
+        counter = data[1] & 0x0F
+        verdict, lost = self._counter_verdict(frame_id, counter)
+        message = self._contract.database.get_message_by_frame_id(frame_id)
+        raw = message.decode(bytes(data), decode_choices=False, scaling=True)
+        values: dict[str, float] = {}
+        out_of_range = []
+        for signal in spec.data_signals:
+            value = float(raw[signal.name])
+            if not signal.minimum <= value <= signal.maximum:
+                out_of_range.append(signal.name)
+            values[signal.name] = value * signal.si_factor
+        if out_of_range and verdict.usable:
+            verdict = Verdict.OUT_OF_RANGE
+        return DecodedFrame(frame_id, spec.name, verdict, values, tuple(out_of_range), counter, lost)
+
+    def _counter_verdict(self, frame_id: int, counter: int) -> tuple[Verdict, int]:
+        last = self._last_counter.get(frame_id)
+        if last is None:
+            self._last_counter[frame_id] = counter
+            return Verdict.FIRST, 0
+        step = (counter - last) % COUNTER_MODULO
+        if step == 0:
+            return Verdict.COUNTER_REPEATED, 0
+        self._last_counter[frame_id] = counter
+        if step == 1:
+            return Verdict.OK, 0
+        return Verdict.COUNTER_SKIPPED, step - 1

@@ -1,0 +1,170 @@
+"""The bus contract: round trips, range boundaries and every verdict of the frame checker."""
+
+from __future__ import annotations
+
+import math
+
+import cantools
+import pytest
+
+from dbc import DBC_PATH
+from dbc.contract import Contract, FrameChecker, FrameEncoder, Verdict
+from dbc.crc8 import crc8_sae_j1850, e2e_crc
+
+CONTRACT = Contract()
+
+
+def midrange_values(name: str) -> dict[str, float]:
+    """A value inside every signal's range, different per signal, in SI units."""
+    spec = CONTRACT.messages[name]
+    values = {}
+    for index, signal in enumerate(spec.data_signals):
+        fraction = 0.2 + 0.05 * index
+        physical = signal.minimum + fraction * (signal.maximum - signal.minimum)
+        values[signal.name] = physical * signal.si_factor
+    return values
+
+
+
+def test_crc8_catalogue_check_value():
+    # CRC-8/SAE-J1850 in the CRC RevEng catalogue: check = 0x4B, residue 0xC4.
+    assert crc8_sae_j1850(b"123456789") == 0x4B
+
+
+def test_crc_depends_on_data_id():
+    payload = bytes(8)
+    assert e2e_crc(0x1111, payload) != e2e_crc(0x1112, payload)
+
+
+@pytest.mark.parametrize("name", sorted(CONTRACT.messages))
+def test_round_trip_every_message(name):
+    encoder, checker = FrameEncoder(CONTRACT), FrameChecker(CONTRACT)
+    values = midrange_values(name)
+    frame_id, payload = encoder.encode(name, values)
+    decoded = checker.check(frame_id, payload)
+    assert decoded.name == name
+    assert decoded.verdict is Verdict.FIRST
+    message = CONTRACT.database.get_message_by_name(name)
+    for signal in CONTRACT.messages[name].data_signals:
+        scale = message.get_signal_by_name(signal.name).scale * signal.si_factor
+        assert decoded.signals[signal.name] == pytest.approx(values[signal.name], abs=scale)
+    # cantools, an independent decoder, reads the same physical values from our payload
+    reference = cantools.database.load_file(str(DBC_PATH)).decode_message(
+        frame_id, payload, decode_choices=False)
+    for signal in CONTRACT.messages[name].data_signals:
+        assert reference[signal.name] * signal.si_factor == pytest.approx(
+            decoded.signals[signal.name], abs=1e-9)
+
+
+@pytest.mark.parametrize("name", sorted(CONTRACT.messages))
+def test_range_boundaries_are_exact(name):
+    encoder, checker = FrameEncoder(CONTRACT), FrameChecker(CONTRACT)
+    spec = CONTRACT.messages[name]
+    for bound in ("minimum", "maximum"):
+        values = {s.name: getattr(s, bound) * s.si_factor for s in spec.data_signals}
+        decoded = checker.check(*encoder.encode(name, values))
+        assert decoded.verdict.usable, (name, bound, decoded.out_of_range)
+        for s in spec.data_signals:
+            assert decoded.signals[s.name] == pytest.approx(values[s.name], rel=1e-9, abs=1e-12)
+
+
+def test_encoder_saturates_and_rejects_non_finite():
+    encoder, checker = FrameEncoder(CONTRACT), FrameChecker(CONTRACT)
+    values = midrange_values("WHEEL_SPEEDS")
+    values["WHEEL_SPEED_FL"] = 1e6
+    decoded = checker.check(*encoder.encode("WHEEL_SPEEDS", values))
+    assert decoded.signals["WHEEL_SPEED_FL"] == 200.0
+    values["WHEEL_SPEED_FL"] = math.nan
+    with pytest.raises(ValueError, match="not finite"):
+        encoder.encode("WHEEL_SPEEDS", values)
+    del values["WHEEL_SPEED_FL"]
+    with pytest.raises(ValueError, match="no value"):
+        encoder.encode("WHEEL_SPEEDS", values)
+
+
+def test_units_are_converted_to_si_once():
+    encoder, checker = FrameEncoder(CONTRACT), FrameChecker(CONTRACT)
+    frame = checker.check(*encoder.encode("STEERING", {
+        "STEER_WHEEL_ANGLE": math.radians(90.0), "STEER_WHEEL_RATE": math.radians(720.0)}))
+    assert frame.signals["STEER_WHEEL_ANGLE"] == pytest.approx(math.radians(90.0))
+    raw = CONTRACT.database.decode_message("STEERING", encoder.encode("STEERING", {
+        "STEER_WHEEL_ANGLE": math.radians(90.0), "STEER_WHEEL_RATE": 0.0})[1])
+    assert raw["STEER_WHEEL_ANGLE"] == pytest.approx(90.0)
+
+
+def frames(name: str, count: int) -> list[tuple[int, bytes]]:
+    encoder = FrameEncoder(CONTRACT)
+    return [encoder.encode(name, midrange_values(name)) for _ in range(count)]
+
+
+def test_counter_progression_ok_then_wraps():
+    checker = FrameChecker(CONTRACT)
+    verdicts = [checker.check(*f).verdict for f in frames("IMU", 40)]
+    assert verdicts[0] is Verdict.FIRST
+    assert all(v is Verdict.OK for v in verdicts[1:])   # includes two wraps 15 -> 0
+
+
+def test_repeated_counter():
+    checker = FrameChecker(CONTRACT)
+    first, second = frames("IMU", 2)
+    checker.check(*first)
+    assert checker.check(*first).verdict is Verdict.COUNTER_REPEATED
+    assert not Verdict.COUNTER_REPEATED.usable
+    assert checker.check(*second).verdict is Verdict.OK
+
+
+def test_skipped_counter_reports_lost_frames():
+    checker = FrameChecker(CONTRACT)
+    sequence = frames("IMU", 5)
+    checker.check(*sequence[0])
+    decoded = checker.check(*sequence[4])
+    assert decoded.verdict is Verdict.COUNTER_SKIPPED
+    assert decoded.lost_frames == 3
+    assert decoded.verdict.usable and decoded.verdict.is_error
+
+
+def test_bad_crc():
+    checker = FrameChecker(CONTRACT)
+    frame_id, payload = frames("WHEEL_SPEEDS", 1)[0]
+    corrupted = bytearray(payload)
+    corrupted[5] ^= 0x01
+    decoded = checker.check(frame_id, bytes(corrupted))
+    assert decoded.verdict is Verdict.BAD_CRC
+    assert decoded.signals == {}
+
+
+def test_wrong_dlc():
+    checker = FrameChecker(CONTRACT)
+    frame_id, payload = frames("WHEEL_SPEEDS", 1)[0]
+    assert checker.check(frame_id, payload[:7]).verdict is Verdict.BAD_DLC
+    assert checker.check(frame_id, b"").verdict is Verdict.BAD_DLC
+
+
+def test_out_of_range_raw_value():
+    # Raw 4095 on a 13-bit wheel speed is 204.75 rad/s, beyond the DBC's 200 rad/s maximum.
+    checker = FrameChecker(CONTRACT)
+    spec = CONTRACT.messages["WHEEL_SPEEDS"]
+    payload = bytearray(8)
+    payload[1] = 0xF0 | 0x00     # counter 0, bits 12-15 = low nibble of raw 0xFFF
+    payload[2] = 0xFF            # bits 16-23; raw FL = 0x0FFF (13 bits: 0 1111 1111 1111)
+    payload[0] = e2e_crc(spec.data_id, payload)
+    decoded = checker.check(spec.frame_id, bytes(payload))
+    assert decoded.verdict is Verdict.OUT_OF_RANGE
+    assert decoded.out_of_range == ("WHEEL_SPEED_FL",)
+    assert decoded.signals["WHEEL_SPEED_FL"] == pytest.approx(204.75)
+
+
+def test_unknown_id():
+    decoded = FrameChecker(CONTRACT).check(0x7FF, bytes(8))
+    assert decoded.verdict is Verdict.UNKNOWN_ID and decoded.name is None
+
+
+def test_checker_never_raises_on_random_bus_data():
+    import random
+
+    rng = random.Random(1)
+    checker = FrameChecker(CONTRACT)
+    ids = [*CONTRACT.by_id, 0x000, 0x7FF]
+    for _ in range(5000):
+        length = rng.choice([0, 1, 7, 8, 8, 8])
+        checker.check(rng.choice(ids), bytes(rng.getrandbits(8) for _ in range(length)))
