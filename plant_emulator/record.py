@@ -1,0 +1,97 @@
+"""Event bookkeeping for a run: extreme values, wheel lifts with durations, tip-up, rollover.
+
+Rollover criterion reported here: a *two-wheel lift* is both wheels of one side at zero load
+at the same time (the vehicle tilts about its outer contact line); it is a *tip-up* in the
+NHTSA sense when the inner wheels rise by at least 2 in (50.8 mm) during that lift, and a
+*rollover* when the tilt passes ``settings.rollover_tilt``. Single-wheel lift (one wheel at
+zero load) is counted and timed too. LTR is (right - left)/total of the clamped loads.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+TIP_UP_HEIGHT = 0.0508  # m, NHTSA fishhook: 2 in simultaneous lift of both wheels of one side
+LIFT_LOAD = 1.0  # N: a wheel at or below this load is off the ground
+
+
+@dataclass
+class LiftEvent:
+    wheel: str  # "FL".."RR", or "LEFT"/"RIGHT" for a two-wheel lift
+    start: float  # s
+    duration: float = 0.0  # s, updated while the lift lasts
+    max_height: float = 0.0  # m (two-wheel lifts: inner-wheel height from the tilt)
+
+
+@dataclass
+class RunRecord:
+    """Summary of everything a manoeuvre table needs from one run."""
+
+    max_abs_ltr: float = 0.0
+    max_abs_roll: float = 0.0  # rad, body relative to road
+    max_abs_sideslip: float = 0.0  # rad, at the CoG, while vx > 5 m/s
+    max_abs_lat_accel: float = 0.0  # m/s^2
+    wheel_lifts: list[LiftEvent] = field(default_factory=list)
+    two_wheel_lifts: list[LiftEvent] = field(default_factory=list)
+    rolled_over: bool = False
+    timeout_time: float = 0.0  # s spent with the command timeout active
+    _open: dict[str, LiftEvent] = field(default_factory=dict, repr=False)
+
+    @property
+    def two_wheel_lift(self) -> bool:
+        return bool(self.two_wheel_lifts)
+
+    @property
+    def two_wheel_lift_time(self) -> float:
+        return sum(e.duration for e in self.two_wheel_lifts)
+
+    @property
+    def tip_up(self) -> bool:
+        return any(e.max_height >= TIP_UP_HEIGHT for e in self.two_wheel_lifts)
+
+    @property
+    def max_lift_height(self) -> float:
+        return max((e.max_height for e in self.two_wheel_lifts), default=0.0)
+
+    def update(
+        self,
+        time: float,
+        step: float,
+        loads: tuple[float, float, float, float],
+        ltr: float,
+        roll: float,
+        sideslip: float,
+        lat_accel: float,
+        tilt: float,
+        track: float,
+        timeout: bool,
+        rolled_over: bool,
+    ) -> None:
+        self.max_abs_ltr = max(self.max_abs_ltr, abs(ltr))
+        self.max_abs_roll = max(self.max_abs_roll, abs(roll))
+        self.max_abs_sideslip = max(self.max_abs_sideslip, abs(sideslip))
+        self.max_abs_lat_accel = max(self.max_abs_lat_accel, abs(lat_accel))
+        self.rolled_over = self.rolled_over or rolled_over
+        if timeout:
+            self.timeout_time += step
+        lifted = [load <= LIFT_LOAD for load in loads]
+        for name, up in zip(("FL", "FR", "RL", "RR"), lifted, strict=True):
+            self._track(name, up, time, step, 0.0, self.wheel_lifts)
+        height = track * math.sin(abs(tilt))
+        self._track("LEFT", lifted[0] and lifted[2], time, step, height, self.two_wheel_lifts)
+        self._track("RIGHT", lifted[1] and lifted[3], time, step, height, self.two_wheel_lifts)
+
+    def _track(
+        self, key: str, up: bool, time: float, step: float, height: float, log: list[LiftEvent]
+    ) -> None:
+        event = self._open.get(key)
+        if up:
+            if event is None:
+                event = LiftEvent(key, time)
+                self._open[key] = event
+                log.append(event)
+            event.duration += step
+            event.max_height = max(event.max_height, height)
+        elif event is not None:
+            del self._open[key]

@@ -1,0 +1,89 @@
+"""Schema of ``config/plant.yaml``: how the plant integrates, times out, measures and deviates.
+
+The mismatch knobs let robustness tests make the plant differ from the controller's nominal
+vehicle (``config/vehicle.yaml``); their defaults (all 1.0 or 0.0) make the plant nominal.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from config.loader import bounds, load_file
+
+CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
+
+# Every noisy signal the plant publishes (DBC signal names); noise/bias keys must be among them.
+SENSOR_SIGNALS = (
+    "WHEEL_SPEED_FL", "WHEEL_SPEED_FR", "WHEEL_SPEED_RL", "WHEEL_SPEED_RR",
+    "TORQUE_FB_FL", "TORQUE_FB_FR", "TORQUE_FB_RL", "TORQUE_FB_RR",
+    "SUSP_DISP_FL", "SUSP_DISP_FR", "SUSP_DISP_RL", "SUSP_DISP_RR",
+    "YAW_RATE", "LAT_ACCEL", "LONG_ACCEL", "ROLL_RATE",
+    "STEER_WHEEL_ANGLE", "STEER_WHEEL_RATE",
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Mismatch:
+    """Plant-side deviations from the nominal vehicle (robustness tests); defaults are nominal."""
+
+    mass_scale: float = field(default=1.0, metadata=bounds(0.5, 2.0))
+    cg_height_offset: float = field(default=0.0, metadata=bounds(-0.3, 0.5))
+    friction_scale: float = field(default=1.0, metadata=bounds(0.05, 1.5))
+    tyre_cornering_stiffness_scale: float = field(default=1.0, metadata=bounds(0.3, 2.0))
+    tyre_longitudinal_stiffness_scale: float = field(default=1.0, metadata=bounds(0.3, 2.0))
+    sensor_noise_scale: float = field(default=1.0, metadata=bounds(0.0, 10.0))
+    motor_lag_scale: float = field(default=1.0, metadata=bounds(0.1, 10.0))
+
+
+@dataclass(frozen=True)
+class LowSpeedTyre:
+    """Damping added to the relaxation-length slip states below ``fade_speed`` (Pacejka 2006
+    sec. 8.6 recommends such a term: at standstill the relaxed slip is an undamped spring)."""
+
+    fade_speed: float = field(metadata=bounds(0.1, 10.0))  # m/s
+    longitudinal_damping: float = field(metadata=bounds(0.0, 50_000.0))  # N s/m at FNOMIN
+    lateral_damping: float = field(metadata=bounds(0.0, 50_000.0))  # N s/m at FNOMIN
+
+
+@dataclass(frozen=True)
+class Geometry:
+    front_overhang: float = field(metadata=bounds(0.2, 2.0))  # m ahead of the front axle
+    rear_overhang: float = field(metadata=bounds(0.2, 2.0))  # m behind the rear axle
+
+
+@dataclass(frozen=True)
+class Sensors:
+    noise: dict[str, float] = field(metadata=bounds(0.0, 1000.0))  # 1-sigma, SI units
+    bias: dict[str, float] = field(metadata=bounds(-1000.0, 1000.0))  # SI units
+
+    def validate(self) -> str | None:
+        for group, values in (("noise", self.noise), ("bias", self.bias)):
+            for key in values:
+                if key not in SENSOR_SIGNALS:
+                    return f"{group}.{key}: not a sensor signal"
+        return None
+
+
+@dataclass(frozen=True)
+class PlantSettings:
+    integration_step: float = field(metadata=bounds(1e-5, 0.001))  # s, fixed
+    driver_step: float = field(metadata=bounds(0.001, 0.1))  # s, driver model update period
+    command_timeout: float = field(metadata=bounds(0.005, 5.0))  # s without a valid command
+    fallback_ramp_rate: float = field(metadata=bounds(10.0, 1e6))  # N m/s toward driver split
+    brake_fade_speed: float = field(metadata=bounds(0.05, 5.0))  # m/s: regen braking fades out
+    rollover_tilt: float = field(metadata=bounds(0.1, 1.5))  # rad of side tilt = rolled over
+    low_speed_tyre: LowSpeedTyre
+    geometry: Geometry
+    sensors: Sensors
+    mismatch: Mismatch = field(default_factory=Mismatch)
+
+    def validate(self) -> str | None:
+        ratio = self.driver_step / self.integration_step
+        if abs(ratio - round(ratio)) > 1e-6:
+            return "driver_step: must be a whole number of integration steps"
+        return None
+
+
+def load_plant_settings(path: str | Path = CONFIG_DIR / "plant.yaml") -> PlantSettings:
+    return load_file(path, PlantSettings)
