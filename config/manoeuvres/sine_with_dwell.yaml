@@ -1,0 +1,15 @@
+# FMVSS 126 sine with dwell: 0.7 Hz, 0.5 s dwell at the third-quarter peak, entry 80 km/h,
+# coasting (REFERENCES.md). amplitude_factor x the 0.3 g angle (the test steps 1.5 .. 6.5),
+# capped at 300 deg.
+kind: sine_with_dwell
+description: FMVSS 126 sine with dwell
+entry_speed_kph: 80.0
+direction: left
+settle_time: 2.0
+throttle: release
+amplitude_factor: 6.5
+max_amplitude_deg: 300.0
+frequency_hz: 0.7
+dwell_time: 0.5
+after_time: 2.0
+run_time: 8.0
