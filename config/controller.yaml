@@ -1,0 +1,101 @@
+# Controller tuning (schema: daemon/core/tuning.py). Equation numbers refer to the paper
+# (shared/seed), read as shared/PAPER-NOTES.md says. "chosen" marks an engineering choice.
+
+# passive: the driver's request split equally on the four wheels (the baseline every result is
+# compared against; estimation, supervisor and LTR prediction still run and are reported).
+# active: supervisor + MPC torque vectoring.
+mode: active
+
+estimation:
+  # Wheel acceleration for eq. (20): first-order filtered derivative of the wheel speed. 20 ms
+  # keeps the 0.05 rad/s DBC quantisation at 100 Hz below ~50 rad/s^2 of noise (x I_w = 90 N m).
+  wheel_accel_filter_time: 0.02         # s, chosen
+  suspension_rate_filter_time: 0.02     # s, chosen: damper-force term of eq. (21)
+  # Roll from displacements (no drift, quantised) fused with the gyro roll rate (smooth,
+  # biased): complementary filter crossover time constant.
+  roll_fusion_time: 0.15                # s, chosen
+  # Suspension invalid: roll rate integrated and pulled toward the steady roll of the measured
+  # a_y (eq. 4 in steady state) with this time constant.
+  roll_leak_time: 0.5                   # s, chosen (about half the roll period, 1.05 s)
+  # vx: a_x integration (process) corrected by slip-compensated wheel speeds (measurement).
+  vx_accel_noise: 0.5                   # m/s^2 per sqrt(Hz), chosen: accel noise + pitch/grade
+  vx_wheel_noise: 0.15                  # m/s, chosen: quantisation 0.05 rad/s x 0.36 m + slip
+  vx_innovation_gate: 1.5               # m/s, chosen: wheel speeds farther off are rejected
+  # A wheel is trusted for vx only below this share of its adhesion peak (slip stays small and
+  # is compensated by inverting the tyre curve) and while its acceleration agrees with a_x.
+  vx_trust_utilisation: 0.6             # -, chosen
+  vx_wheel_accel_gate: 3.0              # m/s^2, chosen: |omega_dot r - a_x| above -> spinning
+  vx_coast_confidence_time: 2.0         # s, chosen: confidence falls to 0 after this coasting
+  # Sideslip + friction: 2-state EKF (vy, mu), kinematic prediction, measured a_y vs the tyre
+  # model's a_y as the measurement (after ref. [8] of the paper).
+  vy_accel_noise: 0.4                   # m/s^2 per sqrt(Hz), chosen
+  ay_noise: 0.6                         # m/s^2, chosen: sensor noise + model error
+  mu_process_noise: 0.05                # 1/sqrt(s), chosen: lets mu move ~0.3 in 1 s if excited
+  mu_min: 0.15                          # -, chosen: ice
+  mu_max: 1.2                           # -, chosen: dry asphalt with margin
+  # mu is only updated when d(a_y,model)/d(mu) exceeds this (m/s^2 per unit mu): below ~0.4 g
+  # of lateral tyre use the tyres are linear and carry no information on mu.
+  mu_excitation: 1.0                    # m/s^2, chosen
+
+supervisor:
+  min_speed: 3.0               # m/s, chosen: below it the commands are the passive split
+  # Quadratic understeer coefficient C of eq. (8)-(9): delta = L a_y / vx^2 + C a_y^2.
+  # 0.0008 rad s^4/m^2 adds 0.05 rad (2.9 deg) road-wheel angle at 8 m/s^2, a mild SUV
+  # understeer that keeps the reference reachable.
+  understeer_quad: 0.0008      # rad s^4 / m^2, chosen
+  # Eq. (12): rear slip angle where the blend toward the stable yaw rate starts / is complete
+  # (typical dry-road sideslip limits 3-5 deg, REFERENCES.md).
+  beta_act_deg: 3.0            # deg, chosen; also the LATERAL_STABILITY entry threshold
+  beta_lim_deg: 6.0            # deg, chosen
+  beta_exit_deg: 2.0           # deg, chosen: LATERAL_STABILITY exit (hysteresis)
+  k_gamma_s: 0.85              # -, eq. (13), chosen inside (0, 1)
+  # Rollover prevention. LTR = 1 at wheel lift; intervention at 0.7-0.9 (REFERENCES.md).
+  ltr_max: 0.75                # -, eq. (16) cap on the desired LTR, chosen
+  ltr_enter: 0.70              # -, predicted |LTR| entering ROLLOVER_PREVENTION, chosen
+  ltr_exit: 0.50               # -, predicted |LTR| leaving it (hysteresis), chosen
+  # Suspension invalid: roll and loads come from the IMU and the model only, so the LTR entry and
+  # exit thresholds and LTR_max are lowered by this margin (more conservative).
+  ltr_margin_no_suspension: 0.15   # -, chosen
+  min_dwell: 0.30              # s, chosen: minimum time in a mode before leaving it (entering
+                               # a higher-priority mode is immediate)
+  # Eq. (16): desired LTR reduced by k1 |phi - phi_s| + k2 |phi_dot - phi_dot_s|; 1 deg of roll
+  # off its steady state costs 0.05 of LTR, 10 deg/s of roll rate costs 0.05.
+  k1: 2.9                      # 1/rad, chosen
+  k2: 0.29                     # s/rad, chosen
+  tau: 0.2                     # s, eq. (18) speed-reference lag, chosen
+
+prediction:
+  # Eq. (15): n_predict Euler steps of the nonlinear model; 25 x 20 ms = 0.5 s look-ahead,
+  # about half the roll period, i.e. the roll overshoot after a fishhook reversal.
+  n_predict: 25
+  step: 0.02                   # s, stable for the lateral modes above min_speed
+  # Driver steering: quadratic least-squares fit to the samples of the last window, evaluated
+  # ahead, held constant after steering_hold_after and clipped to the wheel's range.
+  steering_fit_window: 0.12    # s, chosen: 12 samples at 100 Hz
+  steering_hold_after: 0.25    # s, chosen: a quadratic is not trusted further
+  max_steering_wheel_angle_deg: 540.0   # deg, chosen: 1.5 turns
+
+mpc:
+  step: 0.02                   # s, eq. (23) Euler step Delta T, chosen (10-50 ms typical)
+  horizon: 15                  # p of eq. (25): 0.3 s, chosen (10-20 typical)
+  n_control: 5                 # control horizon of eq. (25)-(26); inputs held after it
+  # Eq. (25) weights, squared; speed 0.5 m/s and yaw rate 0.02 rad/s cost the same (1).
+  weight_speed: 4.0            # 1/(m/s)^2
+  weight_yaw_rate: 2500.0      # 1/(rad/s)^2
+  weight_move: 0.5             # 1/kN^2 per force increment (the input term of eq. 25)
+  # Small pull toward the driver's equal split so the four forces are unique (4 inputs track
+  # 2 outputs) and torque vectoring is not used where it buys nothing.
+  weight_driver_split: 0.05    # 1/kN^2
+  force_increment_max: 3000.0  # N per MPC step, eq. (26): motor torque rate ~1 kN m / 20 ms / r
+  adhesion_margin: 0.95        # -, the friction ellipse bound is this share of the peak
+  # Beyond the paper: soft constraint |LTR| <= LTR_max over the horizon (linearised eq. 15 plus
+  # the geometric part), slack weighted quadratically.
+  ltr_soft_constraint: true
+  ltr_slack_weight: 10000.0    # 1/LTR^2
+  plan_max_age: 5              # MPC steps a previous plan may be shifted on solver failure
+  solver:                      # OSQP settings
+    max_iter: 200
+    eps_abs: 0.0001
+    eps_rel: 0.0001
+    rho: 0.1
+    check_termination: 10

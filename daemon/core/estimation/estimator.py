@@ -1,0 +1,101 @@
+"""One estimation step per tick: measurements -> ``VehicleEstimate`` (section 3.2)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from config.vehicle import GRAVITY, VehicleConfig
+from daemon.core.estimation.lateral import SideslipFrictionEkf
+from daemon.core.estimation.roll import RollEstimator
+from daemon.core.estimation.velocity import LongitudinalVelocityEstimator
+from daemon.core.estimation.vertical_loads import VerticalLoadEstimator
+from daemon.core.estimation.wheel_forces import LongitudinalForceEstimator
+from daemon.core.measurements import Measurements, Quad
+from daemon.core.tuning import EstimationTuning
+from daemon.core.vehicle_model import State, VehicleModel
+
+_MIN_SPEED_FOR_SLIP = 1.0   # m/s: below it slip angles are undefined, vy is pulled to zero
+
+
+@dataclass(frozen=True)
+class VehicleEstimate:
+    state: State                  # vx, vy, yaw rate, roll, roll rate
+    delta: float                  # front road-wheel angle, rad
+    fx: Quad                      # N, eq. (20)
+    fy: Quad                      # N, combined slip at the estimated slip angles
+    fz: Quad                      # N, eq. (21)-(22) or the model (suspension invalid)
+    mu: float
+    ay_kin: float                 # m/s^2, measured lateral accel minus the gravity part of roll
+    rear_slip_angle: float        # rad, beta_r of eq. (12), vehicle-dynamics sign (vy - l_r r)/vx
+    ltr_now: float                # from the estimated loads: (right - left) / total
+    wheel_accels: Quad            # rad/s^2, filtered
+    vx_confidence: float          # 0..1
+    vy_std: float                 # m/s, EKF standard deviation
+    mu_confidence: float          # 0..1
+    loads_from_suspension: bool
+
+    @property
+    def sideslip(self) -> float:
+        return math.atan2(self.state[1], max(self.state[0], _MIN_SPEED_FOR_SLIP))
+
+
+class StateEstimator:
+    def __init__(self, vehicle: VehicleConfig, model: VehicleModel,
+                 tuning: EstimationTuning) -> None:
+        self.vehicle = vehicle
+        self.model = model
+        self.forces = LongitudinalForceEstimator(vehicle, tuning.wheel_accel_filter_time)
+        self.loads = VerticalLoadEstimator(vehicle, model, tuning.suspension_rate_filter_time)
+        self.roll = RollEstimator(vehicle, tuning.roll_fusion_time, tuning.roll_leak_time)
+        self.velocity = LongitudinalVelocityEstimator(vehicle, model.tyre, tuning)
+        self.lateral = SideslipFrictionEkf(tuning, vehicle.road_friction,
+                                           abs(vehicle.tyre.pdy1))
+
+    def reset(self) -> None:
+        self.forces.reset()
+        self.loads.reset()
+        self.roll.reset()
+        self.velocity.reset()
+        self.lateral.reset()
+
+    def update(self, m: Measurements, dt: float) -> VehicleEstimate:
+        delta = m.steering_wheel_angle / self.vehicle.driveline.steering_ratio
+        suspension_ok = m.validity.suspension
+        previous_roll = self.roll.roll if self.roll.roll is not None else 0.0
+        ay_kin = m.lateral_accel - GRAVITY * math.sin(previous_roll)
+        roll = self.roll.update(m.roll_rate,
+                                m.suspension_displacements if suspension_ok else None,
+                                self.model.steady_roll(ay_kin), dt)
+        ay_kin = m.lateral_accel - GRAVITY * math.sin(roll)
+        ax = m.longitudinal_accel
+        if suspension_ok:
+            fz = self.loads.update(m.suspension_displacements, ay_kin, ax, dt)
+        else:
+            fz = self.model.wheel_loads(roll, m.roll_rate, ay_kin, ax)
+        torques = m.motor_torques if m.validity.motor_torques else (0.0, 0.0, 0.0, 0.0)
+        fx, wheel_accels = self.forces.update(m.wheel_speeds, torques, fz, dt)
+        ekf = self.lateral
+        vx = self.velocity.update(m.wheel_speeds, wheel_accels, fx, fz, ekf.mu, delta, ekf.vy,
+                                  m.yaw_rate, ax, dt)
+        ekf.predict(ay_kin, vx, m.yaw_rate, dt)
+        fy: Quad = (0.0, 0.0, 0.0, 0.0)
+        if vx > _MIN_SPEED_FOR_SLIP:
+            x_pred: State = (vx, ekf.vy, m.yaw_rate, roll, m.roll_rate)
+            prior = self.model.linearise(x_pred, fx, delta, fz, ekf.mu)
+            ekf.correct(ay_kin, ax, prior)
+            fy = prior.lateral_forces   # at the prior vy: one model evaluation per tick
+            state: State = (vx, ekf.vy, m.yaw_rate, roll, m.roll_rate)
+        else:
+            ekf.vy = 0.0
+            state = (vx, 0.0, m.yaw_rate, roll, m.roll_rate)
+        total = sum(fz)
+        ltr_now = (fz[1] + fz[3] - fz[0] - fz[2]) / total if total > 0.0 else 0.0
+        lr = self.vehicle.body.cg_to_rear_axle
+        rear_slip = math.atan((state[1] - lr * m.yaw_rate) / max(vx, _MIN_SPEED_FOR_SLIP))
+        return VehicleEstimate(
+            state=state, delta=delta, fx=fx, fy=fy, fz=fz, mu=ekf.mu, ay_kin=ay_kin,
+            rear_slip_angle=rear_slip, ltr_now=ltr_now, wheel_accels=wheel_accels,
+            vx_confidence=self.velocity.confidence, vy_std=ekf.vy_std,
+            mu_confidence=ekf.mu_confidence, loads_from_suspension=suspension_ok,
+        )

@@ -1,0 +1,23 @@
+"""Small discrete filters shared by the estimators (plain floats)."""
+
+from __future__ import annotations
+
+
+class FilteredDerivative:
+    """Backward difference smoothed by a first-order low pass with time constant ``tau``."""
+
+    def __init__(self, tau: float) -> None:
+        self.tau = tau
+        self.previous: float | None = None
+        self.value = 0.0
+
+    def update(self, x: float, dt: float) -> float:
+        if self.previous is not None and dt > 0.0:
+            raw = (x - self.previous) / dt
+            self.value += dt / (self.tau + dt) * (raw - self.value)
+        self.previous = x
+        return self.value
+
+    def reset(self) -> None:
+        self.previous = None
+        self.value = 0.0

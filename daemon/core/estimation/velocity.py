@@ -1,0 +1,89 @@
+"""Longitudinal speed: a_x integration corrected by slip-compensated wheel speeds (scalar KF).
+
+Every wheel is driven, so no wheel is a free-rolling reference. Each wheel's speed is corrected
+for the slip its estimated force needs (the pure-slip tyre curve inverted at the eq. (20) force)
+and moved to the CoG. A wheel is used only while its force is well below its adhesion peak and
+its acceleration agrees with a_x; the innovation is gated. When all four wheels slip at once,
+no wheel qualifies and the estimate coasts on a_x, its variance and its gate growing until the
+wheels agree again; the confidence falls linearly over the coast time.
+"""
+
+from __future__ import annotations
+
+import math
+
+from config.vehicle import VehicleConfig
+from daemon.core.measurements import Quad
+from daemon.core.tuning import EstimationTuning
+from daemon.core.tyre_model import MagicFormulaTyre
+
+
+class LongitudinalVelocityEstimator:
+    def __init__(self, vehicle: VehicleConfig, tyre: MagicFormulaTyre,
+                 tuning: EstimationTuning) -> None:
+        self.tyre = tyre
+        self.tuning = tuning
+        self.radius = vehicle.tyre.effective_radius
+        body = vehicle.body
+        self.pos_x = (body.cg_to_front_axle, body.cg_to_front_axle,
+                      -body.cg_to_rear_axle, -body.cg_to_rear_axle)
+        self.pos_y = (body.track_front / 2, -body.track_front / 2,
+                      body.track_rear / 2, -body.track_rear / 2)
+        self.vx: float | None = None
+        self.variance = 0.0
+        self.coast_time = 0.0
+        self.wheels_used = 0
+
+    def wheel_reference_speeds(self, wheel_speeds: Quad, fx: Quad, fz: Quad, mu: float,
+                               delta: float, vy: float, yaw_rate: float) -> list[float]:
+        """Each wheel's estimate of vx at the CoG (slip compensated)."""
+        cd, sd = math.cos(delta), math.sin(delta)
+        out = []
+        for i in range(4):
+            kappa, _ = self.tyre.slip_from_force(fx[i], max(fz[i], 100.0), mu)
+            v_wheel = wheel_speeds[i] * self.radius / (1.0 + kappa)   # along the wheel plane
+            vy_i = vy + self.pos_x[i] * yaw_rate
+            vx_i = (v_wheel - vy_i * sd) / cd if i < 2 else v_wheel
+            out.append(vx_i + self.pos_y[i] * yaw_rate)
+        return out
+
+    def update(self, wheel_speeds: Quad, wheel_accels: Quad, fx: Quad, fz: Quad, mu: float,
+               delta: float, vy: float, yaw_rate: float, ax: float, dt: float) -> float:
+        t = self.tuning
+        refs = self.wheel_reference_speeds(wheel_speeds, fx, fz, mu, delta, vy, yaw_rate)
+        if self.vx is None:
+            self.vx = sum(refs) / 4.0
+            self.variance = t.vx_wheel_noise ** 2
+            return self.vx
+        self.vx += dt * (ax + vy * yaw_rate)           # eq. (1) kinematics: vx_dot = a_x + vy r
+        self.variance += t.vx_accel_noise ** 2 * dt
+        trusted = [
+            refs[i] for i in range(4)
+            if abs(fx[i]) < t.vx_trust_utilisation * self.tyre.longitudinal_peak(fz[i], mu)
+            and abs(wheel_accels[i] * self.radius - ax) < t.vx_wheel_accel_gate
+        ]
+        self.wheels_used = len(trusted)
+        if trusted:
+            measured = sum(trusted) / len(trusted)
+            r = t.vx_wheel_noise ** 2 / len(trusted)
+            innovation = measured - self.vx
+            gate = max(t.vx_innovation_gate, 3.0 * math.sqrt(self.variance + r))
+            if abs(innovation) <= gate:
+                gain = self.variance / (self.variance + r)
+                self.vx += gain * innovation
+                self.variance *= 1.0 - gain
+                self.coast_time = 0.0
+                return self.vx
+            self.wheels_used = 0
+        self.coast_time += dt
+        return self.vx
+
+    @property
+    def confidence(self) -> float:
+        return max(0.0, 1.0 - self.coast_time / self.tuning.vx_coast_confidence_time)
+
+    def reset(self) -> None:
+        self.vx = None
+        self.variance = 0.0
+        self.coast_time = 0.0
+        self.wheels_used = 0

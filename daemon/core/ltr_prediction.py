@@ -1,0 +1,107 @@
+"""Predicted load transfer ratio, eq. (15), after ``n_predict`` steps of the nonlinear model.
+
+The driver's steering over the prediction is extrapolated with a quadratic polynomial fitted by
+least squares to the samples of the last ``steering_fit_window`` seconds, held constant beyond
+``steering_hold_after`` and clipped to the wheel's range; the wheel forces are the driver's
+request split equally and held (what happens if the controller does not intervene). Each step
+recomputes the wheel loads from the predicted roll, roll rate and lateral acceleration
+(``VehicleModel.wheel_loads``). The LTR adds the geometric roll-centre and unsprung part that
+eq. (15) leaves out, estimated from the predicted a_y (``VehicleModel.load_transfer_ratio``).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+from daemon.core.measurements import Quad
+from daemon.core.tuning import PredictionTuning
+from daemon.core.vehicle_model import State, VehicleModel
+
+_MIN_SPEED = 1.0   # m/s: the rollout stops when the predicted vehicle has (almost) stopped
+
+
+class SteeringExtrapolator:
+    """Quadratic least-squares extrapolation of the steering-wheel angle."""
+
+    def __init__(self, tuning: PredictionTuning) -> None:
+        self.tuning = tuning
+        self.samples: deque[tuple[float, float]] = deque()
+
+    def add(self, time: float, angle: float) -> None:
+        self.samples.append((time, angle))
+        while self.samples and self.samples[0][0] < time - self.tuning.steering_fit_window:
+            self.samples.popleft()
+
+    def coefficients(self) -> tuple[float, float, float]:
+        """(c0, c1, c2) of angle(t_now + tau) = c0 + c1 tau + c2 tau^2."""
+        if not self.samples:
+            return 0.0, 0.0, 0.0
+        t_now, latest = self.samples[-1]
+        n = len(self.samples)
+        if n < 3 or t_now - self.samples[0][0] <= 0.0:
+            return latest, 0.0, 0.0
+        # Normal equations of the fit in tau = t - t_now, solved by Cramer's rule.
+        s = [0.0] * 5
+        b = [0.0] * 3
+        for t, y in self.samples:
+            tau = t - t_now
+            p = 1.0
+            for k in range(5):
+                if k < 3:
+                    b[k] += p * y
+                s[k] += p
+                p *= tau
+        m = ((s[0], s[1], s[2]), (s[1], s[2], s[3]), (s[2], s[3], s[4]))
+        det = _det3(m)
+        if abs(det) < 1e-18:
+            return latest, 0.0, 0.0
+        coeffs = []
+        for col in range(3):
+            mc = tuple(tuple(b[r] if c == col else m[r][c] for c in range(3)) for r in range(3))
+            coeffs.append(_det3(mc) / det)
+        return coeffs[0], coeffs[1], coeffs[2]
+
+    def reset(self) -> None:
+        self.samples.clear()
+
+
+def _det3(m) -> float:
+    return (m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]))
+
+
+@dataclass(frozen=True)
+class LtrPrediction:
+    ltr: float             # eq. (15) + geometric part at k + n_predict
+    roll: float
+    roll_rate: float
+    peak_ltr: float        # largest |LTR| along the prediction (reported)
+
+
+def predict_ltr(model: VehicleModel, tuning: PredictionTuning, steering_ratio: float,
+                state: State, steering: tuple[float, float, float], forces: Quad, mu: float,
+                ay: float, ax: float) -> LtrPrediction:
+    """Euler rollout of eq. (1)-(7) over n_predict steps of ``tuning.step``."""
+    c0, c1, c2 = steering
+    limit = tuning.max_steering_wheel_angle
+    vx, vy, r, roll, rate = state
+    peak = abs(model.load_transfer_ratio(roll, rate, ay))
+    ltr = 0.0
+    h = tuning.step
+    for k in range(1, tuning.n_predict + 1):
+        if vx < _MIN_SPEED:
+            break
+        tau = min((k - 1) * h, tuning.steering_hold_after)
+        angle = max(-limit, min(limit, c0 + c1 * tau + c2 * tau * tau))
+        fz = model.wheel_loads(roll, rate, ay, ax)
+        out = model.derivatives((vx, vy, r, roll, rate), forces, angle / steering_ratio, fz, mu)
+        d = out.xdot
+        vx, vy, r, roll, rate = (vx + h * d[0], vy + h * d[1], r + h * d[2], roll + h * d[3],
+                                 rate + h * d[4])
+        ay = out.lateral_accel
+        ax = d[0] - vy * r
+        ltr = model.load_transfer_ratio(roll, rate, ay)   # eq. (15) + geometric part
+        peak = max(peak, abs(ltr))
+    return LtrPrediction(ltr=ltr, roll=roll, roll_rate=rate, peak_ltr=peak)

@@ -1,0 +1,173 @@
+"""Supervisor (section 3.1, Fig. 3): references eq. (8)-(19) and the mode decision.
+
+Reading of eq. (16): phi_d is the steady roll at the driver's desired lateral acceleration
+vx * yaw_rate_d (eq. 9), phi_s the steady roll at the measured one; steady states have zero roll
+rate, so phi_dot_d = phi_dot_s = 0 and the desired LTR is the steady LTR the driver asks for
+(eq. 15 plus the geometric part), reduced by k1 |phi - phi_s| + k2 |phi_dot| and capped at
+LTR_max. Eq. (17) inverts the same steady roll moment balance, geometric part included.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+from config.vehicle import GRAVITY, VehicleConfig
+from daemon.core.tuning import SupervisorTuning
+from daemon.core.vehicle_model import VehicleModel
+
+_MIN_YAW_RATE = 0.02   # rad/s: below it eq. (18)'s a_y / |yaw rate| is not used
+
+
+class ControlMode(enum.IntEnum):
+    """CTRL_STATUS CTRL_MODE values of the DBC."""
+
+    PASSIVE = 0
+    NORMAL = 1
+    LATERAL_STABILITY = 2
+    ROLLOVER_PREVENTION = 3
+
+
+def desired_yaw_rate(vx: float, delta: float, wheelbase: float, understeer_quad: float,
+                     mu: float) -> float:
+    """Eq. (8)-(9): delta = L a_y / vx^2 + C a_y^2 solved for a_y >= 0, capped at mu g."""
+    k = wheelbase / (vx * vx)
+    ay_ref = (math.sqrt(k * k + 4.0 * understeer_quad * abs(delta)) - k) / (2.0 * understeer_quad)
+    return math.copysign(min(ay_ref, mu * GRAVITY) / vx, delta)
+
+
+def desired_speed_rate(accel_pedal: float, brake_pedal: float, vx: float,
+                       vehicle: VehicleConfig) -> float:
+    """Eq. (10) per unit time: (F_xd - F_air - M_RR / r) / m."""
+    d = vehicle.driveline
+    force = accel_pedal * d.max_drive_force - brake_pedal * d.max_brake_force
+    drag = 0.5 * d.air_density * d.drag_area * vx * abs(vx)
+    rolling = vehicle.tyre.rolling_resistance * vehicle.body.mass * GRAVITY * (
+        1.0 if vx >= 0.0 else -1.0)
+    return (force - drag - rolling) / vehicle.body.mass
+
+
+def slip_weight(rear_slip: float, beta_act: float, beta_lim: float) -> float:
+    """Eq. (12)."""
+    b = abs(rear_slip)
+    if b <= beta_act:
+        return 0.0
+    if b >= beta_lim:
+        return 1.0
+    return (b - beta_act) / (beta_lim - beta_act)
+
+
+def stable_yaw_rate(ay: float, vx: float, delta: float, k_gamma_s: float, mu: float) -> float:
+    """Eq. (13)."""
+    return math.copysign(k_gamma_s * min(abs(ay), 0.85 * mu * GRAVITY) / vx, delta)
+
+
+def permitted_lateral_accel(ltr_desired: float, steady_roll: float, ay: float, mu: float,
+                            model: VehicleModel) -> float:
+    """Eq. (17) with the geometric part: the a_y whose steady roll moment gives LTR_d."""
+    m, h, t = model.mass, model.h, model.track
+    value = (m * GRAVITY * t * ltr_desired - 2.0 * m * GRAVITY * h * math.sin(steady_roll)) / (
+        2.0 * m * (h * math.cos(steady_roll) + model.geometric_height))
+    return min(abs(value), abs(ay), 0.85 * mu * GRAVITY)
+
+
+@dataclass(frozen=True)
+class References:
+    mode: ControlMode
+    yaw_rate_ref: float        # rad/s
+    speed_rate: float          # m/s^2, eq. (10) slope of the speed reference
+    speed_cap: float           # m/s, eq. (14) or (18) cap (inf when none)
+    ltr_desired: float         # eq. (16), nan outside rollover prevention
+    ltr_max: float             # LTR_max in force (lower without suspension data)
+    slip_weight: float         # k_beta, eq. (12)
+
+    def speed_ref(self, vx: float, time_ahead: float) -> float:
+        return min(vx + self.speed_rate * time_ahead, self.speed_cap)
+
+
+class ModeSelector:
+    """Fig. 3 with hysteresis (separate entry/exit thresholds) and a minimum dwell: a mode of
+    higher priority is entered at once, a mode is left for a lower one only after min_dwell."""
+
+    def __init__(self, tuning: SupervisorTuning) -> None:
+        self.tuning = tuning
+        self.reset()
+
+    def reset(self) -> None:
+        self.mode = ControlMode.NORMAL
+        self.since: float | None = None
+
+    def update(self, time: float, ltr_predicted: float, rear_slip: float,
+               ltr_margin: float) -> ControlMode:
+        t = self.tuning
+        if self.since is None:
+            self.since = time
+        ltr = abs(ltr_predicted)
+        beta = abs(rear_slip)
+        mode = self.mode
+        if ltr >= t.ltr_enter - ltr_margin or (
+                mode is ControlMode.ROLLOVER_PREVENTION and ltr > t.ltr_exit - ltr_margin):
+            wanted = ControlMode.ROLLOVER_PREVENTION
+        elif beta >= t.beta_act or (mode is ControlMode.LATERAL_STABILITY and beta > t.beta_exit):
+            wanted = ControlMode.LATERAL_STABILITY
+        else:
+            wanted = ControlMode.NORMAL
+        if wanted > mode or (wanted < mode and time - self.since >= t.min_dwell):
+            self.mode = wanted
+            self.since = time
+        return self.mode
+
+
+class Supervisor:
+    def __init__(self, vehicle: VehicleConfig, model: VehicleModel,
+                 tuning: SupervisorTuning) -> None:
+        self.vehicle = vehicle
+        self.model = model
+        self.tuning = tuning
+        self.modes = ModeSelector(tuning)
+        self.speed_lag = 0.0   # eq. (18) first-order lag state
+
+    def reset(self) -> None:
+        self.modes.reset()
+        self.speed_lag = 0.0
+
+    def update(self, time: float, dt: float, vx: float, roll: float, roll_rate: float,
+               yaw_rate: float, ay: float, delta: float, rear_slip: float, mu: float,
+               accel_pedal: float, brake_pedal: float, ltr_predicted: float,
+               suspension_valid: bool) -> References:
+        t, model = self.tuning, self.model
+        margin = 0.0 if suspension_valid else t.ltr_margin_no_suspension
+        ltr_max = t.ltr_max - margin
+        previous = self.modes.mode
+        mode = self.modes.update(time, ltr_predicted, rear_slip, margin)
+        yaw_d = desired_yaw_rate(vx, delta, self.vehicle.body.wheelbase, t.understeer_quad, mu)
+        speed_rate = desired_speed_rate(accel_pedal, brake_pedal, vx, self.vehicle)
+        k_beta = slip_weight(rear_slip, t.beta_act, t.beta_lim)
+        speed_cap = math.inf
+        ltr_desired = math.nan
+        if mode is ControlMode.ROLLOVER_PREVENTION:
+            ay_driver = vx * yaw_d
+            roll_d = model.steady_roll(ay_driver)
+            roll_s = model.steady_roll(ay)
+            ltr_desired = max(0.0, min(                                            # eq. (16)
+                abs(model.load_transfer_ratio(roll_d, 0.0, ay_driver))
+                - t.k1 * abs(roll - roll_s) - t.k2 * abs(roll_rate), ltr_max))
+            ay_d = permitted_lateral_accel(ltr_desired, roll_s, ay, mu, model)   # eq. (17)
+            if previous is not ControlMode.ROLLOVER_PREVENTION:
+                self.speed_lag = 0.0
+            if abs(yaw_rate) > _MIN_YAW_RATE:                                      # eq. (18)
+                target = ay_d / abs(yaw_rate) - vx
+                self.speed_lag += dt / (t.tau + dt) * (target - self.speed_lag)
+                speed_cap = vx + self.speed_lag
+            yaw_ref = math.copysign(ay_d / vx, delta)                              # eq. (19)
+        elif mode is ControlMode.LATERAL_STABILITY:
+            yaw_s = stable_yaw_rate(ay, vx, delta, t.k_gamma_s, mu)
+            yaw_ref = (1.0 - k_beta) * yaw_d + k_beta * yaw_s                      # eq. (11)
+            if abs(rear_slip) > t.beta_lim and abs(yaw_ref) > _MIN_YAW_RATE:       # eq. (14)
+                speed_cap = abs(ay / yaw_ref)
+        else:
+            yaw_ref = yaw_d
+        return References(mode=mode, yaw_rate_ref=yaw_ref, speed_rate=speed_rate,
+                          speed_cap=speed_cap, ltr_desired=ltr_desired, ltr_max=ltr_max,
+                          slip_weight=k_beta)

@@ -1,0 +1,145 @@
+"""Magic Formula 5.2 (Pacejka 2006, ch. 4), eq. (6)-(7): the controller's own tyre model.
+
+ISO sign convention, camber zero, all lambda scalings 1 except the friction scaling, which is the
+road friction estimate ``mu`` (1 = the surface the coefficient set was measured on). The slip
+angle is ``alpha = atan(v_wheel_y / v_wheel_x)`` in the wheel frame, so a tyre moving to the left
+(alpha > 0) pushes to the right (Fy < 0) with these coefficients (PDY1, PKY1 < 0).
+
+In the vehicle model the longitudinal force is the input (the in-wheel motor imposes it, eq. 20),
+so the longitudinal slip the tyre takes is found by inverting the pure-slip longitudinal curve
+(``slip_from_force``); the combined-slip weighting G_y,kappa (Pacejka eq. 4.E62-4.E67) then
+reduces the lateral force. The G_x,alpha reduction of Fx is not needed: Fx is given.
+Every function returns the partial derivatives the linearisation (eq. 23) needs, analytically.
+"""
+
+from __future__ import annotations
+
+import math
+
+from config.vehicle import TyreCoefficients
+
+_PEAK_UTILISATION = 0.999   # |Fx| / Dx above which the slip is held at (almost) the peak slip
+_MIN_LOAD = 10.0            # N: a lifted wheel is evaluated at this load (no division by zero)
+
+
+class MagicFormulaTyre:
+    """One tyre (all four are equal); plain floats for speed."""
+
+    def __init__(self, c: TyreCoefficients) -> None:
+        self.c = c
+        self.fz0 = c.fnomin
+
+    def longitudinal_peak(self, fz: float, mu: float) -> float:
+        """|Dx|, the pure-slip longitudinal peak force at this load (eq. 6)."""
+        c = self.c
+        dfz = (fz - self.fz0) / self.fz0
+        return abs((c.pdx1 + c.pdx2 * dfz) * mu * fz)
+
+    def lateral_peak(self, fz: float, mu: float) -> float:
+        """|Dy|, the pure-slip lateral peak force at this load (eq. 6)."""
+        c = self.c
+        dfz = (fz - self.fz0) / self.fz0
+        return abs((c.pdy1 + c.pdy2 * dfz) * mu * fz)
+
+    def slip_from_force(self, fx: float, fz: float, mu: float) -> tuple[float, float]:
+        """Longitudinal slip kappa giving ``fx`` on the pure-slip curve, and d kappa / d fx.
+
+        Beyond the peak the slip is held at the peak slip (derivative 0).
+        """
+        c = self.c
+        fz = max(fz, _MIN_LOAD)
+        dfz = (fz - self.fz0) / self.fz0
+        shx = c.phx1 + c.phx2 * dfz
+        dx = (c.pdx1 + c.pdx2 * dfz) * mu * fz
+        svx = fz * (c.pvx1 + c.pvx2 * dfz) * mu
+        kx = fz * (c.pkx1 + c.pkx2 * dfz) * math.exp(c.pkx3 * dfz)
+        cx = c.pcx1
+        bx = kx / (cx * dx)
+        s = (fx - svx) / dx
+        saturated = abs(s) > _PEAK_UTILISATION
+        if saturated:
+            s = math.copysign(_PEAK_UTILISATION, s)
+        sign = 1.0 if s >= 0.0 else -1.0
+        ex = (c.pex1 + c.pex2 * dfz + c.pex3 * dfz * dfz) * (1.0 - c.pex4 * sign)
+        # Cx*atan(w) = asin(s), w = (1-E) z + E atan z with z = Bx*kappa_x; Newton on z.
+        target = math.tan(math.asin(s) / cx)
+        z = target
+        for _ in range(4):
+            dwdz = (1.0 - ex) + ex / (1.0 + z * z)
+            z -= ((1.0 - ex) * z + ex * math.atan(z) - target) / dwdz
+        kappa = z / bx - shx
+        if saturated:
+            return kappa, 0.0
+        dwdz = (1.0 - ex) + ex / (1.0 + z * z)
+        w = (1.0 - ex) * z + ex * math.atan(z)
+        dfx_dkappa = dx * math.cos(cx * math.atan(w)) * cx / (1.0 + w * w) * dwdz * bx
+        return kappa, 1.0 / dfx_dkappa
+
+    def lateral_force(
+        self, alpha: float, kappa: float, fz: float, mu: float
+    ) -> tuple[float, float, float, float]:
+        """Combined-slip lateral force (eq. 7) and its partials d/d alpha, d/d kappa, d/d mu."""
+        c = self.c
+        fz = max(fz, _MIN_LOAD)
+        dfz = (fz - self.fz0) / self.fz0
+        # Pure slip, eq. (6) (Pacejka 4.E19-4.E30, camber 0).
+        shy = c.phy1 + c.phy2 * dfz
+        alpha_y = alpha + shy
+        cy = c.pcy1
+        mu_y = (c.pdy1 + c.pdy2 * dfz) * mu
+        dy = mu_y * fz
+        ey = (c.pey1 + c.pey2 * dfz) * (1.0 - c.pey3 * (1.0 if alpha_y >= 0.0 else -1.0))
+        kya = c.pky1 * self.fz0 * math.sin(2.0 * math.atan(fz / (c.pky2 * self.fz0)))
+        by = kya / (cy * dy)
+        bxa = by * alpha_y
+        w = bxa - ey * (bxa - math.atan(bxa))
+        dw_dbxa = (1.0 - ey) + ey / (1.0 + bxa * bxa)
+        a = cy * math.atan(w)
+        sin_a = math.sin(a)
+        da = math.cos(a) * cy / (1.0 + w * w) * dw_dbxa   # d a / d(By*alpha_y)
+        svy = fz * (c.pvy1 + c.pvy2 * dfz) * mu
+        fy0 = dy * sin_a + svy
+        dfy0_dalpha = dy * da * by
+        # By ~ 1/mu while Dy, SVy ~ mu.
+        dfy0_dmu = (dy * sin_a + svy) / mu - dy * da * bxa / mu
+        # Combined slip weighting (Pacejka 4.E62-4.E67), Eyk = REY1 + REY2 dfz.
+        eyk = c.rey1 + c.rey2 * dfz
+        shyk = c.rhy1
+        cyk = c.rcy1
+        t = math.atan(c.rby2 * (alpha - c.rby3))
+        byk = c.rby1 * math.cos(t)
+        dbyk_dalpha = -c.rby1 * math.sin(t) * c.rby2 / (1.0 + (c.rby2 * (alpha - c.rby3)) ** 2)
+        g0_arg = byk * shyk
+        w0 = g0_arg - eyk * (g0_arg - math.atan(g0_arg))
+        g0 = math.cos(cyk * math.atan(w0))
+        dg0_dbyk = (
+            -math.sin(cyk * math.atan(w0)) * cyk / (1.0 + w0 * w0)
+            * ((1.0 - eyk) + eyk / (1.0 + g0_arg * g0_arg)) * shyk
+        )
+        kappa_s = kappa + shyk
+        g_arg = byk * kappa_s
+        wk = g_arg - eyk * (g_arg - math.atan(g_arg))
+        gk_num = math.cos(cyk * math.atan(wk))
+        dnum_darg = (
+            -math.sin(cyk * math.atan(wk)) * cyk / (1.0 + wk * wk)
+            * ((1.0 - eyk) + eyk / (1.0 + g_arg * g_arg))
+        )
+        gyk = gk_num / g0
+        dgyk_dkappa = dnum_darg * byk / g0
+        dgyk_dbyk = (dnum_darg * kappa_s * g0 - gk_num * dg0_dbyk) / (g0 * g0)
+        dgyk_dalpha = dgyk_dbyk * dbyk_dalpha
+        # kappa-induced side force SVyk.
+        ra = c.rvy4 * alpha
+        cos_ra = math.cos(math.atan(ra))
+        dvyk = mu_y * fz * (c.rvy1 + c.rvy2 * dfz) * cos_ra
+        ddvyk_dalpha = -mu_y * fz * (c.rvy1 + c.rvy2 * dfz) * ra / (1.0 + ra * ra) ** 1.5 * c.rvy4
+        rk = c.rvy6 * kappa
+        b = c.rvy5 * math.atan(rk)
+        sin_b = math.sin(b)
+        svyk = dvyk * sin_b
+        dsvyk_dkappa = dvyk * math.cos(b) * c.rvy5 * c.rvy6 / (1.0 + rk * rk)
+        fy = gyk * fy0 + svyk
+        dfy_dalpha = dgyk_dalpha * fy0 + gyk * dfy0_dalpha + ddvyk_dalpha * sin_b
+        dfy_dkappa = dgyk_dkappa * fy0 + dsvyk_dkappa
+        dfy_dmu = gyk * dfy0_dmu + svyk / mu
+        return fy, dfy_dalpha, dfy_dkappa, dfy_dmu
