@@ -1,0 +1,103 @@
+"""The QP of eq. (25)-(26): OSQP's solution satisfies the constraints and matches a second
+method, a dense KKT solve (numpy) of the equality-constrained QP on the active set OSQP found;
+the dynamics rows reproduce the Euler step of the linearised model (eq. 23)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from daemon.core.mpc import KN, NU, ModelPredictiveController, MpcProblem, SolverStatus
+from daemon.core.vehicle_model import VehicleModel
+
+
+def make_problem(model: VehicleModel, tight: bool, p: int) -> MpcProblem:
+    x0 = (18.0, 0.4, 0.35, 0.05, 0.15)
+    u0 = (300.0, 300.0, 300.0, 300.0)
+    fz = model.wheel_loads(x0[3], x0[4], 6.0, 0.0)
+    lin = model.linearise(x0, u0, 0.06, fz, 1.0)
+    limit = 600.0 if tight else 4000.0
+    return MpcProblem(
+        state=x0, linearisation=lin, u_operating=u0, u_previous=(200.0, 400.0, 200.0, 400.0),
+        u_driver=u0, speed_refs=tuple(17.0 - 0.05 * j for j in range(p)), yaw_rate_ref=0.25,
+        u_min=(-limit,) * 4, u_max=(limit,) * 4, ltr_max=0.5)
+
+
+def solve_tight(vehicle, tuning, soft: bool, tight: bool):
+    solver = dataclasses.replace(tuning.mpc.solver, eps_abs=1e-9, eps_rel=1e-9, max_iter=200000)
+    mt = dataclasses.replace(tuning.mpc, solver=solver, ltr_soft_constraint=soft,
+                             ltr_slack_weight=100.0)
+    model = VehicleModel(vehicle)
+    mpc = ModelPredictiveController(model, mt)
+    problem = make_problem(model, tight, mpc.p)
+    mpc.load(problem)
+    solution = mpc.solve()
+    return mpc, problem, solution
+
+
+@pytest.mark.parametrize(("soft", "tight"), [(False, False), (False, True), (True, True)])
+def test_osqp_matches_kkt_solution_on_active_set(vehicle, tuning, soft, tight):
+    mpc, _problem, solution = solve_tight(vehicle, tuning, soft, tight)
+    assert solution.status is SolverStatus.SOLVED
+    ax, q, lo, up = mpc.loaded
+    a = sp.csc_matrix((ax, mpc.a_matrix.indices, mpc.a_matrix.indptr),
+                      shape=mpc.a_matrix.shape).toarray()
+    z = mpc.solver.solve(raise_error=False).x   # same problem again: the primal vector
+    az = a @ z
+    assert np.all(az >= lo - 1e-5) and np.all(az <= up + 1e-5)
+    # Active set: equalities and bounds met with equality.
+    scale = 1e-6 * (1 + np.abs(az))
+    at_lo = np.abs(az - lo) <= scale
+    at_up = np.abs(az - up) <= scale
+    active = at_lo | at_up
+    if tight:
+        assert active.sum() > mpc.rows_dyn.stop   # some input bounds are active
+    p_up = mpc.p_matrix.toarray()
+    p_full = p_up + p_up.T - np.diag(np.diag(p_up))
+    a_act = a[active]
+    b_act = np.where(at_lo, lo, up)[active]
+    n, k = p_full.shape[0], a_act.shape[0]
+    kkt = np.block([[p_full, a_act.T], [a_act, np.zeros((k, k))]])
+    rhs = np.concatenate([-q, b_act])
+    sol, *_ = np.linalg.lstsq(kkt, rhs, rcond=None)
+    z_ref, y_ref = sol[:n], sol[n:]
+    np.testing.assert_allclose(z, z_ref, rtol=1e-4, atol=1e-4)
+    # Dual signs: multipliers push away from the bound they sit on (not needed at equalities).
+    inequality = (lo != up)[active]
+    upper = at_up[active] & ~at_lo[active]
+    lower = at_lo[active] & ~at_up[active]
+    assert np.all(y_ref[inequality & upper] >= -1e-5)
+    assert np.all(y_ref[inequality & lower] <= 1e-5)
+
+
+def test_dynamics_rows_are_the_euler_step_of_the_linearisation(vehicle, tuning):
+    mpc, problem, solution = solve_tight(vehicle, tuning, False, False)
+    lin, x0, u0 = problem.linearisation, problem.state, problem.u_operating
+    u_first = solution.plan[0]
+    dt = mpc.dt
+    expected = [x0[k] + dt * (lin.xdot[k] + sum(lin.b[k][c] * (u_first[c] - u0[c])
+                                                for c in range(NU))) for k in range(5)]
+    assert solution.predicted_vx[0] == pytest.approx(expected[0], abs=1e-6)
+
+
+def test_increment_and_box_bounds_hold_in_the_plan(vehicle, tuning):
+    _, problem, solution = solve_tight(vehicle, tuning, False, True)
+    du = tuning.mpc.force_increment_max
+    previous = problem.u_previous
+    for u in solution.plan:
+        for k in range(NU):
+            assert abs(u[k] - previous[k]) <= du + 1e-3
+            assert problem.u_min[k] - 1e-3 <= u[k] <= problem.u_max[k] + 1e-3
+        previous = u
+    assert KN == 1000.0
+
+
+def test_non_finite_problem_is_flagged_not_raised(vehicle, tuning):
+    model = VehicleModel(vehicle)
+    mpc = ModelPredictiveController(model, tuning.mpc)
+    problem = dataclasses.replace(make_problem(model, False, mpc.p), yaw_rate_ref=float("nan"))
+    mpc.load(problem)
+    assert mpc.solve().status is SolverStatus.NON_FINITE

@@ -1,0 +1,80 @@
+"""Magic Formula partials against central finite differences; the slip inversion against an
+independent evaluation of the pure-slip longitudinal curve (Pacejka 4.E9-4.E18)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from daemon.core.tyre_model import MagicFormulaTyre
+
+
+def pure_fx(c, kappa: float, fz: float, mu: float) -> float:
+    """MF 5.2 pure longitudinal force, written out independently of the module."""
+    dfz = (fz - c.fnomin) / c.fnomin
+    kx = kappa + c.phx1 + c.phx2 * dfz
+    d = (c.pdx1 + c.pdx2 * dfz) * mu * fz
+    e = (c.pex1 + c.pex2 * dfz + c.pex3 * dfz**2) * (1 - c.pex4 * math.copysign(1, kx))
+    k = fz * (c.pkx1 + c.pkx2 * dfz) * math.exp(c.pkx3 * dfz)
+    b = k / (c.pcx1 * d)
+    return d * math.sin(c.pcx1 * math.atan(b * kx - e * (b * kx - math.atan(b * kx)))) + (
+        fz * (c.pvx1 + c.pvx2 * dfz) * mu)
+
+
+CASES = [  # alpha, kappa, fz, mu
+    (0.02, 0.01, 6000.0, 1.0),
+    (-0.05, -0.03, 4000.0, 0.9),
+    (0.12, 0.08, 9000.0, 1.0),
+    (-0.20, 0.15, 2500.0, 0.5),
+    (0.004, -0.002, 7000.0, 1.1),
+]
+
+
+@pytest.mark.parametrize(("alpha", "kappa", "fz", "mu"), CASES)
+def test_lateral_force_partials_match_central_differences(vehicle, alpha, kappa, fz, mu):
+    tyre = MagicFormulaTyre(vehicle.tyre)
+    _, d_alpha, d_kappa, d_mu = tyre.lateral_force(alpha, kappa, fz, mu)
+    h = 1e-6
+    fd_alpha = (tyre.lateral_force(alpha + h, kappa, fz, mu)[0]
+                - tyre.lateral_force(alpha - h, kappa, fz, mu)[0]) / (2 * h)
+    fd_kappa = (tyre.lateral_force(alpha, kappa + h, fz, mu)[0]
+                - tyre.lateral_force(alpha, kappa - h, fz, mu)[0]) / (2 * h)
+    fd_mu = (tyre.lateral_force(alpha, kappa, fz, mu + h)[0]
+             - tyre.lateral_force(alpha, kappa, fz, mu - h)[0]) / (2 * h)
+    assert d_alpha == pytest.approx(fd_alpha, rel=1e-5, abs=1e-2)
+    assert d_kappa == pytest.approx(fd_kappa, rel=1e-5, abs=1e-2)
+    assert d_mu == pytest.approx(fd_mu, rel=1e-5, abs=1e-2)
+
+
+def test_lateral_force_signs_iso(vehicle):
+    """ISO: a tyre sliding left (alpha > 0) pushes right; longitudinal slip reduces |Fy|."""
+    tyre = MagicFormulaTyre(vehicle.tyre)
+    fy_pure = tyre.lateral_force(0.05, 0.0, 6000.0, 1.0)[0]
+    fy_comb = tyre.lateral_force(0.05, 0.1, 6000.0, 1.0)[0]
+    assert fy_pure < -3000.0
+    assert abs(fy_comb) < abs(fy_pure)
+    assert abs(fy_pure) < tyre.lateral_peak(6000.0, 1.0) + abs(0.05 * 6000.0)
+
+
+@pytest.mark.parametrize("share", [-0.95, -0.6, -0.2, 0.0, 0.3, 0.7, 0.95])
+@pytest.mark.parametrize("fz", [2000.0, 6000.0, 10000.0])
+def test_slip_from_force_inverts_the_pure_curve(vehicle, share, fz):
+    tyre = MagicFormulaTyre(vehicle.tyre)
+    mu = 0.9
+    fx = share * tyre.longitudinal_peak(fz, mu)
+    kappa, dkappa = tyre.slip_from_force(fx, fz, mu)
+    assert pure_fx(vehicle.tyre, kappa, fz, mu) == pytest.approx(fx, abs=1e-6 * fz)
+    h = 1e-3
+    fd = (tyre.slip_from_force(fx + h, fz, mu)[0] - tyre.slip_from_force(fx - h, fz, mu)[0]) / (
+        2 * h)
+    assert dkappa == pytest.approx(fd, rel=1e-5)
+
+
+def test_slip_beyond_the_peak_is_held_and_lifted_wheel_is_finite(vehicle):
+    tyre = MagicFormulaTyre(vehicle.tyre)
+    peak = tyre.longitudinal_peak(6000.0, 1.0)
+    k1, d1 = tyre.slip_from_force(1.5 * peak, 6000.0, 1.0)
+    k2, _ = tyre.slip_from_force(3.0 * peak, 6000.0, 1.0)
+    assert k1 == k2 and d1 == 0.0 and 0.05 < k1 < 0.5
+    assert all(math.isfinite(v) for v in tyre.lateral_force(0.1, 0.1, 0.0, 1.0))

@@ -1,0 +1,88 @@
+"""Analytic Jacobians of eq. (1)-(5) against central finite differences of the nonlinear model;
+load-transfer bookkeeping against the roll moment balance."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from config.vehicle import GRAVITY
+from daemon.core.vehicle_model import VehicleModel
+
+POINTS = [  # x, u, delta
+    ((20.0, 0.3, 0.25, 0.03, 0.1), (500.0, -300.0, 800.0, -200.0), 0.05),
+    ((15.0, -1.2, -0.5, -0.07, -0.3), (-1500.0, 1500.0, -1000.0, 1200.0), -0.1),
+    ((30.0, 0.05, 0.02, 0.001, 0.0), (200.0, 200.0, 200.0, 200.0), 0.002),
+    ((8.0, 1.5, 0.9, 0.08, 0.5), (2500.0, -2500.0, 0.0, 3000.0), 0.2),
+]
+
+
+@pytest.mark.parametrize(("x", "u", "delta"), POINTS)
+def test_jacobians_match_central_differences(vehicle, x, u, delta):
+    model = VehicleModel(vehicle)
+    fz = (5200.0, 7400.0, 4300.0, 6100.0)
+    mu = 0.95
+    lin = model.linearise(x, u, delta, fz, mu)
+    f0 = model.derivatives(x, u, delta, fz, mu).xdot
+    assert lin.xdot == pytest.approx(f0, rel=1e-12, abs=1e-12)
+    steps_x = (1e-4, 1e-5, 1e-6, 1e-6, 1e-6)
+    for j in range(5):
+        xp, xm = list(x), list(x)
+        xp[j] += steps_x[j]
+        xm[j] -= steps_x[j]
+        fp = model.derivatives(tuple(xp), u, delta, fz, mu).xdot
+        fm = model.derivatives(tuple(xm), u, delta, fz, mu).xdot
+        for k in range(5):
+            fd = (fp[k] - fm[k]) / (2 * steps_x[j])
+            assert lin.a[k][j] == pytest.approx(fd, rel=1e-5, abs=1e-6), (k, j)
+    for j in range(4):
+        up, um = list(u), list(u)
+        up[j] += 1e-2
+        um[j] -= 1e-2
+        fp = model.derivatives(x, tuple(up), delta, fz, mu).xdot
+        fm = model.derivatives(x, tuple(um), delta, fz, mu).xdot
+        for k in range(5):
+            fd = (fp[k] - fm[k]) / 2e-2
+            assert lin.b[k][j] == pytest.approx(fd, rel=1e-5, abs=1e-10), (k, j)
+
+
+def test_lateral_accel_mu_sensitivity(vehicle):
+    """d a_y / d mu holds the longitudinal slip (its own dependence on mu through the inverted
+    Fx curve is neglected by design), so it matches the full difference to ~1 %."""
+    model = VehicleModel(vehicle)
+    x, u, fz = POINTS[0][0], POINTS[0][1], (5200.0, 7400.0, 4300.0, 6100.0)
+    lin = model.linearise(x, u, 0.05, fz, 0.8)
+    h = 1e-6
+    fd = (model.derivatives(x, u, 0.05, fz, 0.8 + h).lateral_accel
+          - model.derivatives(x, u, 0.05, fz, 0.8 - h).lateral_accel) / (2 * h)
+    assert lin.lateral_accel_d_mu == pytest.approx(fd, rel=1e-2)
+
+
+def test_wheel_loads_balance_weight_and_roll_moment(vehicle):
+    """Loads sum to the weight; (right - left) t / 2 equals the roll moment K phi + C phi_dot
+    plus the geometric and unsprung moment a_y (m_s h_rc + m_u r)."""
+    model = VehicleModel(vehicle)
+    roll, rate, ay = 0.05, 0.2, 6.0
+    fz = model.wheel_loads(roll, rate, ay, 0.0)
+    assert sum(fz) == pytest.approx(vehicle.body.mass * GRAVITY)
+    t = vehicle.body.track
+    moment = ((fz[1] - fz[0]) + (fz[3] - fz[2])) * t / 2
+    s = vehicle.suspension
+    body = vehicle.body
+    sprung = body.mass - 2 * (s.unsprung_mass_front + s.unsprung_mass_rear)
+    geometric = ay * (sprung * body.roll_axis_height_at_cg
+                      + 2 * (s.unsprung_mass_front + s.unsprung_mass_rear)
+                      * vehicle.tyre.effective_radius)
+    assert moment == pytest.approx(s.roll_stiffness * roll + s.roll_damping * rate + geometric)
+    ltr = model.load_transfer_ratio(roll, rate, ay)
+    assert ltr == pytest.approx(((fz[1] + fz[3]) - (fz[0] + fz[2])) / sum(fz))
+
+
+def test_steady_roll_balances_eq4(vehicle):
+    model = VehicleModel(vehicle)
+    ay = 5.0
+    roll = model.steady_roll(ay)
+    m, h, k = vehicle.body.mass, vehicle.body.cg_above_roll_axis, vehicle.suspension.roll_stiffness
+    assert k * roll == pytest.approx(m * ay * h + m * GRAVITY * h * roll)   # small-angle eq. (4)
+    assert math.degrees(roll) == pytest.approx(2.8, abs=0.2)
