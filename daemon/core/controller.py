@@ -121,14 +121,16 @@ class StabilityController:
         v = m.validity
         dt = 0.0 if self.last_time is None else min(max(m.time - self.last_time, 0.0), _MAX_DT)
         self.last_time = m.time
-        passive = passive_torques(m, self.vehicle)
+        if not v.motor_torques:
+            m = replace(m, motor_torques=self.last_torques)
+        if not v.suspension:
+            m = replace(m, suspension_displacements=_ZERO)
+        passive = _safe_passive(m, self.vehicle)
         critical_ok = v.wheel_speeds and v.imu and v.steering and v.driver and _finite(m)
         if not critical_ok:
             self.estimator.reset()
             self.steering.reset()
             return self._passive(passive, None, None, 0.0, inputs_degraded=True)
-        if not v.motor_torques:
-            m = _with_torques(m, self.last_torques)
         t0 = self._clock()
         est = self.estimator.update(m, dt)
         self.steering.add(m.time, m.steering_wheel_angle)
@@ -228,10 +230,6 @@ def _finite(m: Measurements) -> bool:
               m.lateral_accel, m.longitudinal_accel, m.roll_rate, m.steering_wheel_angle,
               m.steering_wheel_rate, m.accel_pedal, m.brake_pedal, m.time)
     return all(math.isfinite(x) for x in values)
-
-
-def _with_torques(m: Measurements, torques: Quad) -> Measurements:
-    return replace(m, motor_torques=torques)
 
 
 def _safe_passive(m: Measurements, vehicle: VehicleConfig) -> Quad:

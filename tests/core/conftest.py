@@ -52,6 +52,11 @@ def measurements_from_signals(time: float, s: dict[str, dict[str, float]],
     )
 
 
+@pytest.fixture(scope="session")
+def to_measurements() -> Callable[..., Measurements]:
+    return measurements_from_signals
+
+
 @dataclass
 class Sample:
     measurements: Measurements

@@ -1,0 +1,162 @@
+"""StabilityController: the interface, determinism, degradation, faults, solver fallback,
+500 Hz, and the closed loop against the plant emulator (passive vs active fishhook)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import pytest
+
+from daemon.core.allocation import passive_torques
+from daemon.core.controller import Commands, ControlMode, SolverStatus, StabilityController
+from daemon.core.measurements import InputValidity, Measurements
+from daemon.core.mpc import MpcSolution
+from daemon.core.tuning import OperatingMode
+
+
+@pytest.fixture(scope="module")
+def recording(plant_run):
+    """Measurements of a passive 65 km/h fishhook, 2.0-4.5 s (steer, countersteer, lift)."""
+    samples = plant_run("fishhook", duration=4.5)
+    return [s.measurements for s, _, _ in samples if s.measurements.time >= 2.0]
+
+
+def outputs(controller: StabilityController, recording: list[Measurements]) -> list[str]:
+    return [repr(controller.step(m)) for m in recording]
+
+
+def test_identical_inputs_give_bit_identical_outputs(vehicle, tuning, recording):
+    a = StabilityController(vehicle, tuning)
+    b = StabilityController(vehicle, tuning)
+    first = outputs(a, recording)
+    assert first == outputs(b, recording)
+    a.reset()
+    assert first == outputs(a, recording)
+    modes = {eval_mode(line) for line in first}
+    assert ControlMode.ROLLOVER_PREVENTION.name in modes   # the sequence exercises the MPC
+
+
+def eval_mode(line: str) -> str:
+    return line.split("mode=<ControlMode.")[1].split(":")[0]
+
+
+def test_step_returns_the_interface_types(vehicle, tuning, recording):
+    commands, status = StabilityController(vehicle, tuning).step(recording[0])
+    assert isinstance(commands, Commands) and len(commands.torques) == 4
+    assert commands.state in ("ACTIVE", "PASSIVE")
+    assert isinstance(status.mode, ControlMode) and isinstance(status.solver_status,
+                                                                SolverStatus)
+    assert int(ControlMode.ROLLOVER_PREVENTION) == 3 and int(SolverStatus.ERROR) == 6
+
+
+def test_passive_mode_gives_the_equal_split(vehicle, tuning, recording):
+    c = StabilityController(vehicle, dataclasses.replace(tuning, mode=OperatingMode.PASSIVE))
+    for m in recording[:50]:
+        commands, status = c.step(m)
+        assert commands.torques == passive_torques(m, vehicle)
+        assert commands.state == "PASSIVE" and status.mode is ControlMode.PASSIVE
+        assert math.isfinite(status.ltr_predicted)
+
+
+def test_passive_split_formula(vehicle, recording):
+    m = dataclasses.replace(recording[0], accel_pedal=0.5, brake_pedal=0.1)
+    d = vehicle.driveline
+    expected = (0.5 * d.max_drive_force - 0.1 * d.max_brake_force) / 4 * (
+        vehicle.tyre.effective_radius)
+    assert passive_torques(m, vehicle) == (expected,) * 4
+
+
+@pytest.mark.parametrize("group", ["wheel_speeds", "imu", "steering", "driver"])
+def test_critical_input_invalid_gives_passive_and_flag(vehicle, tuning, recording, group):
+    c = StabilityController(vehicle, tuning)
+    for m in recording[:20]:
+        c.step(m)
+    m = dataclasses.replace(recording[20], validity=InputValidity(**{group: False}))
+    commands, status = c.step(m)
+    assert commands.torques == passive_torques(m, vehicle)
+    assert status.inputs_degraded and status.mode is ControlMode.PASSIVE
+    assert not status.core_fault
+
+
+def test_suspension_invalid_uses_model_loads_and_stays_active(vehicle, tuning, recording):
+    c = StabilityController(vehicle, tuning)
+    for m in recording[:40]:
+        commands, status = c.step(dataclasses.replace(m, validity=InputValidity(
+            suspension=False)))
+    assert not status.loads_from_suspension and commands.state == "ACTIVE"
+    assert status.mode is not ControlMode.PASSIVE
+
+
+def test_motor_feedback_invalid_uses_commanded_torques(vehicle, tuning, recording):
+    c = StabilityController(vehicle, tuning)
+    for m in recording[:30]:
+        commands, _ = c.step(dataclasses.replace(m, validity=InputValidity(
+            motor_torques=False), motor_torques=(float("nan"),) * 4))
+    assert commands.state == "ACTIVE" and all(math.isfinite(t) for t in commands.torques)
+
+
+def test_non_finite_input_never_raises(vehicle, tuning, recording):
+    c = StabilityController(vehicle, tuning)
+    m = dataclasses.replace(recording[5], yaw_rate=float("nan"))
+    commands, status = c.step(m)
+    assert commands.state == "PASSIVE" and status.inputs_degraded
+
+
+def test_internal_fault_gives_passive_and_core_fault(vehicle, tuning, recording):
+    c = StabilityController(vehicle, tuning)
+
+    def broken(problem):
+        raise RuntimeError("injected")
+
+    c.mpc.load = broken
+    commands, status = c.step(recording[10])
+    assert status.core_fault and commands.torques == passive_torques(recording[10], vehicle)
+
+
+def test_solver_failure_shifts_the_previous_plan_then_falls_back_to_passive(
+        vehicle, tuning, recording):
+    c = StabilityController(vehicle, tuning)
+    for m in recording[:10]:
+        commands, status = c.step(m)
+    assert status.solver_status is SolverStatus.SOLVED
+    plan = c.plan
+    c.mpc.solve = lambda: MpcSolution(SolverStatus.MAX_ITER, 200, (), math.nan, ())
+    step = tuning.mpc.step
+    seen_shift = False
+    for m in recording[10:10 + 40]:
+        commands, status = c.step(m)
+        assert status.solver_fallback and status.solver_status is SolverStatus.MAX_ITER
+        age = round((m.time - recording[9].time) / step)
+        if age <= tuning.mpc.plan_max_age:
+            assert commands.state == "ACTIVE"
+            seen_shift = seen_shift or age >= 1
+            assert c.last_forces == plan[min(age, len(plan) - 1)]
+        else:
+            assert commands.state == "PASSIVE"
+            assert commands.torques == passive_torques(m, vehicle)
+    assert seen_shift
+
+
+def test_runs_at_500_hz_closed_loop(plant_run, vehicle, tuning):
+    c = StabilityController(vehicle, tuning)
+    out = plant_run("fishhook", controller=c, dt=0.002, duration=4.0)
+    statuses = [s for _, _, s in out]
+    assert not any(s.core_fault for s in statuses)
+    assert sum(s.solver_fallback for s in statuses) < 0.02 * len(statuses)
+    assert any(s.mode is ControlMode.ROLLOVER_PREVENTION for s in statuses)
+
+
+def test_active_control_prevents_the_two_wheel_lift_of_the_passive_fishhook(
+        plant_run, vehicle, tuning):
+    passive = plant_run("fishhook")
+    active = plant_run("fishhook", controller=StabilityController(vehicle, tuning))
+
+    def peak(run):
+        return max(abs(s.truth["RIG_TRUTH_EVENTS"]["TRUE_LTR"]) for s, _, _ in run)
+
+    def lifted(run):
+        return any(s.truth["RIG_TRUTH_EVENTS"]["TWO_WHEEL_LIFT"] > 0.5 for s, _, _ in run)
+
+    assert lifted(passive) and peak(passive) >= 0.99
+    assert not lifted(active) and peak(active) < 0.95

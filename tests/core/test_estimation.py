@@ -1,0 +1,88 @@
+"""Estimators on plant-emulator data with ground truth (the plant is an independent model:
+its own MF tyres, load transfer with lift, motors, sensor noise and quantisation).
+
+Accuracy reached (seed 3, passive vehicle, samples with true vx > 5 m/s), asserted with margin:
+- 65 km/h fishhook (up to 17 deg sideslip, two-wheel lift): vx RMS 0.03 m/s, vy RMS 0.23 m/s
+  (max 0.5), roll RMS 0.02 deg, wheel load RMS 130 N, LTR RMS 0.017, mu RMS 0.02;
+- same, suspension sensors invalid (IMU + model): roll RMS 0.44 deg, loads RMS 350 N, LTR RMS
+  0.055;
+- full throttle from rest at mu 0.3 (all four wheels spinning): vx RMS 0.19 m/s, max 0.30.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from config.vehicle import load_vehicle
+from daemon.core.controller import StabilityController
+from daemon.core.measurements import InputValidity
+from daemon.core.tuning import load_tuning
+
+
+def run_estimator(to_measurements, manoeuvre: str, friction_scale: float = 1.0,
+                  suspension: bool = True):
+    from plant_emulator.manoeuvres import load_manoeuvre
+    from plant_emulator.plant import Plant
+    from plant_emulator.settings import load_plant_settings
+
+    vehicle = load_vehicle()
+    settings = load_plant_settings()
+    settings = dataclasses.replace(settings, mismatch=dataclasses.replace(
+        settings.mismatch, friction_scale=friction_scale))
+    controller = StabilityController(vehicle, load_tuning())
+    plant = Plant(vehicle, settings, load_manoeuvre(manoeuvre), seed=3)
+    validity = InputValidity(suspension=suspension)
+    errors: dict[str, list[float]] = {k: [] for k in ("vx", "vy", "roll", "fz", "ltr", "mu")}
+    spin = 0.0
+    while not plant.finished():
+        plant.step(0.01)   # the plant is the passive vehicle (commands not applied)
+        m = to_measurements(plant.time, plant.sensor_signals(), validity)
+        _, s = controller.step(m)
+        truth = plant.truth_signals()
+        motion, events = truth["RIG_TRUTH_MOTION"], truth["RIG_TRUTH_EVENTS"]
+        if motion["TRUE_VX"] <= 5.0:
+            continue
+        errors["vx"].append(s.vx - motion["TRUE_VX"])
+        errors["vy"].append(s.vy - motion["TRUE_VY"])
+        errors["roll"].append(s.roll - motion["TRUE_ROLL"])
+        errors["fz"].extend(np.subtract(s.fz, plant.body.loads))
+        errors["ltr"].append(s.ltr_now - events["TRUE_LTR"])
+        errors["mu"].append(s.mu - events["TRUE_MU"])
+        wheel_min = min(m.wheel_speeds) * vehicle.tyre.effective_radius
+        spin = max(spin, wheel_min - motion["TRUE_VX"])
+    rms = {k: float(np.sqrt(np.mean(np.square(v)))) for k, v in errors.items()}
+    peak = {k: float(np.max(np.abs(v))) for k, v in errors.items()}
+    return rms, peak, spin
+
+
+@pytest.fixture(scope="module")
+def fishhook(to_measurements):
+    return run_estimator(to_measurements, "fishhook")
+
+
+def test_fishhook_estimates(fishhook):
+    rms, peak, _ = fishhook
+    assert rms["vx"] < 0.08 and peak["vx"] < 0.4
+    assert rms["vy"] < 0.35 and peak["vy"] < 0.8
+    assert rms["roll"] < np.radians(0.1)
+    assert rms["fz"] < 250.0
+    assert rms["ltr"] < 0.035 and peak["ltr"] < 0.12
+    assert rms["mu"] < 0.05
+
+
+def test_fishhook_without_suspension_sensors_degrades_gracefully(to_measurements):
+    rms, _, _ = run_estimator(to_measurements, "fishhook", suspension=False)
+    assert rms["roll"] < np.radians(0.8)
+    assert rms["fz"] < 600.0
+    assert rms["ltr"] < 0.09
+    assert rms["vx"] < 0.08
+
+
+def test_vx_robust_to_all_wheels_spinning_on_low_mu(to_measurements):
+    rms, peak, spin = run_estimator(to_measurements, "straight_acceleration",
+                                    friction_scale=0.3)
+    assert spin > 0.5   # even the slowest wheel ran > 0.5 m/s faster than the car (slip > 5 %)
+    assert rms["vx"] < 0.35 and peak["vx"] < 0.6
