@@ -1,0 +1,162 @@
+"""Benchmark of the control core on a recorded fishhook (prints figures; not a timed test).
+
+1. Records a 65 km/h fishhook closed loop with the plant emulator (the controller in the loop),
+   keeping the measurement snapshots.
+2. Replays them through a fresh StabilityController with a perf_counter timer: full tick time
+   and its breakdown (estimation, LTR prediction + supervisor, linearisation + QP values, OSQP
+   update + solve), p50 / p99 / max.
+3. Solves every recorded QP again with DAQP (dense active-set, the family of the paper's CVXGEN
+   route; benchmark-only dependency) and prints the OSQP / DAQP time ratio.
+``--ltr-study`` also runs the closed loop with the soft LTR constraint at several weights.
+
+    PYTHONPATH=. python bench/bench_controller.py [--speed-kph 65] [--ltr-study]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import gc
+import time
+
+import numpy as np
+import scipy.sparse as sp
+
+from config.vehicle import load_vehicle
+from daemon.core.controller import StabilityController
+from daemon.core.measurements import WHEELS, Measurements
+from daemon.core.tuning import ControllerTuning, load_tuning
+from plant_emulator.manoeuvres import load_manoeuvre
+from plant_emulator.plant import Plant
+from plant_emulator.settings import load_plant_settings
+
+
+def to_measurements(time_s: float, s: dict[str, dict[str, float]]) -> Measurements:
+    def quad(msg: str, prefix: str) -> tuple[float, float, float, float]:
+        v = [s[msg][f"{prefix}{w}"] for w in WHEELS]
+        return (v[0], v[1], v[2], v[3])
+
+    return Measurements(
+        time=time_s, wheel_speeds=quad("WHEEL_SPEEDS", "WHEEL_SPEED_"),
+        motor_torques=quad("MOTOR_TORQUE_FB", "TORQUE_FB_"),
+        suspension_displacements=quad("SUSPENSION_DISP", "SUSP_DISP_"),
+        yaw_rate=s["IMU"]["YAW_RATE"], lateral_accel=s["IMU"]["LAT_ACCEL"],
+        longitudinal_accel=s["IMU"]["LONG_ACCEL"], roll_rate=s["IMU"]["ROLL_RATE"],
+        steering_wheel_angle=s["STEERING"]["STEER_WHEEL_ANGLE"],
+        steering_wheel_rate=s["STEERING"]["STEER_WHEEL_RATE"],
+        accel_pedal=s["DRIVER"]["ACCEL_PEDAL"], brake_pedal=s["DRIVER"]["BRAKE_PEDAL"],
+        enable_request=s["DRIVER"]["CTRL_ENABLE_REQ"] > 0.5)
+
+
+def closed_loop(tuning: ControllerTuning, speed_kph: float, dt: float = 0.01):
+    vehicle = load_vehicle()
+    plant = Plant(vehicle, load_plant_settings(), load_manoeuvre("fishhook", speed_kph), seed=1)
+    controller = StabilityController(vehicle, tuning)
+    recording, iterations = [], []
+    while not plant.finished():
+        plant.step(dt)
+        m = to_measurements(plant.time, plant.sensor_signals())
+        recording.append(m)
+        commands, status = controller.step(m)
+        iterations.append(status.solver_iterations)
+        plant.apply_motor_commands(commands.torques, commands.state)
+    return recording, plant.summary(), iterations
+
+
+def percentiles(values: list[float]) -> str:
+    a = np.asarray(values) * 1e3
+    p50, p99 = np.percentile(a, 50), np.percentile(a, 99)
+    return f"p50 {p50:7.3f}  p99 {p99:7.3f}  max {a.max():7.3f} ms"
+
+
+def replay(recording: list[Measurements], tuning: ControllerTuning):
+    controller = StabilityController(load_vehicle(), tuning, timer=time.perf_counter)
+    qps = []
+    load = controller.mpc.load
+
+    def capture(problem):
+        load(problem)
+        ax, q, lo, up = controller.mpc.loaded
+        qps.append((ax.copy(), q.copy(), lo.copy(), up.copy()))
+
+    controller.mpc.load = capture
+    ticks, stages, mpc_ticks = [], [], []
+    gc.collect()
+    gc.freeze()
+    for m in recording:
+        t0 = time.perf_counter()
+        _, status = controller.step(m)
+        ticks.append(time.perf_counter() - t0)
+        stages.append(status.timings)
+        if status.timings[3] > 0.0:
+            mpc_ticks.append(len(stages) - 1)
+    gc.unfreeze()
+    return controller, ticks, stages, mpc_ticks, qps
+
+
+def daqp_times(controller: StabilityController, qps, repeat: int = 3):
+    import daqp
+
+    mpc = controller.mpc
+    p_up = mpc.p_matrix.toarray()
+    h = p_up + p_up.T - np.diag(np.diag(p_up))
+    times, disagreements, failures = [], [], 0
+    osqp_x = []
+    for ax, q, lo, up in qps:
+        a = sp.csc_matrix((ax, mpc.a_matrix.indices, mpc.a_matrix.indptr),
+                          shape=mpc.a_matrix.shape).toarray()
+        sense = np.where(lo == up, 5, 0).astype(np.int32)
+        lo_f, up_f = np.maximum(lo, -1e30), np.minimum(up, 1e30)
+        best = np.inf
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            x, _, exitflag, _ = daqp.solve(h, q, a, up_f, lo_f, sense)
+            best = min(best, time.perf_counter() - t0)
+        times.append(best)
+        if exitflag < 1:
+            failures += 1
+        osqp_x.append(x)
+    # Agreement with OSQP on the first-step wheel forces (re-solved with OSQP, same settings).
+    for (ax, q, lo, up), x in zip(qps, osqp_x, strict=True):
+        mpc.solver.update(q=q, l=lo, u=up, Ax=ax)
+        z = mpc.solver.solve(raise_error=False).x
+        i = mpc.iu(0)
+        disagreements.append(float(np.max(np.abs(z[i:i + 4] - x[i:i + 4]))) * 1e3)
+    return times, disagreements, failures
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--speed-kph", type=float, default=65.0)
+    parser.add_argument("--ltr-study", action="store_true")
+    args = parser.parse_args()
+    tuning = load_tuning()
+    recording, summary, _ = closed_loop(tuning, args.speed_kph)
+    print(f"fishhook {args.speed_kph:.0f} km/h closed loop: {len(recording)} ticks at 100 Hz, "
+          f"peak |LTR| {summary['max_abs_ltr']:.3f}, two-wheel lift {summary['two_wheel_lift']}")
+    controller, ticks, stages, mpc_ticks, qps = replay(recording, tuning)
+    print(f"full tick            {percentiles(ticks)}")
+    for k, name in enumerate(("estimation", "prediction+supervisor", "linearisation+QP values",
+                              "OSQP update+solve")):
+        print(f"  {name:22s} {percentiles([s[k] for s in stages if s[3] > 0.0])}")
+    print(f"ticks with MPC: {len(mpc_ticks)} of {len(ticks)}")
+    osqp = [stages[i][3] for i in mpc_ticks]
+    times, disagreement, failures = daqp_times(controller, qps)
+    print(f"DAQP solve (dense)   {percentiles(times)}  failures {failures}")
+    print(f"time ratio OSQP/DAQP: p50 {np.percentile(osqp, 50) / np.percentile(times, 50):.2f}, "
+          f"p99 {np.percentile(osqp, 99) / np.percentile(times, 99):.2f}")
+    print(f"first-step force difference OSQP vs DAQP: p50 {np.percentile(disagreement, 50):.1f} "
+          f"N, max {max(disagreement):.1f} N")
+    if args.ltr_study:
+        print("soft LTR constraint (closed loop):")
+        for soft, weight in ((False, 0.0), (True, 10.0), (True, 100.0), (True, 1000.0)):
+            mpc = dataclasses.replace(tuning.mpc, ltr_soft_constraint=soft,
+                                      ltr_slack_weight=weight)
+            _, s, iterations = closed_loop(dataclasses.replace(tuning, mpc=mpc), args.speed_kph)
+            print(f"  soft={soft!s:5} weight {weight:7.1f}: peak |LTR| {s['max_abs_ltr']:.3f}, "
+                  f"max roll {s['max_abs_roll_deg']:.2f} deg, iterations p99 "
+                  f"{np.percentile(iterations, 99):.0f}")
+
+
+if __name__ == "__main__":
+    main()
