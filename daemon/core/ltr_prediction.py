@@ -2,7 +2,9 @@
 
 The driver's steering over the prediction is extrapolated with a quadratic polynomial fitted by
 least squares to the samples of the last ``steering_fit_window`` seconds, held constant beyond
-``steering_hold_after`` and clipped to the wheel's range; the wheel forces are the driver's
+``steering_hold_after`` or beyond the parabola's vertex (whichever comes first: the end of a
+steering ramp bends the fit, and a parabola continued past its vertex would invent a reversal
+the driver has not begun) and clipped to the wheel's range; the wheel forces are the driver's
 request split equally and held (what happens if the controller does not intervene). Each step
 recomputes the wheel loads from the predicted roll, roll rate and lateral acceleration
 (``VehicleModel.wheel_loads``). The LTR adds the geometric roll-centre and unsprung part that
@@ -90,10 +92,13 @@ def predict_ltr(model: VehicleModel, tuning: PredictionTuning, steering_ratio: f
     peak = abs(model.load_transfer_ratio(roll, rate, ay))
     ltr = 0.0
     h = tuning.step
+    hold = tuning.steering_hold_after
+    if c1 * c2 < 0.0:
+        hold = min(hold, -c1 / (2.0 * c2))   # vertex of the parabola ahead
     for k in range(1, tuning.n_predict + 1):
         if vx < _MIN_SPEED:
             break
-        tau = min((k - 1) * h, tuning.steering_hold_after)
+        tau = min((k - 1) * h, hold)
         angle = max(-limit, min(limit, c0 + c1 * tau + c2 * tau * tau))
         fz = model.wheel_loads(roll, rate, ay, ax)
         out = model.derivatives((vx, vy, r, roll, rate), forces, angle / steering_ratio, fz, mu)
