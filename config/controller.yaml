@@ -90,10 +90,11 @@ mpc:
   adhesion_margin: 0.95        # -, the friction ellipse bound is this share of the peak
   # Beyond the paper: soft constraint |LTR| <= LTR_max over the horizon (linearised eq. 15 plus
   # the geometric part), slack weighted quadratically. Measured on the 65 km/h fishhook with the
-  # plant (bench/bench_controller.py --ltr-study): peak true LTR 0.837 without it, 0.837 / 0.836
-  # / 0.829 with slack weights 10 / 100 / 1000, while OSQP's p99 iterations rise from 50 to
-  # 60 / 200 / 200 (max_iter, with fallbacks at 1000). Within a 0.3 s horizon the wheel forces
-  # barely move the roll (the supervisor's eq. 16-19 references do the work), so it is off.
+  # plant (bench/bench_controller.py --ltr-study): peak true LTR 0.786 without it, 0.786 / 0.785
+  # / 0.835 with slack weights 10 / 100 / 1000, while OSQP's p99 iterations rise from 50 to
+  # 60 / 200 / 200 (= max_iter: inaccurate solves and plan-shift fallbacks). Within a 0.3 s
+  # horizon the wheel forces barely move the roll (the supervisor's eq. 16-19 references do the
+  # work), so it is off.
   ltr_soft_constraint: false
   ltr_slack_weight: 100.0      # 1/LTR^2, used when the soft constraint is on
   plan_max_age: 5              # MPC steps a previous plan may be shifted on solver failure
