@@ -1,7 +1,17 @@
 # The controller daemon's real-time loop, input validity rules and safety limiter.
 loop:
   rate_hz: 100.0            # control tick rate; 100 Hz matches the 10 ms sensor frames
-  realtime_priority: 0      # SCHED_FIFO priority (1-99); 0 keeps the default scheduler
+  # fixed: absolute deadlines, the socket drained at each tick (sensor age up to one period).
+  # sensor_sync: tick as soon as sync_message arrives (lowest sensor-to-command latency); if it
+  # does not come within sync_timeout periods after the deadline, tick anyway.
+  schedule: fixed
+  sync_message: DRIVER      # the last vehicle frame of the plant's 10 ms burst
+  sync_timeout: 0.5         # periods
+  # SCHED_FIFO priority (1-99; 0 keeps the default scheduler). Needs root or LimitRTPRIO; where
+  # it is not permitted the daemon logs one line and runs on the default scheduler. Measured in
+  # user-mode Linux (one CPU shared with the plant and candump): 12 overruns in 613 ticks at
+  # priority 50 against 87 in 576 without.
+  realtime_priority: 40
   cpu_affinity: []          # CPUs to pin the loop to; empty = no pinning
   lock_memory: false        # mlockall(MCL_CURRENT | MCL_FUTURE) at start-up
   freeze_gc: true           # gc.freeze() after start-up, gc disabled in the loop, collected at idle

@@ -96,9 +96,8 @@ def _convert(hint: Any, value: Any, metadata: Any, source: str, key: str) -> Any
         (item_hint, _ellipsis) = typing.get_args(hint)
         if not isinstance(value, list):
             raise ConfigError(f"{source}: {key}: expected a list")
-        return tuple(
-            _convert(item_hint, item, metadata, source, f"{key}[{i}]") for i, item in enumerate(value)
-        )
+        return tuple(_convert(item_hint, item, metadata, source, f"{key}[{i}]")
+                     for i, item in enumerate(value))
     if origin is dict:
         if not isinstance(value, dict):
             raise ConfigError(f"{source}: {key}: expected a mapping")

@@ -6,6 +6,7 @@ import argparse
 import logging
 import signal
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from config.loader import ConfigError, exit_on_config_error
@@ -25,7 +26,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help="controller tuning (supervisor, MPC)")
     parser.add_argument("--vehicle", type=Path, default=CONFIG_DIR / "vehicle.yaml",
                         help="vehicle description")
-    parser.add_argument("--rate", type=float, help="override loop.rate_hz")
+    parser.add_argument("--rate", type=float, help="override loop.rate_hz (10-1000 Hz)")
+    parser.add_argument("--mode", choices=["active", "passive"],
+                        help="override the controller tuning's mode (passive = the driver's "
+                             "request split equally, the baseline)")
     parser.add_argument("--log-level", default="INFO",
                         choices=["DEBUG", "INFO", "WARNING", "ERROR"])
     return parser.parse_args(argv)
@@ -37,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")
     # Imports after argument parsing keep --help fast.
     from daemon.core.controller import StabilityController
-    from daemon.core.tuning import load_tuning
+    from daemon.core.tuning import OperatingMode, load_tuning
     from daemon.service import DaemonService
     from daemon.settings import load_daemon_settings
 
@@ -45,11 +49,14 @@ def main(argv: list[str] | None = None) -> int:
         settings = load_daemon_settings(args.config)
         vehicle = load_vehicle(args.vehicle)
         tuning = load_tuning(args.controller_config)
+        if args.rate is not None:
+            if not 10.0 <= args.rate <= 1000.0:
+                raise ConfigError(f"--rate: {args.rate} Hz is outside 10..1000 Hz")
+            settings = replace(settings, loop=replace(settings.loop, rate_hz=args.rate))
     except ConfigError as error:
         exit_on_config_error(error)
-    if args.rate is not None:
-        from dataclasses import replace
-        settings = replace(settings, loop=replace(settings.loop, rate_hz=args.rate))
+    if args.mode is not None:
+        tuning = replace(tuning, mode=OperatingMode(args.mode))
     service = DaemonService(settings, vehicle, StabilityController(vehicle, tuning),
                             channel=args.channel or settings.bus.channel,
                             interface=args.interface or settings.bus.interface)

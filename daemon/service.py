@@ -9,6 +9,7 @@ skipped, never caught up in a burst.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import time
@@ -26,7 +27,7 @@ from daemon.inputs import INPUT_MESSAGES, snapshot
 from daemon.outputs import StatusReport, diagnostics, status, torque_command
 from daemon.safety import SafetyLimiter
 from daemon.sdnotify import Notifier
-from daemon.settings import DaemonSettings, SafeCommand
+from daemon.settings import DaemonSettings, SafeCommand, Schedule
 from daemon.signal_store import SignalStore
 from dbc.canbus import open_bus, send_frame
 from dbc.contract import Contract, FrameChecker, FrameEncoder, Verdict
@@ -98,19 +99,19 @@ class DaemonService:
         self._next_diag = 0.0
         self._events = RateLimitedLog()
         self._error_frames_seen = 0
+        self._input_ids = tuple(self.contract.messages[m].frame_id
+                                for m in INPUT_MESSAGES.values())
+        self._sync_id = self.contract.messages[settings.loop.sync_message].frame_id
         self._last_overrun_time: float | None = None
 
     # -- bus ---------------------------------------------------------------------------------
-    def _receive_ids(self) -> tuple[int, ...]:
-        return tuple(self.contract.messages[m].frame_id for m in INPUT_MESSAGES.values())
-
     def _ensure_bus(self, now: float) -> bool:
         if self._bus is not None:
             return True
         if now < self._next_reconnect:
             return False
         try:
-            self._bus = open_bus(self.channel, self.interface, None)
+            self._bus = open_bus(self.channel, self.interface, self._input_ids)
         except (OSError, can.CanError) as exc:
             self._next_reconnect = now + self._backoff
             self._events.warning("bus-open", now, "cannot open %s: %s; retry in %.1f s",
@@ -127,35 +128,50 @@ class DaemonService:
     def _drop_bus(self, now: float, reason: object) -> None:
         log.warning("bus %s lost: %s; reconnecting", self.channel, reason)
         if self._bus is not None:
-            try:
+            with contextlib.suppress(OSError, can.CanError):
                 self._bus.shutdown()
-            except (OSError, can.CanError):
-                pass
         self._bus = None
         self._next_reconnect = now + self._backoff
         self.store.invalidate_all()
 
-    def _receive_until(self, deadline: float) -> None:
-        """Drain frames into the store until ``deadline`` (monotonic)."""
-        while True:
-            now = time.monotonic()
-            if self._bus is None:
-                if not self._ensure_bus(now):
-                    time.sleep(max(0.0, min(deadline, self._next_reconnect) - now))
-                    if time.monotonic() >= deadline:
-                        return
-                    continue
-            remaining = deadline - now
-            if remaining <= 0:
-                return
+    def _await_tick(self, deadline: float) -> float:
+        """Wait for the next tick and drain the socket into the store; return the time the
+        tick is due at. FIXED: sleep to ``deadline``. SENSOR_SYNC: tick when the sync frame
+        arrives, or ``sync_timeout`` periods after ``deadline`` if it does not."""
+        if self._bus is None and not self._ensure_bus(time.monotonic()):
+            time.sleep(max(0.0, min(deadline, self._next_reconnect) - time.monotonic()))
+            return max(deadline, time.monotonic())
+        if self.settings.loop.schedule is Schedule.SENSOR_SYNC:
+            timeout_at = deadline + self.settings.loop.sync_timeout * self.period
+            synced_at = self._receive(block_until=timeout_at, stop_at_id=self._sync_id)
+            self._receive(block_until=None)
+            return synced_at if synced_at is not None else timeout_at
+        remaining = deadline - time.monotonic()
+        if remaining > 0:
+            time.sleep(remaining)
+        self._receive(block_until=None)
+        return deadline
+
+    def _receive(self, block_until: float | None, stop_at_id: int | None = None
+                 ) -> float | None:
+        """Feed received frames into the store, stamped with their kernel receive time.
+        Blocks until ``block_until`` (None: only what is queued) or until the frame
+        ``stop_at_id`` arrives, whose receive time is returned."""
+        clock_offset = time.monotonic() - time.time()   # kernel stamps are wall-clock time
+        while self._bus is not None:
+            timeout = 0.0 if block_until is None else max(block_until - time.monotonic(), 0.0)
             try:
-                message = self._bus.recv(timeout=remaining)
+                message = self._bus.recv(timeout=timeout)
             except (OSError, can.CanError) as exc:
                 self._drop_bus(time.monotonic(), exc)
-                continue
+                return None
             if message is None:
-                return
-            self._handle(message, time.monotonic())
+                return None
+            received_at = message.timestamp + clock_offset
+            self._handle(message, received_at)
+            if message.arbitration_id == stop_at_id and not message.is_error_frame:
+                return received_at
+        return None
 
     def _handle(self, message: can.Message, now: float) -> None:
         if message.is_error_frame:
@@ -268,8 +284,7 @@ class DaemonService:
         self.notifier.send("STATUS=waiting for valid inputs")
         next_deadline = time.monotonic() + self.period
         while not self.stop_requested:
-            self._receive_until(next_deadline)
-            next_deadline = self._timed_tick(next_deadline)
+            next_deadline = self._timed_tick(self._await_tick(next_deadline))
         self._shutdown(next_deadline)
         return 0
 
@@ -307,7 +322,10 @@ class DaemonService:
             log.info("inputs valid: ready")
         self.notifier.watchdog(now)
         if now >= self._next_diag:
-            self._next_diag = now + self.settings.diag_period
+            # Absolute schedule: the next boundary, or one period on if we fell behind.
+            self._next_diag += self.settings.diag_period
+            if self._next_diag <= now:
+                self._next_diag = now + self.settings.diag_period
             core = self._last_status
             self._send("CTRL_DIAG", diagnostics(
                 self.stats.period_tick_time_max, self.stats.period_lateness_max,
@@ -322,8 +340,7 @@ class DaemonService:
         self.notifier.send("STOPPING=1", "STATUS=stopping")
         ramp_end = time.monotonic() + self.settings.safety.shutdown_ramp_time
         while time.monotonic() < ramp_end:
-            self._receive_until(deadline)
-            deadline = self._timed_tick(deadline, shutting_down=True)
+            deadline = self._timed_tick(self._await_tick(deadline), shutting_down=True)
         now = time.monotonic()
         final = self.limiter.limit(self._safe_command(snapshot(self.store, now)), self.period)
         self._send("MOTOR_TORQUE_CMD", torque_command(final, "SAFE_RAMP"), now)

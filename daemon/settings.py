@@ -10,18 +10,36 @@ from config.loader import bounds, load_file
 from config.vehicle import CONFIG_DIR
 
 
+class Schedule(enum.Enum):
+    FIXED = "fixed"               # tick on absolute deadlines, drain the socket at each tick
+    SENSOR_SYNC = "sensor_sync"   # tick when the sync frame arrives (deadline + timeout else)
+
+
 class SafeCommand(enum.Enum):
     DRIVER_SPLIT = "driver_split"   # the driver's request split equally (passive vehicle)
     ZERO_TORQUE = "zero_torque"
 
 
+SYNC_MESSAGES = ("WHEEL_SPEEDS", "MOTOR_TORQUE_FB", "SUSPENSION_DISP", "IMU", "STEERING",
+                 "DRIVER")
+
+
 @dataclass(frozen=True)
 class LoopSettings:
     rate_hz: float = field(metadata=bounds(10.0, 1000.0))
+    schedule: Schedule
+    sync_message: str
+    sync_timeout: float = field(metadata=bounds(0.0, 1.0))   # periods past the deadline
     realtime_priority: int = field(metadata=bounds(0, 99))   # SCHED_FIFO priority, 0 = off
     cpu_affinity: tuple[int, ...] = field(metadata=bounds(0, 1023))
     lock_memory: bool
     freeze_gc: bool
+
+
+    def validate(self) -> str | None:
+        if self.sync_message not in SYNC_MESSAGES:
+            return f"sync_message: expected one of {list(SYNC_MESSAGES)}"
+        return None
 
 
 @dataclass(frozen=True)

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import errno
+import socket
 import time
 
 import can
 
-# Kernel filters are cheap, Python-side filtering is not (python-can on socketcan).
-ERROR_FRAMES = {"can_id": 0, "can_mask": 0, "extended": False}
+RECEIVE_BUFFER_BYTES = 1 << 20
 
 
 def open_bus(channel: str, interface: str = "socketcan",
@@ -21,7 +21,13 @@ def open_bus(channel: str, interface: str = "socketcan",
                                  "can_filters": filters}
     if interface == "socketcan":
         kwargs["receive_own_messages"] = False
-    return can.Bus(**kwargs)
+    bus = can.Bus(**kwargs)
+    raw_socket = getattr(bus, "socket", None)
+    if isinstance(raw_socket, socket.socket):
+        # The default receive buffer holds a few hundred frames; a stalled reader loses
+        # frames beyond that. The kernel caps the request at net.core.rmem_max.
+        raw_socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
+    return bus
 
 
 def send_frame(bus: can.BusABC, frame_id: int, payload: bytes, retry_budget: float) -> bool:

@@ -191,7 +191,8 @@ class FrameChecker:
             values[signal.name] = value * signal.si_factor
         if out_of_range and verdict.usable:
             verdict = Verdict.OUT_OF_RANGE
-        return DecodedFrame(frame_id, spec.name, verdict, values, tuple(out_of_range), counter, lost)
+        return DecodedFrame(frame_id, spec.name, verdict, values, tuple(out_of_range), counter,
+                            lost)
 
     def _counter_verdict(self, frame_id: int, counter: int) -> tuple[Verdict, int]:
         last = self._last_counter.get(frame_id)

@@ -51,11 +51,11 @@ def test_vehicle_errors_name_file_and_key(tmp_path, edit, message):
 def test_enum_and_integer_errors(tmp_path):
     path = write_variant(tmp_path, "daemon.yaml",
                          lambda d: d["safety"].update(safe_command="coast"))
-    with pytest.raises(ConfigError, match="safety.safe_command: expected one of"):
+    with pytest.raises(ConfigError, match=r"safety\.safe_command: expected one of"):
         load_file(path, DaemonSettings)
     path = write_variant(tmp_path, "daemon.yaml",
                          lambda d: d["inputs"].update(error_threshold=2.5))
-    with pytest.raises(ConfigError, match="inputs.error_threshold: expected an integer"):
+    with pytest.raises(ConfigError, match=r"inputs\.error_threshold: expected an integer"):
         load_file(path, DaemonSettings)
 
 
