@@ -1,0 +1,80 @@
+"""``fwid-plant``: the vehicle emulator as a CAN node on a python-can bus."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import signal
+import sys
+from pathlib import Path
+
+from config.loader import ConfigError, exit_on_config_error
+from config.vehicle import CONFIG_DIR, load_vehicle
+
+COMMAND_ID = 0x100   # MOTOR_TORQUE_CMD: the only frame the plant's kernel filter lets through
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(
+        prog="fwid-plant",
+        description="Four-wheel-independent-drive SUV emulator: sends sensor and ground-truth "
+                    "frames, applies motor torque commands, drives a test manoeuvre.")
+    parser.add_argument("--channel", default="vcan0", help="CAN channel (default vcan0)")
+    parser.add_argument("--interface", default="socketcan", help="python-can interface")
+    parser.add_argument("--config", type=Path, default=CONFIG_DIR / "plant.yaml",
+                        help="plant settings (integration, sensors, mismatch)")
+    parser.add_argument("--vehicle", type=Path, default=CONFIG_DIR / "vehicle.yaml")
+    parser.add_argument("--manoeuvre", default="straight_line",
+                        help="manoeuvre name in config/manoeuvres or a YAML path")
+    parser.add_argument("--speed-kph", type=float, help="entry speed, km/h")
+    parser.add_argument("--direction", choices=["left", "right"], default="left")
+    parser.add_argument("--duration", type=float, help="stop after this many seconds")
+    parser.add_argument("--seed", type=int, default=0, help="sensor-noise seed")
+    parser.add_argument("--realtime-priority", type=int, default=0, metavar="N",
+                        help="SCHED_FIFO priority 1-99 for the plant loop (0: default scheduler)")
+    parser.add_argument("--log-level", default="INFO",
+                        choices=["DEBUG", "INFO", "WARNING", "ERROR"])
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    logging.basicConfig(stream=sys.stderr, level=args.log_level,
+                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    from dbc.canbus import open_bus
+    from plant_emulator.manoeuvres import load_manoeuvre
+    from plant_emulator.node import PlantNode
+    from plant_emulator.plant import Plant
+    from plant_emulator.settings import load_plant_settings
+
+    try:
+        vehicle = load_vehicle(args.vehicle)
+        settings = load_plant_settings(args.config)
+        manoeuvre = load_manoeuvre(args.manoeuvre, entry_speed_kph=args.speed_kph,
+                                   direction=args.direction)
+    except ConfigError as error:
+        exit_on_config_error(error)
+    try:
+        bus = open_bus(args.channel, args.interface, receive_ids=(COMMAND_ID,))
+    except OSError as exc:
+        print(f"fwid-plant: cannot open CAN channel {args.channel}: {exc}", file=sys.stderr)
+        return 69  # EX_UNAVAILABLE
+    if args.realtime_priority > 0:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.realtime_priority))
+        except OSError as exc:
+            logging.getLogger("fwid.plant").warning(
+                "SCHED_FIFO priority %d not permitted: %s", args.realtime_priority, exc.strerror)
+    node = PlantNode(Plant(vehicle, settings, manoeuvre, seed=args.seed), bus,
+                     duration=args.duration)
+    signal.signal(signal.SIGTERM, lambda *_: node.request_stop())
+    signal.signal(signal.SIGINT, lambda *_: node.request_stop())
+    try:
+        return node.run()
+    finally:
+        bus.shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,123 @@
+"""The HIL rig: start the plant, the daemon and a ``candump -L`` recorder as separate
+processes on one CAN channel, stop them with SIGTERM, and read the recording back.
+
+It only launches programs (it imports nothing of the daemon), so the HIL tests and the demo
+drive exactly what an integrator runs.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import can
+
+# The plant runs below the daemon (daemon.yaml: 40) and above everything else, as a HIL rig's
+# real-time model would.
+PLANT_PRIORITY = 30
+
+
+class RigError(RuntimeError):
+    """The rig cannot run here (no such interface, no can-utils)."""
+
+
+def require_interface(channel: str) -> None:
+    """Fail loudly, never skip, when the CAN interface is missing."""
+    if not Path(f"/sys/class/net/{channel}").exists():
+        raise RigError(
+            f"CAN interface {channel} does not exist: run through scripts/with-vcan (native vcan "
+            "or user-mode Linux; apt-get install user-mode-linux kmod can-utils)")
+    if shutil.which("candump") is None:
+        raise RigError("candump not found: apt-get install can-utils")
+
+
+@dataclass
+class Process:
+    name: str
+    popen: subprocess.Popen[bytes]
+    log_path: Path
+
+    def alive(self) -> bool:
+        return self.popen.poll() is None
+
+    def stop(self, timeout: float = 3.0) -> tuple[int, float]:
+        """SIGTERM; return (exit code, seconds it took). SIGKILL after ``timeout``."""
+        start = time.monotonic()
+        if self.alive():
+            self.popen.send_signal(signal.SIGTERM)
+        try:
+            code = self.popen.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.popen.kill()
+            code = self.popen.wait()
+        return code, time.monotonic() - start
+
+    def output(self) -> str:
+        return self.log_path.read_text(errors="replace") if self.log_path.exists() else ""
+
+
+@dataclass
+class Rig:
+    channel: str
+    workdir: Path
+    processes: list[Process] = field(default_factory=list)
+
+    def _start(self, name: str, argv: list[str]) -> Process:
+        log_path = self.workdir / f"{name}.log"
+        handle = log_path.open("wb")
+        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        popen = subprocess.Popen(argv, stdout=handle, stderr=subprocess.STDOUT,
+                                 stdin=subprocess.DEVNULL, env=env)
+        handle.close()
+        process = Process(name, popen, log_path)
+        self.processes.append(process)
+        return process
+
+    def candump(self, path: Path) -> Process:
+        """Record the channel in ``candump -L`` format (can-utils, an outside client)."""
+        handle = path.open("wb")
+        popen = subprocess.Popen(["candump", "-L", self.channel], stdout=handle,
+                                 stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL)
+        handle.close()
+        process = Process("candump", popen, path)
+        self.processes.append(process)
+        time.sleep(0.2)
+        return process
+
+    def plant(self, *args: str) -> Process:
+        return self._start("plant", [sys.executable, "-m", "plant_emulator.cli",
+                                     "--channel", self.channel, "--realtime-priority",
+                                     str(PLANT_PRIORITY), *args])
+
+    def daemon(self, *args: str) -> Process:
+        return self._start("daemon", [sys.executable, "-m", "daemon.cli",
+                                      "--channel", self.channel, *args])
+
+    def stop_all(self) -> None:
+        for process in reversed(self.processes):
+            if process.alive():
+                process.stop()
+
+
+def wait_for_line(process: Process, text: str, timeout: float) -> bool:
+    """Wait until ``text`` appears in the process's output (or it exits, or time runs out)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if text in process.output():
+            return True
+        if not process.alive():
+            return False
+        time.sleep(0.05)
+    return False
+
+
+def read_candump_log(path: Path) -> list[can.Message]:
+    """Frames of a ``candump -L`` recording, via python-can's reader."""
+    with can.CanutilsLogReader(str(path)) as reader:
+        return list(reader)
