@@ -1,0 +1,1 @@
+"""``fwid-diag``: candump-style, DBC-aware bus diagnostics."""

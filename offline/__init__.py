@@ -1,0 +1,1 @@
+"""``fwid-offline``: the plant and the control core in lockstep on a simulated clock."""
