@@ -44,6 +44,7 @@ def main(argv: list[str] | None = None) -> int:
     from daemon.core.tuning import OperatingMode, load_tuning
     from daemon.service import DaemonService
     from daemon.settings import load_daemon_settings
+    from daemon.tick import ControlTick
 
     try:
         settings = load_daemon_settings(args.config)
@@ -57,8 +58,8 @@ def main(argv: list[str] | None = None) -> int:
         exit_on_config_error(error)
     if args.mode is not None:
         tuning = replace(tuning, mode=OperatingMode(args.mode))
-    service = DaemonService(settings, vehicle, StabilityController(vehicle, tuning),
-                            channel=args.channel or settings.bus.channel,
+    control = ControlTick(settings, vehicle, StabilityController(vehicle, tuning))
+    service = DaemonService(control, channel=args.channel or settings.bus.channel,
                             interface=args.interface or settings.bus.interface)
     signal.signal(signal.SIGTERM, lambda *_: service.request_stop())
     signal.signal(signal.SIGINT, lambda *_: service.request_stop())

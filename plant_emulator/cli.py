@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import os
 import signal
@@ -31,6 +32,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--direction", choices=["left", "right"], default="left")
     parser.add_argument("--duration", type=float, help="stop after this many seconds")
     parser.add_argument("--seed", type=int, default=0, help="sensor-noise seed")
+    parser.add_argument("--summary", type=Path, metavar="JSON",
+                        help="write the run's ground-truth figures (max LTR, wheel lift, ...) "
+                             "to this file at exit")
     parser.add_argument("--realtime-priority", type=int, default=0, metavar="N",
                         help="SCHED_FIFO priority 1-99 for the plant loop (0: default scheduler)")
     parser.add_argument("--log-level", default="INFO",
@@ -43,6 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(stream=sys.stderr, level=args.log_level,
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")
     from dbc.canbus import open_bus
+    from plant_emulator.endpoint import PlantEndpoint
     from plant_emulator.manoeuvres import load_manoeuvre
     from plant_emulator.node import PlantNode
     from plant_emulator.plant import Plant
@@ -66,14 +71,16 @@ def main(argv: list[str] | None = None) -> int:
         except OSError as exc:
             logging.getLogger("fwid.plant").warning(
                 "SCHED_FIFO priority %d not permitted: %s", args.realtime_priority, exc.strerror)
-    node = PlantNode(Plant(vehicle, settings, manoeuvre, seed=args.seed), bus,
-                     duration=args.duration)
+    plant = Plant(vehicle, settings, manoeuvre, seed=args.seed)
+    node = PlantNode(PlantEndpoint(plant), bus, duration=args.duration)
     signal.signal(signal.SIGTERM, lambda *_: node.request_stop())
     signal.signal(signal.SIGINT, lambda *_: node.request_stop())
     try:
         return node.run()
     finally:
         bus.shutdown()
+        if args.summary is not None:
+            args.summary.write_text(json.dumps(plant.summary(), indent=1))
 
 
 if __name__ == "__main__":

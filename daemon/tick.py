@@ -1,0 +1,193 @@
+"""Everything one control tick does, without sockets or clocks (time is an argument).
+
+Received frames go through the contract check into the signal store; each tick builds the
+measurement snapshot, runs the control core, updates the degradation state machine, applies the
+safety limiter and returns the frames to send (MOTOR_TORQUE_CMD, CTRL_STATUS, and CTRL_DIAG
+when due). The real-time shell (:mod:`daemon.service`) and the offline lockstep runner both
+drive this class, so both run the same code.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass, field
+
+from config.vehicle import VehicleConfig
+from daemon.core.controller import Commands, StabilityController, Status, passive_torques
+from daemon.core.measurements import Measurements, Quad
+from daemon.health import HealthMonitor, SystemState, Transition
+from daemon.inputs import INPUT_MESSAGES, snapshot
+from daemon.logs import RateLimitedLog, log
+from daemon.outputs import StatusReport, diagnostics, status, torque_command
+from daemon.safety import SafetyLimiter
+from daemon.settings import DaemonSettings, SafeCommand
+from daemon.signal_store import SignalStore
+from dbc.contract import Contract, FrameChecker, FrameEncoder, Verdict
+from dbc.error_frames import error_classes
+
+GROUP_FAULTS = {
+    "wheel_speeds": "FAULT_WHEEL_SPEED", "imu": "FAULT_IMU", "steering": "FAULT_STEERING",
+    "driver": "FAULT_DRIVER", "suspension": "FAULT_SUSPENSION", "motor_torques": "FAULT_TORQUE_FB",
+}
+E2E_VERDICTS = {Verdict.BAD_CRC, Verdict.BAD_DLC, Verdict.COUNTER_REPEATED,
+                Verdict.COUNTER_SKIPPED}
+OVERRUN_FAULT_HOLD = 1.0   # s the overrun fault bit stays set after an overrun
+
+Frame = tuple[int, bytes]
+
+
+@dataclass
+class LoopStatistics:
+    """Timing figures the I/O shell records and the diagnostics frame reports."""
+
+    ticks: int = 0
+    overruns: int = 0
+    skipped_ticks: int = 0
+    send_failures: int = 0
+    reconnects: int = 0
+    last_overrun_time: float | None = None
+    error_frames: Counter[str] = field(default_factory=Counter)
+    period_tick_time_max: float = 0.0
+    period_lateness_max: float = 0.0
+
+
+class ControlTick:
+    def __init__(self, settings: DaemonSettings, vehicle: VehicleConfig,
+                 controller: StabilityController, contract: Contract | None = None) -> None:
+        self.settings = settings
+        self.vehicle = vehicle
+        self.controller = controller
+        self.contract = contract or Contract()
+        self.encoder = FrameEncoder(self.contract)
+        self.checker = FrameChecker(self.contract)
+        self.store = SignalStore(self.contract, tuple(INPUT_MESSAGES.values()),
+                                 settings.inputs.timeout_cycles, settings.inputs.error_threshold)
+        self.health = HealthMonitor(settings.inputs.recovery_hold)
+        self.limiter = SafetyLimiter(settings.safety.max_torque, settings.safety.max_torque_rate)
+        self.stats = LoopStatistics()
+        self.period = 1.0 / settings.loop.rate_hz
+        self.input_ids = tuple(self.contract.messages[m].frame_id for m in INPUT_MESSAGES.values())
+        self.last_status: Status | None = None
+        self.last_commanded: Quad = (0.0, 0.0, 0.0, 0.0)
+        self.events = RateLimitedLog()
+        self._next_diag = 0.0
+        self._error_frames_reported = 0
+
+    # -- input ---------------------------------------------------------------------------------
+    def receive(self, frame_id: int, data: bytes, now: float) -> None:
+        """A classic data frame from the bus, received at ``now``."""
+        frame = self.checker.check(frame_id, data)
+        if frame.verdict.is_error and frame.name in self.store.states:
+            self.events.warning(f"verdict-{frame.name}-{frame.verdict.value}", now,
+                                "%s frame: %s", frame.name, frame.verdict.value)
+        self.store.feed(frame, now)
+
+    def receive_error_frame(self, arbitration_id: int, now: float) -> None:
+        for name in error_classes(arbitration_id):
+            self.stats.error_frames[name] += 1
+            self.events.warning(f"errframe-{name}", now, "CAN error frame: %s", name)
+
+    def bus_lost(self) -> None:
+        """The interface went away: every input is stale, counters start afresh."""
+        self.store.invalidate_all()
+        self.checker.reset()
+
+    # -- one tick ------------------------------------------------------------------------------
+    def tick(self, now: float, bus_up: bool = True, shutting_down: bool = False
+             ) -> tuple[list[Frame], Transition | None]:
+        measurements = snapshot(self.store, now)
+        commands, core_status = self._run_core(measurements)
+        core_fault = commands is None or (core_status is not None and core_status.core_fault)
+        transition = self.health.update(now, measurements.validity, core_fault, bus_up)
+        if transition is not None:
+            log.info("state %s -> %s (%s)", transition.old.name, transition.new.name,
+                     transition.reason)
+        if core_status is not None:
+            self.last_status = core_status
+        torques, cmd_state = self._command(measurements, commands, shutting_down)
+        frames = [
+            self.encoder.encode("MOTOR_TORQUE_CMD", torque_command(torques, cmd_state)),
+            self.encoder.encode("CTRL_STATUS", status(self._report(now, measurements,
+                                                                   core_fault, bus_up))),
+        ]
+        if now >= self._next_diag:
+            frames.append(self.encoder.encode("CTRL_DIAG", self._diagnostics()))
+            # Absolute schedule: the next boundary, or one period on if we fell behind.
+            self._next_diag += self.settings.diag_period
+            if self._next_diag <= now:
+                self._next_diag = now + self.settings.diag_period
+        return frames, transition
+
+    def safe_command(self, measurements: Measurements) -> Quad:
+        if self.settings.safety.safe_command is SafeCommand.DRIVER_SPLIT and \
+                measurements.validity.driver:
+            return passive_torques(measurements, self.vehicle)
+        return (0.0, 0.0, 0.0, 0.0)
+
+    def _run_core(self, measurements: Measurements) -> tuple[Commands | None, Status | None]:
+        try:
+            commands, core_status = self.controller.step(measurements)
+        except Exception:  # the core must never take the loop down
+            log.exception("controller core raised; FAILSAFE")
+            return None, None
+        if not all(math.isfinite(t) for t in commands.torques):
+            return None, core_status
+        return commands, core_status
+
+    def _command(self, measurements: Measurements, commands: Commands | None,
+                 shutting_down: bool) -> tuple[Quad, str]:
+        state = self.health.state
+        if shutting_down or state is SystemState.FAILSAFE:
+            requested, cmd_state = self.safe_command(measurements), "SAFE_RAMP"
+        elif state is SystemState.INIT or commands is None:
+            requested, cmd_state = self.safe_command(measurements), "PASSIVE"
+        else:
+            requested, cmd_state = commands.torques, commands.state
+        torques = self.limiter.limit(requested, self.period)
+        if cmd_state == "SAFE_RAMP" and not any(torques):
+            cmd_state = "ZERO_TORQUE"
+        self.last_commanded = torques
+        return torques, cmd_state
+
+    def _report(self, now: float, measurements: Measurements, core_fault: bool, bus_up: bool
+                ) -> StatusReport:
+        faults = {fault for group, fault in GROUP_FAULTS.items()
+                  if not getattr(measurements.validity, group)}
+        core = self.last_status
+        if core is not None and core.solver_fallback:
+            faults.add("FAULT_SOLVER")
+        if core_fault:
+            faults.add("FAULT_CORE")
+        error_frames = sum(self.stats.error_frames.values())
+        if not bus_up or error_frames > self._error_frames_reported:
+            faults.add("FAULT_BUS")
+        self._error_frames_reported = error_frames
+        recent = self.store.recent_errors()
+        if recent & E2E_VERDICTS:
+            faults.add("FAULT_E2E")
+        if Verdict.OUT_OF_RANGE in recent:
+            faults.add("FAULT_RANGE")
+        last_overrun = self.stats.last_overrun_time
+        if last_overrun is not None and now - last_overrun < OVERRUN_FAULT_HOLD:
+            faults.add("FAULT_OVERRUN")
+        return StatusReport(
+            mode=int(core.mode) if core is not None else 0,
+            state=self.health.state,
+            ltr_predicted=core.ltr_predicted if core is not None else 0.0,
+            yaw_rate_ref=core.yaw_rate_ref if core is not None else 0.0,
+            speed_ref=core.speed_ref if core is not None else 0.0,
+            faults=frozenset(faults),
+            overrun_count=self.stats.overruns,
+        )
+
+    def _diagnostics(self) -> dict[str, float]:
+        core = self.last_status
+        signals = diagnostics(
+            self.stats.period_tick_time_max, self.stats.period_lateness_max,
+            core.solver_iterations if core is not None else 0,
+            int(core.solver_status) if core is not None else 5,
+            self.stats.overruns)
+        self.stats.period_tick_time_max = 0.0
+        self.stats.period_lateness_max = 0.0
+        return signals

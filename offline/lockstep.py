@@ -1,0 +1,119 @@
+"""The plant and the control core in one process on a simulated clock.
+
+Frames still pass through the DBC contract in both directions (the plant's
+:class:`~plant_emulator.endpoint.PlantEndpoint` and the daemon's
+:class:`~daemon.tick.ControlTick`, the same code the real-time processes run), so quantisation,
+counters and validity are real. The run's bus traffic is kept as python-can messages stamped
+with simulated time: the same shape as a ``candump -L`` recording of a real-time run, so one
+analysis serves both.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import can
+
+from config.vehicle import CONFIG_DIR, VehicleConfig, load_vehicle
+from daemon.core.controller import StabilityController
+from daemon.core.tuning import ControllerTuning, OperatingMode, load_tuning
+from daemon.settings import DaemonSettings, load_daemon_settings
+from daemon.tick import ControlTick
+from plant_emulator.endpoint import PlantEndpoint
+from plant_emulator.manoeuvres import load_manoeuvre
+from plant_emulator.plant import Plant
+from plant_emulator.settings import Mismatch, PlantSettings, load_plant_settings
+
+MAX_RUN_TIME = 120.0   # s of simulated time: a manoeuvre that never finishes is cut here
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    manoeuvre: str
+    mode: str = "active"                 # "active" (controller) or "passive" (baseline)
+    entry_speed_kph: float | None = None
+    direction: str = "left"
+    seed: int = 0
+    mismatch: Mismatch = field(default_factory=Mismatch)
+    tick_delay: float = 0.001            # s from the sensor frames to the control tick
+
+    @property
+    def label(self) -> str:
+        speed = f"{self.entry_speed_kph:g}kph" if self.entry_speed_kph is not None else ""
+        return "_".join(p for p in (self.manoeuvre, speed, self.direction, self.mode) if p)
+
+
+@dataclass
+class RunResult:
+    spec: RunSpec
+    frames: list[can.Message]
+    plant_summary: dict[str, float | bool | int | str]
+    sim_time: float
+    wall_time: float
+
+    @property
+    def real_time_factor(self) -> float:
+        return self.sim_time / self.wall_time if self.wall_time > 0 else float("inf")
+
+
+@dataclass(frozen=True)
+class Configs:
+    vehicle: VehicleConfig
+    plant: PlantSettings
+    daemon: DaemonSettings
+    tuning: ControllerTuning
+
+    @classmethod
+    def load(cls, directory: Path = CONFIG_DIR) -> Configs:
+        return cls(load_vehicle(directory / "vehicle.yaml"),
+                   load_plant_settings(directory / "plant.yaml"),
+                   load_daemon_settings(directory / "daemon.yaml"),
+                   load_tuning(directory / "controller.yaml"))
+
+
+def _message(timestamp: float, frame_id: int, data: bytes) -> can.Message:
+    return can.Message(timestamp=timestamp, arbitration_id=frame_id, data=data,
+                       is_extended_id=False, channel="lockstep")
+
+
+def run_lockstep(spec: RunSpec, configs: Configs,
+                 progress: Callable[[float], None] | None = None) -> RunResult:
+    """Run one manoeuvre to its end; ``progress`` is called with the simulated time."""
+    tuning = replace(configs.tuning, mode=OperatingMode(spec.mode))
+    manoeuvre = load_manoeuvre(spec.manoeuvre, entry_speed_kph=spec.entry_speed_kph,
+                               direction=spec.direction)
+    plant_settings = replace(configs.plant, mismatch=spec.mismatch)
+    plant = Plant(configs.vehicle, plant_settings, manoeuvre, seed=spec.seed)
+    endpoint = PlantEndpoint(plant)
+    control = ControlTick(configs.daemon, configs.vehicle,
+                          StabilityController(configs.vehicle, tuning))
+    step = plant_settings.integration_step
+    period = control.period
+    input_ids = set(control.input_ids)
+    frames: list[can.Message] = []
+    next_tick = spec.tick_delay
+    started = time.perf_counter()
+    while not plant.finished() and plant.time < MAX_RUN_TIME:
+        target = min(endpoint.next_due(), next_tick)
+        steps = round((target - plant.time) / step)
+        if steps > 0:
+            plant.step(steps * step)
+        now = plant.time
+        for frame_id, data in endpoint.frames_due():
+            frames.append(_message(now, frame_id, data))
+            if frame_id in input_ids:
+                control.receive(frame_id, data, now)
+        if now >= next_tick - step / 2:
+            out, _ = control.tick(now)
+            for frame_id, data in out:
+                frames.append(_message(now, frame_id, data))
+                endpoint.receive(frame_id, data)
+            next_tick += period
+            control.stats.ticks += 1
+            if progress is not None and control.stats.ticks % 100 == 0:
+                progress(now)
+    wall = time.perf_counter() - started
+    return RunResult(spec, frames, plant.summary(), plant.time, wall)

@@ -1,0 +1,148 @@
+"""A run's figures and its verdict by the test's own rule, from its bus traffic.
+
+The same function reads a lockstep run and a real-time recording, so the two can be compared
+figure by figure. The plant's own summary (full-resolution ground truth) supplies what the bus
+carries only quantised or not at all: wheel-lift durations, cones, path deviation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from config.vehicle import VehicleConfig
+from offline.trace import BusTrace
+
+RUN_PHASE = 2                    # MANOEUVRE_PHASE value of the manoeuvre proper
+MODE_NAMES = ("PASSIVE", "NORMAL", "LATERAL_STABILITY", "ROLLOVER_PREVENTION")
+STABLE_SIDESLIP_DEG = 10.0       # lane changes: |beta| beyond this counts as unstable (chosen)
+FMVSS126_RATIOS = ((1.0, 0.35), (1.75, 0.20))   # s after end of steer, max yaw-rate ratio
+FMVSS126_DISPLACEMENT = (1.07, 1.83)             # s after start of steer, min lateral disp. m
+
+
+@dataclass(frozen=True)
+class RunMetrics:
+    max_true_ltr: float
+    max_predicted_ltr: float
+    two_wheel_lift_time: float       # s
+    max_sideslip_deg: float
+    max_rear_slip_deg: float
+    yaw_rate_rms_error_dps: float    # measured vs reference, over the manoeuvre
+    entry_speed_kph: float
+    speed_loss_kph: float
+    cones_struck: int
+    max_path_deviation: float        # m
+    peak_torque: float               # N m, any wheel
+    rms_torque: float                # N m, all wheels
+    mode_time: dict[str, float]      # s in each supervisor mode during the manoeuvre
+    failsafe_time: float             # s in SYSTEM_STATE FAILSAFE during the manoeuvre
+    verdict: str                     # "pass", "fail" or "n/a"
+    rule: str                        # what the verdict checked
+
+    def as_dict(self) -> dict[str, object]:
+        return asdict(self)
+
+
+def _window(trace: BusTrace) -> tuple[float, float]:
+    t = trace.time("RIG_TRUTH_EVENTS")
+    phase = trace.signal("RIG_TRUTH_EVENTS", "MANOEUVRE_PHASE")
+    running = t[phase == RUN_PHASE]
+    if len(running) == 0:
+        return float(t[0]), float(t[-1])
+    return float(running[0]), float(running[-1])
+
+
+def _in(times: np.ndarray, window: tuple[float, float]) -> np.ndarray:
+    return (times >= window[0]) & (times <= window[1])
+
+
+def compute_metrics(trace: BusTrace, summary: dict, vehicle: VehicleConfig, kind: str
+                    ) -> RunMetrics:
+    window = _window(trace)
+    motion_t = trace.time("RIG_TRUTH_MOTION")
+    vx = trace.signal("RIG_TRUTH_MOTION", "TRUE_VX")
+    vy = trace.signal("RIG_TRUTH_MOTION", "TRUE_VY")
+    yaw_rate = trace.at("IMU", "YAW_RATE", motion_t)
+    rear_slip = np.degrees(np.arctan2(vy - vehicle.body.cg_to_rear_axle * yaw_rate,
+                                      np.maximum(np.abs(vx), 1.0)))
+    status_t = trace.time("CTRL_STATUS")
+    in_run = _in(status_t, window)
+    tracking = trace.at("IMU", "YAW_RATE", status_t) - trace.signal("CTRL_STATUS", "YAW_RATE_REF")
+    status_period = float(np.median(np.diff(status_t))) if len(status_t) > 1 else 0.0
+    modes = trace.signal("CTRL_STATUS", "CTRL_MODE")[in_run]
+    states = trace.signal("CTRL_STATUS", "SYSTEM_STATE")[in_run]
+    cmd_t = trace.time("MOTOR_TORQUE_CMD")
+    torques = np.stack([trace.signal("MOTOR_TORQUE_CMD", f"TORQUE_CMD_{w}")
+                        for w in ("FL", "FR", "RL", "RR")])[:, _in(cmd_t, window)]
+    vx_start, vx_end = np.interp(window, motion_t, vx)
+    verdict, rule = judge(kind, trace, summary, window)
+    return RunMetrics(
+        max_true_ltr=float(summary["max_abs_ltr"]),
+        max_predicted_ltr=float(np.max(np.abs(trace.signal("CTRL_STATUS", "LTR_PREDICTED")
+                                                [in_run]), initial=0.0)),
+        two_wheel_lift_time=float(summary["two_wheel_lift_time"]),
+        max_sideslip_deg=float(summary["max_abs_sideslip_deg"]),
+        max_rear_slip_deg=float(np.max(np.abs(rear_slip[_in(motion_t, window)]), initial=0.0)),
+        yaw_rate_rms_error_dps=math.degrees(float(np.sqrt(np.mean(tracking[in_run] ** 2))))
+        if in_run.any() else 0.0,
+        entry_speed_kph=float(vx_start) * 3.6,
+        speed_loss_kph=float(vx_start - vx_end) * 3.6,
+        cones_struck=int(summary["cones_struck"]),
+        max_path_deviation=float(summary["max_path_deviation"]),
+        peak_torque=float(np.max(np.abs(torques), initial=0.0)),
+        rms_torque=float(np.sqrt(np.mean(torques ** 2))) if torques.size else 0.0,
+        mode_time={name: float(np.count_nonzero(modes == i)) * status_period
+                   for i, name in enumerate(MODE_NAMES)},
+        failsafe_time=float(np.count_nonzero(states == 3)) * status_period,
+        verdict=verdict,
+        rule=rule,
+    )
+
+
+def judge(kind: str, trace: BusTrace, summary: dict, window: tuple[float, float]
+          ) -> tuple[str, str]:
+    """Pass/fail by the test's own rule."""
+    if kind == "fishhook":
+        return ("fail" if summary["two_wheel_lift"] else "pass"), "no two-wheel lift"
+    if kind == "lane_change":
+        stable = (summary["max_abs_sideslip_deg"] <= STABLE_SIDESLIP_DEG
+                  and not summary["two_wheel_lift"] and not summary["aborted"])
+        ok = stable and summary["cones_struck"] == 0
+        return ("pass" if ok else "fail"), \
+            f"no cone struck, |sideslip| <= {STABLE_SIDESLIP_DEG:g} deg, no two-wheel lift"
+    if kind == "sine_with_dwell":
+        return _fmvss126(trace, window)
+    return "n/a", "no pass/fail rule"
+
+
+def _fmvss126(trace: BusTrace, window: tuple[float, float]) -> tuple[str, str]:
+    """FMVSS 126: yaw rate 1.0 s / 1.75 s after the end of steer at most 35 % / 20 % of its
+    peak after the steering reversal; lateral displacement >= 1.83 m 1.07 s after steer start."""
+    rule = "FMVSS 126 yaw-rate ratios <= 35 %/20 % at 1.0/1.75 s, displacement >= 1.83 m"
+    t = trace.time("STEERING")
+    angle = trace.signal("STEERING", "STEER_WHEEL_ANGLE")
+    steering = np.flatnonzero(_in(t, window) & (np.abs(angle) > math.radians(2.0)))
+    if len(steering) == 0:
+        return "fail", rule
+    start, end = t[steering[0]], t[steering[-1]]
+    imu_t = trace.time("IMU")
+    yaw = trace.signal("IMU", "YAW_RATE")
+    second_lobe = np.sign(angle[steering[-1]])   # the dwell lobe's sign
+    lobe = _in(imu_t, (start, end + 1.0))
+    peak = float(np.max(second_lobe * yaw[lobe], initial=0.0))
+    if peak <= 0.0:
+        return "fail", rule
+    ratios_ok = all(second_lobe * np.interp(end + dt, imu_t, yaw) / peak <= limit
+                    for dt, limit in FMVSS126_RATIOS)
+    motion_t = trace.time("RIG_TRUTH_MOTION")
+    vx = trace.signal("RIG_TRUTH_MOTION", "TRUE_VX")
+    vy = trace.signal("RIG_TRUTH_MOTION", "TRUE_VY")
+    heading = np.concatenate(([0.0], np.cumsum(np.diff(imu_t) * yaw[1:])))
+    psi = np.interp(motion_t, imu_t, heading)
+    lateral_speed = vx * np.sin(psi) + vy * np.cos(psi)
+    y = np.concatenate(([0.0], np.cumsum(np.diff(motion_t) * lateral_speed[1:])))
+    at_start, at_check = np.interp([start, start + FMVSS126_DISPLACEMENT[0]], motion_t, y)
+    displacement_ok = abs(at_check - at_start) >= FMVSS126_DISPLACEMENT[1]
+    return ("pass" if ratios_ok and displacement_ok else "fail"), rule

@@ -1,0 +1,50 @@
+"""Decode a run's bus traffic (a recording or a lockstep run) into signal time series."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+
+import can
+import numpy as np
+
+from dbc.contract import Contract, FrameChecker
+
+
+class BusTrace:
+    """Every usable frame's signals in SI units, as arrays per message."""
+
+    def __init__(self, frames: list[can.Message], contract: Contract | None = None) -> None:
+        checker = FrameChecker(contract or Contract())
+        times: defaultdict[str, list[float]] = defaultdict(list)
+        values: defaultdict[str, defaultdict[str, list[float]]] = defaultdict(
+            lambda: defaultdict(list))
+        self.rejected = 0
+        for frame in frames:
+            if frame.is_error_frame:
+                continue
+            decoded = checker.check(frame.arbitration_id, bytes(frame.data))
+            if decoded.name is None or not decoded.verdict.usable:
+                self.rejected += 1
+                continue
+            times[decoded.name].append(frame.timestamp)
+            for name, value in decoded.signals.items():
+                values[decoded.name][name].append(value)
+        self._times = {m: np.asarray(t) for m, t in times.items()}
+        self._values = {m: {s: np.asarray(v) for s, v in sig.items()}
+                        for m, sig in values.items()}
+        start = min((t[0] for t in self._times.values() if len(t)), default=0.0)
+        self.start = float(start)
+
+    def has(self, message: str) -> bool:
+        return message in self._times
+
+    def time(self, message: str) -> np.ndarray:
+        """Seconds since the first frame of the trace."""
+        return self._times[message] - self.start
+
+    def signal(self, message: str, name: str) -> np.ndarray:
+        return self._values[message][name]
+
+    def at(self, message: str, name: str, times: np.ndarray) -> np.ndarray:
+        """``name`` interpolated onto ``times`` (trace seconds)."""
+        return np.interp(times, self.time(message), self.signal(message, name))
