@@ -21,6 +21,7 @@ import can
 # The plant runs below the daemon (daemon.yaml: 40) and above everything else, as a HIL rig's
 # real-time model would.
 PLANT_PRIORITY = 30
+CANDUMP_BUFFER = 4 << 20   # bytes of socket receive buffer: no frame lost while starved
 
 
 class RigError(RuntimeError):
@@ -82,7 +83,8 @@ class Rig:
     def candump(self, path: Path) -> Process:
         """Record the channel in ``candump -L`` format (can-utils, an outside client)."""
         handle = path.open("wb")
-        popen = subprocess.Popen(["candump", "-L", self.channel], stdout=handle,
+        popen = subprocess.Popen(["candump", "-L", "-r", str(CANDUMP_BUFFER), self.channel],
+                                 stdout=handle,
                                  stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL)
         handle.close()
         process = Process("candump", popen, path)
