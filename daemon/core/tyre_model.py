@@ -9,12 +9,15 @@ In the vehicle model the longitudinal force is the input (the in-wheel motor imp
 so the longitudinal slip the tyre takes is found by inverting the pure-slip longitudinal curve
 (``slip_from_force``); the combined-slip weighting G_y,kappa (Pacejka eq. 4.E62-4.E67) then
 reduces the lateral force. The G_x,alpha reduction of Fx is not needed: Fx is given.
-Every function returns the partial derivatives the linearisation (eq. 23) needs, analytically.
+On request (``derivative=True`` / ``partials=True``) the functions also return the partial
+derivatives the linearisation (eq. 23) needs, analytically; the force values are the same either
+way (the nonlinear rollout of eq. 15 asks for values only).
 """
 
 from __future__ import annotations
 
 import math
+from typing import Literal, overload
 
 from config.vehicle import TyreCoefficients
 
@@ -41,8 +44,17 @@ class MagicFormulaTyre:
         dfz = (fz - self.fz0) / self.fz0
         return abs((c.pdy1 + c.pdy2 * dfz) * mu * fz)
 
-    def slip_from_force(self, fx: float, fz: float, mu: float) -> tuple[float, float]:
-        """Longitudinal slip kappa giving ``fx`` on the pure-slip curve, and d kappa / d fx.
+    @overload
+    def slip_from_force(self, fx: float, fz: float, mu: float,
+                        derivative: Literal[False] = False) -> float: ...
+    @overload
+    def slip_from_force(self, fx: float, fz: float, mu: float,
+                        derivative: Literal[True]) -> tuple[float, float]: ...
+
+    def slip_from_force(self, fx: float, fz: float, mu: float,
+                        derivative: bool = False) -> float | tuple[float, float]:
+        """Longitudinal slip kappa giving ``fx`` on the pure-slip curve; with ``derivative``
+        (kappa, d kappa / d fx).
 
         Beyond the peak the slip is held at the peak slip (derivative 0).
         """
@@ -68,6 +80,8 @@ class MagicFormulaTyre:
             dwdz = (1.0 - ex) + ex / (1.0 + z * z)
             z -= ((1.0 - ex) * z + ex * math.atan(z) - target) / dwdz
         kappa = z / bx - shx
+        if not derivative:
+            return kappa
         if saturated:
             return kappa, 0.0
         dwdz = (1.0 - ex) + ex / (1.0 + z * z)
@@ -75,10 +89,17 @@ class MagicFormulaTyre:
         dfx_dkappa = dx * math.cos(cx * math.atan(w)) * cx / (1.0 + w * w) * dwdz * bx
         return kappa, 1.0 / dfx_dkappa
 
-    def lateral_force(
-        self, alpha: float, kappa: float, fz: float, mu: float
-    ) -> tuple[float, float, float, float]:
-        """Combined-slip lateral force (eq. 7) and its partials d/d alpha, d/d kappa, d/d mu."""
+    @overload
+    def lateral_force(self, alpha: float, kappa: float, fz: float, mu: float,
+                      partials: Literal[False] = False) -> float: ...
+    @overload
+    def lateral_force(self, alpha: float, kappa: float, fz: float, mu: float,
+                      partials: Literal[True]) -> tuple[float, float, float, float]: ...
+
+    def lateral_force(self, alpha: float, kappa: float, fz: float, mu: float,
+                      partials: bool = False) -> float | tuple[float, float, float, float]:
+        """Combined-slip lateral force (eq. 7); with ``partials`` also d/d alpha, d/d kappa,
+        d/d mu: (fy, dfy_dalpha, dfy_dkappa, dfy_dmu)."""
         c = self.c
         fz = max(fz, _MIN_LOAD)
         dfz = (fz - self.fz0) / self.fz0
@@ -93,52 +114,59 @@ class MagicFormulaTyre:
         by = kya / (cy * dy)
         bxa = by * alpha_y
         w = bxa - ey * (bxa - math.atan(bxa))
-        dw_dbxa = (1.0 - ey) + ey / (1.0 + bxa * bxa)
         a = cy * math.atan(w)
         sin_a = math.sin(a)
-        da = math.cos(a) * cy / (1.0 + w * w) * dw_dbxa   # d a / d(By*alpha_y)
         svy = fz * (c.pvy1 + c.pvy2 * dfz) * mu
         fy0 = dy * sin_a + svy
-        dfy0_dalpha = dy * da * by
-        # By ~ 1/mu while Dy, SVy ~ mu.
-        dfy0_dmu = (dy * sin_a + svy) / mu - dy * da * bxa / mu
         # Combined slip weighting (Pacejka 4.E62-4.E67), Eyk = REY1 + REY2 dfz.
         eyk = c.rey1 + c.rey2 * dfz
         shyk = c.rhy1
         cyk = c.rcy1
         t = math.atan(c.rby2 * (alpha - c.rby3))
         byk = c.rby1 * math.cos(t)
-        dbyk_dalpha = -c.rby1 * math.sin(t) * c.rby2 / (1.0 + (c.rby2 * (alpha - c.rby3)) ** 2)
         g0_arg = byk * shyk
         w0 = g0_arg - eyk * (g0_arg - math.atan(g0_arg))
-        g0 = math.cos(cyk * math.atan(w0))
-        dg0_dbyk = (
-            -math.sin(cyk * math.atan(w0)) * cyk / (1.0 + w0 * w0)
-            * ((1.0 - eyk) + eyk / (1.0 + g0_arg * g0_arg)) * shyk
-        )
+        a0 = cyk * math.atan(w0)
+        g0 = math.cos(a0)
         kappa_s = kappa + shyk
         g_arg = byk * kappa_s
         wk = g_arg - eyk * (g_arg - math.atan(g_arg))
-        gk_num = math.cos(cyk * math.atan(wk))
-        dnum_darg = (
-            -math.sin(cyk * math.atan(wk)) * cyk / (1.0 + wk * wk)
-            * ((1.0 - eyk) + eyk / (1.0 + g_arg * g_arg))
-        )
+        ak = cyk * math.atan(wk)
+        gk_num = math.cos(ak)
         gyk = gk_num / g0
-        dgyk_dkappa = dnum_darg * byk / g0
-        dgyk_dbyk = (dnum_darg * kappa_s * g0 - gk_num * dg0_dbyk) / (g0 * g0)
-        dgyk_dalpha = dgyk_dbyk * dbyk_dalpha
         # kappa-induced side force SVyk.
         ra = c.rvy4 * alpha
         cos_ra = math.cos(math.atan(ra))
-        dvyk = mu_y * fz * (c.rvy1 + c.rvy2 * dfz) * cos_ra
-        ddvyk_dalpha = -mu_y * fz * (c.rvy1 + c.rvy2 * dfz) * ra / (1.0 + ra * ra) ** 1.5 * c.rvy4
+        dvyk_scale = mu_y * fz * (c.rvy1 + c.rvy2 * dfz)
+        dvyk = dvyk_scale * cos_ra
         rk = c.rvy6 * kappa
         b = c.rvy5 * math.atan(rk)
         sin_b = math.sin(b)
         svyk = dvyk * sin_b
-        dsvyk_dkappa = dvyk * math.cos(b) * c.rvy5 * c.rvy6 / (1.0 + rk * rk)
         fy = gyk * fy0 + svyk
+        if not partials:
+            return fy
+        # Pure slip partials; By ~ 1/mu while Dy, SVy ~ mu.
+        dw_dbxa = (1.0 - ey) + ey / (1.0 + bxa * bxa)
+        da = math.cos(a) * cy / (1.0 + w * w) * dw_dbxa   # d a / d(By*alpha_y)
+        dfy0_dalpha = dy * da * by
+        dfy0_dmu = fy0 / mu - dy * da * bxa / mu
+        # Weighting partials.
+        dbyk_dalpha = -c.rby1 * math.sin(t) * c.rby2 / (1.0 + (c.rby2 * (alpha - c.rby3)) ** 2)
+        dg0_dbyk = (
+            -math.sin(a0) * cyk / (1.0 + w0 * w0)
+            * ((1.0 - eyk) + eyk / (1.0 + g0_arg * g0_arg)) * shyk
+        )
+        dnum_darg = (
+            -math.sin(ak) * cyk / (1.0 + wk * wk)
+            * ((1.0 - eyk) + eyk / (1.0 + g_arg * g_arg))
+        )
+        dgyk_dkappa = dnum_darg * byk / g0
+        dgyk_dbyk = (dnum_darg * kappa_s * g0 - gk_num * dg0_dbyk) / (g0 * g0)
+        dgyk_dalpha = dgyk_dbyk * dbyk_dalpha
+        # SVyk partials.
+        ddvyk_dalpha = -dvyk_scale * ra / (1.0 + ra * ra) ** 1.5 * c.rvy4
+        dsvyk_dkappa = dvyk * math.cos(b) * c.rvy5 * c.rvy6 / (1.0 + rk * rk)
         dfy_dalpha = dgyk_dalpha * fy0 + gyk * dfy0_dalpha + ddvyk_dalpha * sin_b
         dfy_dkappa = dgyk_dkappa * fy0 + dsvyk_dkappa
         dfy_dmu = gyk * dfy0_dmu + svyk / mu

@@ -126,8 +126,8 @@ class VehicleModel:
         fys = []
         sum_fx = sum_fy = mz = 0.0
         for i, (_vwx, _vwy, alpha) in enumerate(self._slip_angles(vx, vy, r, cd, sd)):
-            kappa, _ = tyre.slip_from_force(u[i], fz[i], mu)
-            fy = tyre.lateral_force(alpha, kappa, fz[i], mu)[0]
+            kappa = tyre.slip_from_force(u[i], fz[i], mu)
+            fy = tyre.lateral_force(alpha, kappa, fz[i], mu)
             fys.append(fy)
             if i < 2:
                 fxv, fyv = u[i] * cd - fy * sd, u[i] * sd + fy * cd
@@ -169,8 +169,9 @@ class VehicleModel:
         b_fx, b_fy, b_mz = [0.0] * 4, [0.0] * 4, [0.0] * 4
         d_fy_mu = 0.0
         for i, (vwx, vwy, alpha) in enumerate(self._slip_angles(vx, vy, r, cd, sd)):
-            kappa, dkappa_dfx = tyre.slip_from_force(u[i], fz[i], mu)
-            fy, dfy_dalpha, dfy_dkappa, dfy_dmu = tyre.lateral_force(alpha, kappa, fz[i], mu)
+            kappa, dkappa_dfx = tyre.slip_from_force(u[i], fz[i], mu, derivative=True)
+            fy, dfy_dalpha, dfy_dkappa, dfy_dmu = tyre.lateral_force(alpha, kappa, fz[i], mu,
+                                                                     partials=True)
             fys.append(fy)
             px, py = self.pos_x[i], self.pos_y[i]
             c, s = (cd, sd) if i < 2 else (1.0, 0.0)

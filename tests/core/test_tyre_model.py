@@ -34,14 +34,14 @@ CASES = [  # alpha, kappa, fz, mu
 @pytest.mark.parametrize(("alpha", "kappa", "fz", "mu"), CASES)
 def test_lateral_force_partials_match_central_differences(vehicle, alpha, kappa, fz, mu):
     tyre = MagicFormulaTyre(vehicle.tyre)
-    _, d_alpha, d_kappa, d_mu = tyre.lateral_force(alpha, kappa, fz, mu)
+    _, d_alpha, d_kappa, d_mu = tyre.lateral_force(alpha, kappa, fz, mu, partials=True)
     h = 1e-6
-    fd_alpha = (tyre.lateral_force(alpha + h, kappa, fz, mu)[0]
-                - tyre.lateral_force(alpha - h, kappa, fz, mu)[0]) / (2 * h)
-    fd_kappa = (tyre.lateral_force(alpha, kappa + h, fz, mu)[0]
-                - tyre.lateral_force(alpha, kappa - h, fz, mu)[0]) / (2 * h)
-    fd_mu = (tyre.lateral_force(alpha, kappa, fz, mu + h)[0]
-             - tyre.lateral_force(alpha, kappa, fz, mu - h)[0]) / (2 * h)
+    fd_alpha = (tyre.lateral_force(alpha + h, kappa, fz, mu)
+                - tyre.lateral_force(alpha - h, kappa, fz, mu)) / (2 * h)
+    fd_kappa = (tyre.lateral_force(alpha, kappa + h, fz, mu)
+                - tyre.lateral_force(alpha, kappa - h, fz, mu)) / (2 * h)
+    fd_mu = (tyre.lateral_force(alpha, kappa, fz, mu + h)
+             - tyre.lateral_force(alpha, kappa, fz, mu - h)) / (2 * h)
     assert d_alpha == pytest.approx(fd_alpha, rel=1e-5, abs=1e-2)
     assert d_kappa == pytest.approx(fd_kappa, rel=1e-5, abs=1e-2)
     assert d_mu == pytest.approx(fd_mu, rel=1e-5, abs=1e-2)
@@ -50,8 +50,8 @@ def test_lateral_force_partials_match_central_differences(vehicle, alpha, kappa,
 def test_lateral_force_signs_iso(vehicle):
     """ISO: a tyre sliding left (alpha > 0) pushes right; longitudinal slip reduces |Fy|."""
     tyre = MagicFormulaTyre(vehicle.tyre)
-    fy_pure = tyre.lateral_force(0.05, 0.0, 6000.0, 1.0)[0]
-    fy_comb = tyre.lateral_force(0.05, 0.1, 6000.0, 1.0)[0]
+    fy_pure = tyre.lateral_force(0.05, 0.0, 6000.0, 1.0)
+    fy_comb = tyre.lateral_force(0.05, 0.1, 6000.0, 1.0)
     assert fy_pure < -3000.0
     assert abs(fy_comb) < abs(fy_pure)
     assert abs(fy_pure) < tyre.lateral_peak(6000.0, 1.0) + abs(0.05 * 6000.0)
@@ -63,10 +63,10 @@ def test_slip_from_force_inverts_the_pure_curve(vehicle, share, fz):
     tyre = MagicFormulaTyre(vehicle.tyre)
     mu = 0.9
     fx = share * tyre.longitudinal_peak(fz, mu)
-    kappa, dkappa = tyre.slip_from_force(fx, fz, mu)
+    kappa, dkappa = tyre.slip_from_force(fx, fz, mu, derivative=True)
     assert pure_fx(vehicle.tyre, kappa, fz, mu) == pytest.approx(fx, abs=1e-6 * fz)
     h = 1e-3
-    fd = (tyre.slip_from_force(fx + h, fz, mu)[0] - tyre.slip_from_force(fx - h, fz, mu)[0]) / (
+    fd = (tyre.slip_from_force(fx + h, fz, mu) - tyre.slip_from_force(fx - h, fz, mu)) / (
         2 * h)
     assert dkappa == pytest.approx(fd, rel=1e-5)
 
@@ -74,7 +74,18 @@ def test_slip_from_force_inverts_the_pure_curve(vehicle, share, fz):
 def test_slip_beyond_the_peak_is_held_and_lifted_wheel_is_finite(vehicle):
     tyre = MagicFormulaTyre(vehicle.tyre)
     peak = tyre.longitudinal_peak(6000.0, 1.0)
-    k1, d1 = tyre.slip_from_force(1.5 * peak, 6000.0, 1.0)
-    k2, _ = tyre.slip_from_force(3.0 * peak, 6000.0, 1.0)
+    k1, d1 = tyre.slip_from_force(1.5 * peak, 6000.0, 1.0, derivative=True)
+    k2 = tyre.slip_from_force(3.0 * peak, 6000.0, 1.0)
     assert k1 == k2 and d1 == 0.0 and 0.05 < k1 < 0.5
-    assert all(math.isfinite(v) for v in tyre.lateral_force(0.1, 0.1, 0.0, 1.0))
+    assert all(math.isfinite(v) for v in tyre.lateral_force(0.1, 0.1, 0.0, 1.0, partials=True))
+
+
+@pytest.mark.parametrize(("alpha", "kappa", "fz", "mu"), [*CASES, (0.1, 0.1, 0.0, 1.0)])
+def test_value_only_evaluation_equals_the_full_one(vehicle, alpha, kappa, fz, mu):
+    """The partial-free path (the eq. 15 rollout) gives bit-identical force and slip values."""
+    tyre = MagicFormulaTyre(vehicle.tyre)
+    assert tyre.lateral_force(alpha, kappa, fz, mu) == (
+        tyre.lateral_force(alpha, kappa, fz, mu, partials=True)[0])
+    for fx in (-1.5 * tyre.longitudinal_peak(fz, mu), 0.0, 300.0 * kappa, 2.0 * fz * mu):
+        assert tyre.slip_from_force(fx, fz, mu) == tyre.slip_from_force(
+            fx, fz, mu, derivative=True)[0]
