@@ -17,6 +17,11 @@ class Notifier:
         self.address = "\0" + address[1:] if address.startswith("@") else address
         usec = env.get("WATCHDOG_USEC", "")
         self.watchdog_interval = int(usec) / 2e6 if usec.isdigit() and int(usec) > 0 else None
+        # As sd_watchdog_enabled(3): WATCHDOG_PID, when set, names the process the watchdog is
+        # meant for; a process that merely inherited the environment must not ping.
+        pid = env.get("WATCHDOG_PID", "")
+        if pid and pid != str(os.getpid()):
+            self.watchdog_interval = None
         self._socket: socket.socket | None = None
         if self.address:
             self._socket = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
@@ -39,9 +44,10 @@ class Notifier:
     def watchdog(self, now: float) -> None:
         """Ping at half of WATCHDOG_USEC; call from the loop only while it is healthy."""
         if self.watchdog_interval is not None and now - self._last_watchdog >= \
-                self.watchdog_interval:
+                self.watchdog_interval and self.send("WATCHDOG=1"):
+            # Only a ping that left counts: one refused (EAGAIN on a full queue) is retried on
+            # the next tick instead of half a watchdog period later.
             self._last_watchdog = now
-            self.send("WATCHDOG=1")
 
     def close(self) -> None:
         if self._socket is not None:
