@@ -1,19 +1,268 @@
-"""``fwid-diag``: candump-style, DBC-aware diagnostics (live decode, summary, record, replay)."""
+"""``fwid-diag``: candump-style, DBC-aware diagnostics (live decode, summary, record, replay).
+
+Every failure the user can cause (missing interface, unreadable log, bad filter) is one line on
+stderr and a non-zero exit code; Ctrl-C or SIGTERM ends cleanly with exit code 0.
+"""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
+import json
+import os
+import signal
 import sys
+import time
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import IO
+
+from dbc.contract import Contract
+from diagnostics.decode import FastDecoder
+from diagnostics.dump import dump
+from diagnostics.filters import FilterError, Selection
+from diagnostics.frames import Frame
+from diagnostics.live import LiveSource, SourceError
+from diagnostics.logfile import LogError, RotatingRecorder, read_log
+from diagnostics.record import record
+from diagnostics.replay import ReplayError, Sender, replay
+from diagnostics.summary import BusSummary, render_text
+
+EXIT_USAGE = 2
+EXIT_FAILURE = 1
+
+
+class UsageError(Exception):
+    pass
+
+
+def _add_bus(parser: argparse.ArgumentParser, log: bool) -> None:
+    parser.add_argument("--channel", default=None,
+                        help="CAN channel (default vcan0), e.g. vcan0, can0")
+    parser.add_argument("--interface", default="socketcan",
+                        help="python-can interface: socketcan (default), virtual, ...")
+    if log:
+        parser.add_argument("--log", metavar="FILE",
+                            help="decode a log instead of a bus: candump -L (.log, or - for "
+                                 "stdin), or any python-can format by suffix (.asc, .blf, ...)")
+    parser.add_argument("--duration", type=float, default=0.0, metavar="S",
+                        help="stop after S seconds (default: until Ctrl-C)")
+
+
+def _add_selection(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--filter", "-f", action="append", default=[], metavar="ID:MASK",
+                        help="candump filter, hex: ID:MASK passes id&mask == ID&mask, ID~MASK "
+                             "the others; repeat to OR them")
+    parser.add_argument("--message", "-m", action="append", default=[], metavar="NAME",
+                        help="only this DBC message (repeatable, ORed with --filter)")
+    parser.add_argument("--signal", "-s", action="append", default=[], metavar="REGEX",
+                        help="only signals matching REGEX (case-insensitive, repeatable); "
+                             "frames without one are dropped")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="fwid-diag",
+        description="candump-style, DBC-aware diagnostics of the chassis bus: decode with "
+                    "contract verdicts, summary view, recording and replay.")
+    parser.add_argument("--dbc", default=None, help="DBC file (default: the project's contract)")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = commands.add_parser("dump", help="one line per frame (live or from a log)")
+    _add_bus(p, log=True)
+    _add_selection(p)
+    p.add_argument("--json", action="store_true", help="JSON lines instead of text")
+    p.add_argument("--count", "-n", type=int, default=0, metavar="N",
+                   help="stop after N printed frames")
+    p.add_argument("--e2e", action="store_true", help="also print CRC8 and ALIVE_COUNTER")
+    p.add_argument("--no-errors", action="store_true", help="hide error frames")
+
+    p = commands.add_parser("summary", help="rates, jitter, errors, bus load, controller status")
+    _add_bus(p, log=True)
+    p.add_argument("--bitrate", type=int, default=500_000, help="bit rate for the bus load")
+    p.add_argument("--interval", type=float, default=1.0, metavar="S",
+                   help="refresh interval live (s)")
+    p.add_argument("--json", action="store_true", help="one JSON object per refresh")
+    p.add_argument("--no-values", action="store_true", help="leave out the last values")
+
+    p = commands.add_parser("record", help="record a bus into a log file")
+    _add_bus(p, log=False)
+    p.add_argument("out", metavar="OUT", help="OUT.log (candump -L), .asc, .blf, ... by suffix")
+    p.add_argument("--rotate-size", type=int, default=0, metavar="BYTES",
+                   help="start a new file OUT.NNN.suffix at this size")
+    p.add_argument("--rotate-time", type=float, default=0.0, metavar="S",
+                   help="start a new file every S seconds")
+    p.add_argument("--count", "-n", type=int, default=0, metavar="N",
+                   help="stop after N frames")
+
+    p = commands.add_parser("replay", help="send a log onto a bus")
+    p.add_argument("log", metavar="LOG", help="log file (candump -L .log, .asc, .blf, ..., -)")
+    p.add_argument("--channel", default=None, help="CAN channel (default vcan0)")
+    p.add_argument("--interface", default="socketcan", help="python-can interface")
+    p.add_argument("--fast", action="store_true", help="as fast as possible")
+    p.add_argument("--speed", type=float, default=1.0, help="time scale (2 = twice as fast)")
+    return parser
+
+
+def _stdout() -> IO[str]:
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):
+        return sys.stdout
+    sys.stdout.flush()
+    raw = io.FileIO(fd, "w", closefd=False)
+    return io.TextIOWrapper(io.BufferedWriter(raw, 1 << 16), encoding="utf-8",
+                            write_through=False)
+
+
+def _until(frames: Iterable[Frame | None], duration: float) -> Iterator[Frame | None]:
+    if duration <= 0:
+        yield from frames
+        return
+    end = time.time() + duration
+    clock = time.time
+    for frame in frames:
+        if clock() >= end:
+            return
+        yield frame
+
+
+def _open_live(args: argparse.Namespace, kernel_filters: list[dict[str, object]] | None = None
+               ) -> LiveSource:
+    return LiveSource(args.channel or "vcan0", args.interface, kernel_filters)
+
+
+def cmd_dump(args: argparse.Namespace, decoder: FastDecoder, out: IO[str]) -> int:
+    selection = Selection(decoder, args.filter, args.message, args.signal)
+    if args.log:
+        frames: Iterable[Frame | None] = read_log(args.log)
+        dump(frames, decoder, selection, out, args.json, args.count, args.e2e,
+             not args.no_errors)
+        return 0
+    with _open_live(args, selection.kernel_filters()) as source:
+        dump(_until(source.frames(), args.duration), decoder, selection, out, args.json,
+             args.count, args.e2e, not args.no_errors)
+    return 0
+
+
+def _emit_summary(snap: dict[str, object], decoder: FastDecoder, out: IO[str],
+                  args: argparse.Namespace, tty: bool) -> None:
+    if args.json:
+        out.write(json.dumps(snap, separators=(",", ":")) + "\n")
+    else:
+        text = render_text(snap, decoder, not args.no_values)
+        out.write(("\x1b[H\x1b[2J" + text + "\n") if tty else (text + "\n\n"))
+    out.flush()
+
+
+def cmd_summary(args: argparse.Namespace, decoder: FastDecoder, out: IO[str]) -> int:
+    if args.bitrate <= 0 or args.interval <= 0:
+        raise UsageError("--bitrate and --interval must be positive")
+    summary = BusSummary(decoder, args.bitrate)
+    if args.log:
+        last = None
+        for frame in read_log(args.log):
+            summary.add(frame)
+            last = frame.timestamp
+        if last is None:
+            raise LogError(f"{args.log}: no frames")
+        _emit_summary(summary.snapshot(last), decoder, out, args, tty=False)
+        return 0
+    tty = not args.json and out.isatty()
+    with _open_live(args) as source:
+        summary.window_start = time.time()
+        next_refresh = summary.window_start + args.interval
+        clock = time.time
+        try:
+            for frame in _until(source.frames(idle=min(0.1, args.interval)), args.duration):
+                if frame is not None:
+                    summary.add(frame)
+                    if frame.timestamp < next_refresh:
+                        continue
+                now = clock()
+                if now >= next_refresh:
+                    summary.kernel_drops = source.kernel_drops if source.socket else None
+                    _emit_summary(summary.snapshot(now), decoder, out, args, tty)
+                    next_refresh = max(next_refresh + args.interval, now + 0.5 * args.interval)
+        finally:
+            if args.duration > 0 and summary.window_frames:
+                _emit_summary(summary.snapshot(clock()), decoder, out, args, tty)
+    return 0
+
+
+def cmd_record(args: argparse.Namespace, decoder: FastDecoder, out: IO[str]) -> int:
+    if args.rotate_size < 0 or args.rotate_time < 0:
+        raise UsageError("--rotate-size and --rotate-time must not be negative")
+    path = Path(args.out)
+    if not path.parent.is_dir():
+        raise LogError(f"cannot write {path}: no directory {path.parent}")
+    with _open_live(args) as source:
+        recorder = RotatingRecorder(path, args.rotate_size, args.rotate_time)
+        try:
+            record(_until(source.frames(idle=0.2), args.duration), recorder, args.count)
+        finally:
+            recorder.close()
+            print(f"fwid-diag: recorded {recorder.frames} frames to "
+                  f"{', '.join(str(p) for p in recorder.paths)}", file=sys.stderr)
+    return 0
+
+
+def cmd_replay(args: argparse.Namespace, decoder: FastDecoder, out: IO[str]) -> int:
+    if args.speed <= 0:
+        raise UsageError("--speed must be positive")
+    if args.log != "-" and not Path(args.log).is_file():
+        raise LogError(f"cannot read log {args.log}: no such file")
+    with _open_live(args) as source:
+        sender = Sender(source)
+        sent = replay(read_log(args.log), sender, args.fast, args.speed)
+    print(f"fwid-diag: replayed {sent} frames onto {source.channel}"
+          + (f" ({sender.failed} not sent: transmit queue full)" if sender.failed else ""),
+          file=sys.stderr)
+    return 0 if not sender.failed else EXIT_FAILURE
+
+
+COMMANDS = {"dump": cmd_dump, "summary": cmd_summary, "record": cmd_record,
+            "replay": cmd_replay}
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="fwid-diag",
-        description="candump-style DBC-aware diagnostics of the chassis bus: live decode with "
-                    "contract verdicts, summary view, recording and replay. Not yet available.")
-    parser.parse_args(argv)
-    print("fwid-diag: not yet implemented (see the diagnostics issue)", file=sys.stderr)
-    return 2
+    args = build_parser().parse_args(argv)
+    previous = signal.getsignal(signal.SIGTERM)
+    try:
+        signal.signal(signal.SIGTERM, _terminate)
+    except ValueError:          # not the main thread
+        previous = None
+    out = _stdout()
+    try:
+        contract = Contract(args.dbc) if args.dbc else Contract()
+        decoder = FastDecoder(contract)
+        return COMMANDS[args.command](args, decoder, out)
+    except KeyboardInterrupt:
+        return 0
+    except BrokenPipeError:
+        # The reader went away (| head): end quietly, and keep Python from complaining at exit.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
+    except (FilterError, UsageError) as error:
+        print(f"fwid-diag: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    except (SourceError, LogError, ReplayError) as error:
+        print(f"fwid-diag: {error}", file=sys.stderr)
+        return EXIT_FAILURE
+    except OSError as error:
+        print(f"fwid-diag: {error.strerror or error}", file=sys.stderr)
+        return EXIT_FAILURE
+    finally:
+        with contextlib.suppress(BrokenPipeError, ValueError, OSError):
+            out.flush()
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

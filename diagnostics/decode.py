@@ -1,0 +1,179 @@
+"""Fast, precomputed decoding of the contract's frames in DBC units, with the contract verdict.
+
+``cantools``' ``Message.decode`` costs tens of microseconds a frame; this module compiles each
+message once into shifts, masks and scales (little-endian integer signals, which is all the
+contract uses; any other signal falls back to cantools) and reproduces
+:class:`dbc.contract.FrameChecker`'s verdicts (DLC, CRC, counter progression, range) exactly.
+Unlike the checker it also decodes the values of a frame with a bad CRC, for display.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from decimal import Decimal
+
+from dbc.contract import COUNTER_MODULO, COUNTER_SIGNAL, CRC_SIGNAL, Contract, Verdict
+
+
+def _crc_table() -> tuple[int, ...]:
+    entries = []
+    for byte in range(256):
+        crc = byte
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1D) if crc & 0x80 else (crc << 1)
+        entries.append(crc & 0xFF)
+    return tuple(entries)
+
+
+CRC_TABLE = _crc_table()
+
+
+def decimals_of(scale: float, offset: float = 0.0) -> int:
+    """Digits after the point that a value with this resolution needs (0.05 -> 2, 0.025 -> 3)."""
+    digits = 0
+    for number in (scale, offset):
+        exponent = Decimal(repr(float(number))).normalize().as_tuple().exponent
+        if isinstance(exponent, int):
+            digits = max(digits, -exponent)
+    return digits
+
+
+@dataclass(frozen=True)
+class SignalCodec:
+    name: str
+    start: int
+    mask: int
+    sign_bit: int            # 0 for unsigned
+    scale: float
+    offset: float
+    unit: str
+    minimum: float
+    maximum: float
+    choices: dict[int, str] | None
+    decimals: int
+    integer: bool            # scale and offset are integers: the value is an int
+
+    def value(self, raw_word: int) -> float | int:
+        raw = (raw_word >> self.start) & self.mask
+        if self.sign_bit and raw & self.sign_bit:
+            raw -= self.sign_bit << 1
+        if self.integer:
+            return int(raw * self.scale + self.offset)
+        return round(raw * self.scale + self.offset, self.decimals)
+
+
+@dataclass
+class MessageCodec:
+    name: str
+    frame_id: int
+    length: int
+    cycle_time: float                        # s, 0 if not periodic
+    crc_seed: int                            # CRC state after the two data-ID bytes
+    signals: tuple[SignalCodec, ...]         # all signals in DBC order
+    data_signals: tuple[SignalCodec, ...]    # without CRC8 / ALIVE_COUNTER
+    fallback: Callable[[bytes], dict[str, float]] | None = None
+    by_name: dict[str, SignalCodec] = field(default_factory=dict)
+
+
+@dataclass(slots=True)
+class Decoded:
+    """A decoded frame: values in DBC units (all signals, CRC8 and ALIVE_COUNTER included)."""
+
+    name: str | None
+    verdict: Verdict
+    values: dict[str, float | int]
+    out_of_range: tuple[str, ...] = ()
+    counter: int | None = None
+    lost_frames: int = 0
+
+
+class FastDecoder:
+    """Decodes frames of the contract; keeps the last alive counter of each message."""
+
+    def __init__(self, contract: Contract) -> None:
+        self.contract = contract
+        self.codecs: dict[int, MessageCodec] = {}
+        self.by_name: dict[str, MessageCodec] = {}
+        self._last_counter: dict[int, int] = {}
+        for message in contract.database.messages:
+            codec = _compile(contract, message)
+            self.codecs[codec.frame_id] = codec
+            self.by_name[codec.name] = codec
+
+    def reset(self) -> None:
+        self._last_counter.clear()
+
+    def values(self, codec: MessageCodec, data: bytes) -> dict[str, float | int]:
+        """DBC-unit values of every signal (no checks; ``data`` must have the DBC length)."""
+        if codec.fallback is not None:
+            return codec.fallback(data)
+        word = int.from_bytes(data, "little")
+        return {s.name: s.value(word) for s in codec.signals}
+
+    def decode(self, frame_id: int, data: bytes, is_extended: bool = False) -> Decoded:
+        codec = None if is_extended else self.codecs.get(frame_id)
+        if codec is None:
+            return Decoded(None, Verdict.UNKNOWN_ID, {})
+        if len(data) != codec.length:
+            return Decoded(codec.name, Verdict.BAD_DLC, {})
+        values = self.values(codec, data)
+        crc = codec.crc_seed
+        table = CRC_TABLE
+        for byte in data[1:]:
+            crc = table[crc ^ byte]
+        counter = data[1] & 0x0F
+        if crc ^ 0xFF != data[0]:
+            return Decoded(codec.name, Verdict.BAD_CRC, values, (), counter)
+        last = self._last_counter.get(frame_id)
+        lost = 0
+        if last is None:
+            self._last_counter[frame_id] = counter
+            verdict = Verdict.FIRST
+        else:
+            step = (counter - last) % COUNTER_MODULO
+            if step == 0:
+                verdict = Verdict.COUNTER_REPEATED
+            else:
+                self._last_counter[frame_id] = counter
+                if step == 1:
+                    verdict = Verdict.OK
+                else:
+                    verdict = Verdict.COUNTER_SKIPPED
+                    lost = step - 1
+        out_of_range = tuple(s.name for s in codec.data_signals
+                             if not s.minimum <= values[s.name] <= s.maximum)
+        if out_of_range and verdict.usable:
+            verdict = Verdict.OUT_OF_RANGE
+        return Decoded(codec.name, verdict, values, out_of_range, counter, lost)
+
+
+def _compile(contract: Contract, message) -> MessageCodec:
+    spec = contract.by_id[message.frame_id]
+    crc = 0xFF
+    for byte in (spec.data_id & 0xFF, spec.data_id >> 8):
+        crc = CRC_TABLE[crc ^ byte]
+    simple = not message.is_multiplexed() and all(
+        s.byte_order == "little_endian" and not s.is_float for s in message.signals)
+    codecs = []
+    for s in message.signals:
+        scale, offset = float(s.scale), float(s.offset)
+        codecs.append(SignalCodec(
+            name=s.name, start=s.start, mask=(1 << s.length) - 1,
+            sign_bit=(1 << (s.length - 1)) if s.is_signed else 0,
+            scale=scale, offset=offset, unit=s.unit or "",
+            minimum=float(s.minimum) if s.minimum is not None else float("-inf"),
+            maximum=float(s.maximum) if s.maximum is not None else float("inf"),
+            choices={int(k): str(v) for k, v in s.choices.items()} if s.choices else None,
+            decimals=decimals_of(scale, offset),
+            integer=scale.is_integer() and offset.is_integer()))
+    fallback = None
+    if not simple:
+        def fallback(data: bytes, _m=message) -> dict[str, float]:
+            return dict(_m.decode(data, decode_choices=False, scaling=True))
+    signals = tuple(codecs)
+    return MessageCodec(
+        name=message.name, frame_id=message.frame_id, length=message.length,
+        cycle_time=(message.cycle_time or 0) / 1000.0, crc_seed=crc, signals=signals,
+        data_signals=tuple(s for s in signals if s.name not in (CRC_SIGNAL, COUNTER_SIGNAL)),
+        fallback=fallback, by_name={s.name: s for s in signals})

@@ -1,0 +1,92 @@
+"""The fast decoder agrees with the contract's FrameChecker (verdicts, values) and with
+cantools (values in DBC units) on valid, corrupted and random frames."""
+
+from __future__ import annotations
+
+import random
+
+import pytest
+
+from dbc.contract import FrameChecker, FrameEncoder, Verdict
+from dbc.crc8 import e2e_crc
+from diagnostics.decode import CRC_TABLE, FastDecoder, decimals_of
+from diagnostics.synth import values_at
+
+
+def test_crc_table_is_the_contracts_crc() -> None:
+    from dbc.crc8 import crc8_sae_j1850
+    for byte in range(256):
+        assert CRC_TABLE[byte] ^ 0xFF == crc8_sae_j1850(bytes([byte ^ 0xFF]))
+
+
+@pytest.mark.parametrize(("scale", "digits"), [(1, 0), (0.5, 1), (0.05, 2), (0.025, 3),
+                                                (0.004, 3), (0.001, 3), (0.25, 2)])
+def test_decimals_follow_the_resolution(scale: float, digits: int) -> None:
+    assert decimals_of(scale) == digits
+
+
+def test_verdicts_and_values_match_frame_checker(contract) -> None:
+    rng = random.Random(6)
+    encoder = FrameEncoder(contract)
+    checker = FrameChecker(contract)
+    decoder = FastDecoder(contract)
+    seen = set()
+    previous = (0, bytearray())
+    for step in range(3000):
+        spec = rng.choice(list(contract.messages.values()))
+        values = {s.name: rng.uniform(1.2 * s.minimum, 1.2 * s.maximum) * s.si_factor
+                  for s in spec.data_signals}
+        frame_id, payload = encoder.encode(spec.name, values)
+        data = bytearray(payload)
+        roll = rng.random()
+        if roll < 0.05:
+            data[rng.randrange(1, 8)] ^= 1 << rng.randrange(8)       # bad CRC
+        elif roll < 0.08:
+            data = bytearray(rng.getrandbits(8) for _ in range(8))    # garbage
+        elif roll < 0.10:
+            data = data[:rng.randrange(0, 8)]                         # short
+        elif roll < 0.12:
+            frame_id = rng.randrange(0x7FF)                           # maybe unknown
+        elif roll < 0.16 and step:
+            frame_id, data = previous                                 # repeated counter
+        elif roll < 0.20 and len(data) == 8:
+            data[2:] = bytes(rng.getrandbits(8) for _ in range(6))    # often out of range
+            data[0] = e2e_crc(contract.by_id[frame_id].data_id, data)
+        previous = frame_id, bytearray(data)
+        expected = checker.check(frame_id, bytes(data))
+        got = decoder.decode(frame_id, bytes(data))
+        assert got.verdict is expected.verdict, (step, expected, got)
+        assert got.counter == expected.counter or expected.verdict is Verdict.BAD_CRC
+        assert got.lost_frames == expected.lost_frames
+        assert got.out_of_range == expected.out_of_range
+        seen.add(got.verdict)
+        for signal in (contract.by_id[frame_id].data_signals if expected.signals else ()):
+            assert got.values[signal.name] * signal.si_factor == pytest.approx(
+                expected.signals[signal.name], abs=1e-9)
+    assert seen == set(Verdict)
+
+
+def test_values_match_cantools_for_every_message(contract, decoder) -> None:
+    encoder = FrameEncoder(contract)
+    for t in (0.0, 1.3, 2.9, 4.4):
+        for name in contract.messages:
+            frame_id, payload = encoder.encode(name, values_at(contract, name, t))
+            reference = contract.database.decode_message(frame_id, payload,
+                                                         decode_choices=False)
+            got = decoder.decode(frame_id, payload)
+            assert got.verdict.usable
+            assert set(got.values) == set(reference)
+            for key, value in reference.items():
+                assert got.values[key] == pytest.approx(value, abs=1e-9), (name, key)
+
+
+def test_bad_crc_frames_still_show_values_but_leave_the_counter(contract, decoder) -> None:
+    encoder = FrameEncoder(contract)
+    _, first = encoder.encode("IMU", values_at(contract, "IMU", 0))
+    _, second = encoder.encode("IMU", values_at(contract, "IMU", 0))
+    corrupted = bytes([first[0] ^ 0x55]) + first[1:]
+    assert decoder.decode(0x140, first).verdict is Verdict.FIRST
+    bad = decoder.decode(0x140, corrupted)
+    assert bad.verdict is Verdict.BAD_CRC and bad.values
+    assert decoder.decode(0x140, second).verdict is Verdict.OK
+    assert decoder.decode(0x140, second).verdict is Verdict.COUNTER_REPEATED
