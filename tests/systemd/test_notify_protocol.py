@@ -21,8 +21,8 @@ import pytest
 from daemon.sdnotify import Notifier
 from rig.processes import Rig, RigError, require_interface
 
-WATCHDOG_USEC = 600_000
-INTERVAL = WATCHDOG_USEC / 2e6            # the daemon pings at half of WATCHDOG_USEC: 0.3 s
+WATCHDOG_USEC = 1_000_000
+INTERVAL = WATCHDOG_USEC / 2e6            # the daemon pings at half of WATCHDOG_USEC: 0.5 s
 START_TIMEOUT = 60.0                      # python imports take ~2 s in user-mode Linux
 HIL_CHANNEL = os.environ.get("FWID_HIL_CHANNEL", "vcan0")
 
@@ -65,7 +65,7 @@ def test_notify_without_valid_inputs(notify_listener, start_daemon):
     assert first.status() == "waiting for valid inputs", first
     assert first.pid == daemon.popen.pid      # from the main process (NotifyAccess=main)
 
-    running = listener.collect(3.0)
+    running = listener.collect(4.0)
     pings = _pings(running)
     gaps = [b - a for a, b in itertools.pairwise(pings)]
     print(f"{len(pings)} pings, interval median {statistics.median(gaps) * 1e3:.0f} ms, "

@@ -143,6 +143,15 @@ def test_unit_directives_the_daemon_relies_on():
     assert service["Restart"] == "on-failure"
     assert service["WatchdogSec"] == "2s"
     assert service["TimeoutStopSec"] == "3s"
+    # READY=1 may never come while the vehicle is off: no start timeout, and then no default
+    # dependencies, or multi-user.target (After= what it wants) would wait for the vehicle.
+    unit = [(key, value) for section, key, value in lines if section == "Unit"]
+    assert service["TimeoutStartSec"] == "infinity"
+    assert ("DefaultDependencies", "no") in unit
+    for key, target in (("Requires", "sysinit.target"), ("After", "sysinit.target"),
+                        ("After", "basic.target"), ("Conflicts", "shutdown.target"),
+                        ("Before", "shutdown.target")):
+        assert any(k == key and target in v.split() for k, v in unit), (key, target)
     for forbidden in ("RestrictRealtime", "PrivateNetwork", "CPUSchedulingPolicy",
                       "CPUSchedulingPriority"):
         assert forbidden not in service, f"{forbidden}= must not be set (systemd/README.md)"
