@@ -16,7 +16,7 @@ way (the nonlinear rollout of eq. 15 asks for values only).
 
 from __future__ import annotations
 
-import math
+from math import asin, atan, copysign, cos, exp, sin, tan
 from typing import Literal, overload
 
 from config.vehicle import TyreCoefficients
@@ -31,6 +31,11 @@ class MagicFormulaTyre:
     def __init__(self, c: TyreCoefficients) -> None:
         self.c = c
         self.fz0 = c.fnomin
+        # Per-tyre constants of eq. (6)-(7), factored exactly as the formulas evaluate them.
+        self.kya_scale = c.pky1 * c.fnomin        # K_ya = PKY1 Fz0 sin(2 atan(Fz / (PKY2 Fz0)))
+        self.kya_load = c.pky2 * c.fnomin
+        self.ex_sign = (1.0 - c.pex4, 1.0 + c.pex4)   # (1 - PEX4 sgn): sgn +1, -1
+        self.ey_sign = (1.0 - c.pey3, 1.0 + c.pey3)
 
     def longitudinal_peak(self, fz: float, mu: float) -> float:
         """|Dx|, the pure-slip longitudinal peak force at this load (eq. 6)."""
@@ -59,34 +64,34 @@ class MagicFormulaTyre:
         Beyond the peak the slip is held at the peak slip (derivative 0).
         """
         c = self.c
-        fz = max(fz, _MIN_LOAD)
+        if fz < _MIN_LOAD:
+            fz = _MIN_LOAD
         dfz = (fz - self.fz0) / self.fz0
         shx = c.phx1 + c.phx2 * dfz
         dx = (c.pdx1 + c.pdx2 * dfz) * mu * fz
         svx = fz * (c.pvx1 + c.pvx2 * dfz) * mu
-        kx = fz * (c.pkx1 + c.pkx2 * dfz) * math.exp(c.pkx3 * dfz)
+        kx = fz * (c.pkx1 + c.pkx2 * dfz) * exp(c.pkx3 * dfz)
         cx = c.pcx1
         bx = kx / (cx * dx)
         s = (fx - svx) / dx
         saturated = abs(s) > _PEAK_UTILISATION
         if saturated:
-            s = math.copysign(_PEAK_UTILISATION, s)
-        sign = 1.0 if s >= 0.0 else -1.0
-        ex = (c.pex1 + c.pex2 * dfz + c.pex3 * dfz * dfz) * (1.0 - c.pex4 * sign)
+            s = copysign(_PEAK_UTILISATION, s)
+        ex = (c.pex1 + c.pex2 * dfz + c.pex3 * dfz * dfz) * self.ex_sign[s < 0.0]
         # Cx*atan(w) = asin(s), w = (1-E) z + E atan z with z = Bx*kappa_x; Newton on z.
-        target = math.tan(math.asin(s) / cx)
+        target = tan(asin(s) / cx)
         z = target
+        one_ex = 1.0 - ex
         for _ in range(4):
-            dwdz = (1.0 - ex) + ex / (1.0 + z * z)
-            z -= ((1.0 - ex) * z + ex * math.atan(z) - target) / dwdz
+            z -= (one_ex * z + ex * atan(z) - target) / (one_ex + ex / (1.0 + z * z))
         kappa = z / bx - shx
         if not derivative:
             return kappa
         if saturated:
             return kappa, 0.0
-        dwdz = (1.0 - ex) + ex / (1.0 + z * z)
-        w = (1.0 - ex) * z + ex * math.atan(z)
-        dfx_dkappa = dx * math.cos(cx * math.atan(w)) * cx / (1.0 + w * w) * dwdz * bx
+        dwdz = one_ex + ex / (1.0 + z * z)
+        w = one_ex * z + ex * atan(z)
+        dfx_dkappa = dx * cos(cx * atan(w)) * cx / (1.0 + w * w) * dwdz * bx
         return kappa, 1.0 / dfx_dkappa
 
     @overload
@@ -101,7 +106,8 @@ class MagicFormulaTyre:
         """Combined-slip lateral force (eq. 7); with ``partials`` also d/d alpha, d/d kappa,
         d/d mu: (fy, dfy_dalpha, dfy_dkappa, dfy_dmu)."""
         c = self.c
-        fz = max(fz, _MIN_LOAD)
+        if fz < _MIN_LOAD:
+            fz = _MIN_LOAD
         dfz = (fz - self.fz0) / self.fz0
         # Pure slip, eq. (6) (Pacejka 4.E19-4.E30, camber 0).
         shy = c.phy1 + c.phy2 * dfz
@@ -109,56 +115,56 @@ class MagicFormulaTyre:
         cy = c.pcy1
         mu_y = (c.pdy1 + c.pdy2 * dfz) * mu
         dy = mu_y * fz
-        ey = (c.pey1 + c.pey2 * dfz) * (1.0 - c.pey3 * (1.0 if alpha_y >= 0.0 else -1.0))
-        kya = c.pky1 * self.fz0 * math.sin(2.0 * math.atan(fz / (c.pky2 * self.fz0)))
+        ey = (c.pey1 + c.pey2 * dfz) * self.ey_sign[alpha_y < 0.0]
+        kya = self.kya_scale * sin(2.0 * atan(fz / self.kya_load))
         by = kya / (cy * dy)
         bxa = by * alpha_y
-        w = bxa - ey * (bxa - math.atan(bxa))
-        a = cy * math.atan(w)
-        sin_a = math.sin(a)
+        w = bxa - ey * (bxa - atan(bxa))
+        a = cy * atan(w)
+        sin_a = sin(a)
         svy = fz * (c.pvy1 + c.pvy2 * dfz) * mu
         fy0 = dy * sin_a + svy
         # Combined slip weighting (Pacejka 4.E62-4.E67), Eyk = REY1 + REY2 dfz.
         eyk = c.rey1 + c.rey2 * dfz
         shyk = c.rhy1
         cyk = c.rcy1
-        t = math.atan(c.rby2 * (alpha - c.rby3))
-        byk = c.rby1 * math.cos(t)
+        t = atan(c.rby2 * (alpha - c.rby3))
+        byk = c.rby1 * cos(t)
         g0_arg = byk * shyk
-        w0 = g0_arg - eyk * (g0_arg - math.atan(g0_arg))
-        a0 = cyk * math.atan(w0)
-        g0 = math.cos(a0)
+        w0 = g0_arg - eyk * (g0_arg - atan(g0_arg))
+        a0 = cyk * atan(w0)
+        g0 = cos(a0)
         kappa_s = kappa + shyk
         g_arg = byk * kappa_s
-        wk = g_arg - eyk * (g_arg - math.atan(g_arg))
-        ak = cyk * math.atan(wk)
-        gk_num = math.cos(ak)
+        wk = g_arg - eyk * (g_arg - atan(g_arg))
+        ak = cyk * atan(wk)
+        gk_num = cos(ak)
         gyk = gk_num / g0
         # kappa-induced side force SVyk.
         ra = c.rvy4 * alpha
-        cos_ra = math.cos(math.atan(ra))
+        cos_ra = cos(atan(ra))
         dvyk_scale = mu_y * fz * (c.rvy1 + c.rvy2 * dfz)
         dvyk = dvyk_scale * cos_ra
         rk = c.rvy6 * kappa
-        b = c.rvy5 * math.atan(rk)
-        sin_b = math.sin(b)
+        b = c.rvy5 * atan(rk)
+        sin_b = sin(b)
         svyk = dvyk * sin_b
         fy = gyk * fy0 + svyk
         if not partials:
             return fy
         # Pure slip partials; By ~ 1/mu while Dy, SVy ~ mu.
         dw_dbxa = (1.0 - ey) + ey / (1.0 + bxa * bxa)
-        da = math.cos(a) * cy / (1.0 + w * w) * dw_dbxa   # d a / d(By*alpha_y)
+        da = cos(a) * cy / (1.0 + w * w) * dw_dbxa   # d a / d(By*alpha_y)
         dfy0_dalpha = dy * da * by
         dfy0_dmu = fy0 / mu - dy * da * bxa / mu
         # Weighting partials.
-        dbyk_dalpha = -c.rby1 * math.sin(t) * c.rby2 / (1.0 + (c.rby2 * (alpha - c.rby3)) ** 2)
+        dbyk_dalpha = -c.rby1 * sin(t) * c.rby2 / (1.0 + (c.rby2 * (alpha - c.rby3)) ** 2)
         dg0_dbyk = (
-            -math.sin(a0) * cyk / (1.0 + w0 * w0)
+            -sin(a0) * cyk / (1.0 + w0 * w0)
             * ((1.0 - eyk) + eyk / (1.0 + g0_arg * g0_arg)) * shyk
         )
         dnum_darg = (
-            -math.sin(ak) * cyk / (1.0 + wk * wk)
+            -sin(ak) * cyk / (1.0 + wk * wk)
             * ((1.0 - eyk) + eyk / (1.0 + g_arg * g_arg))
         )
         dgyk_dkappa = dnum_darg * byk / g0
@@ -166,7 +172,7 @@ class MagicFormulaTyre:
         dgyk_dalpha = dgyk_dbyk * dbyk_dalpha
         # SVyk partials.
         ddvyk_dalpha = -dvyk_scale * ra / (1.0 + ra * ra) ** 1.5 * c.rvy4
-        dsvyk_dkappa = dvyk * math.cos(b) * c.rvy5 * c.rvy6 / (1.0 + rk * rk)
+        dsvyk_dkappa = dvyk * cos(b) * c.rvy5 * c.rvy6 / (1.0 + rk * rk)
         dfy_dalpha = dgyk_dalpha * fy0 + gyk * dfy0_dalpha + ddvyk_dalpha * sin_b
         dfy_dkappa = dgyk_dkappa * fy0 + dsvyk_dkappa
         dfy_dmu = gyk * dfy0_dmu + svyk / mu
