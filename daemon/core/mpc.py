@@ -17,6 +17,7 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass
+from operator import mul
 
 import numpy as np
 import osqp
@@ -174,6 +175,7 @@ class ModelPredictiveController:
         self.q = np.zeros(n)
         self.lower = np.zeros(self.m)
         self.upper = np.zeros(self.m)
+        self._preset_bounds()
         self.n = n
         self.loaded: tuple[np.ndarray, ...] = ()
         self.solver = osqp.OSQP()
@@ -186,6 +188,38 @@ class ModelPredictiveController:
             eps_abs=s.eps_abs, eps_rel=s.eps_rel, rho=s.rho,
             check_termination=s.check_termination, adaptive_rho_interval=25,
         )
+
+    def _preset_bounds(self) -> None:
+        """Buffers and the bound/cost entries that do not change from tick to tick."""
+        p, nc, t = self.p, self.nc, self.tuning
+        # Flat indices of the masked entries in the row-major 5x5 Ad and 5x4 Bd.
+        self.ad_flat = np.array([k * NX + c for k, c in _AD_MASK])
+        self.b_flat = np.array([k * NU + c for k, c in _B_MASK])
+        self.eye = np.eye(NX)
+        # Per-row views: dynamics rows (p x NX), box rows (nc x NU), first increment rows.
+        self.lo_dyn = self.lower[self.rows_dyn].reshape(p, NX)
+        self.up_dyn = self.upper[self.rows_dyn].reshape(p, NX)
+        self.lo_box = self.lower[self.rows_box].reshape(nc, NU)
+        self.up_box = self.upper[self.rows_box].reshape(nc, NU)
+        # Box rows stay reachable from u_prev within the increments: (j + 1) du at u_j.
+        self.du = t.force_increment_max / KN
+        self.reach = np.array([[(j + 1) * self.du] for j in range(nc)])
+        inc = self.rows_inc.start
+        self.lower[inc + NU:self.rows_inc.stop] = -self.du
+        self.upper[inc + NU:self.rows_inc.stop] = self.du
+        if self.soft:
+            self.lower[self.rows_ltr_hi] = -math.inf
+            self.upper[self.rows_ltr_lo] = math.inf
+            self.lower[self.rows_slack] = 0.0
+            self.upper[self.rows_slack] = math.inf
+        # Cost vector: vx and yaw-rate entries of x_1..x_p, the input entries (nc x NU).
+        self.q_vx = self.q[self.ix(1):self.ix(p + 1):NX]
+        self.q_r = self.q[self.ix(1) + 2:self.ix(p + 1):NX]
+        self.q_u = self.q[self.iu(0):self.iu(nc)].reshape(nc, NU)
+        self.q_vx_scale = -2.0 * t.weight_speed
+        self.q_r_scale = -2.0 * t.weight_yaw_rate
+        self.q_driver_scale = -2.0 * t.weight_driver_split
+        self.q_move_scale = 2.0 * t.weight_move
 
     def _cost_matrix(self, n: int) -> sp.csc_matrix:
         t = self.tuning
@@ -211,63 +245,40 @@ class ModelPredictiveController:
     # -- per tick ------------------------------------------------------------------------------
     def matrices(self, problem: MpcProblem) -> tuple[np.ndarray, ...]:
         """Fill theta, q, l, u for ``problem``; returns (Ax values, q, l, u) (arrays are views
-        of this object's buffers)."""
-        t, dt, p, nc = self.tuning, self.dt, self.p, self.nc
+        of this object's buffers). Only the entries that change per tick are written."""
+        dt = self.dt
         lin = problem.linearisation
-        a = lin.a
-        ad = [[(1.0 if k == c else 0.0) + dt * a[k][c] for c in range(NX)] for k in range(NX)]
-        bd = [[dt * KN * lin.b[k][c] for c in range(NU)] for k in range(NX)]
+        a, b = lin.a, lin.b
+        ad = self.eye + dt * np.array(a)            # Ad = I + A dT
         th = self.theta
-        th[self.theta_ad] = [-ad[k][c] for k, c in _AD_MASK]
-        th[self.theta_b] = [-bd[k][c] for k, c in _B_MASK]
+        th[self.theta_ad] = -ad.flat[self.ad_flat]
+        th[self.theta_b] = (-dt * KN) * np.array(b).flat[self.b_flat]   # -Bd (u in kN)
         x0, u0 = problem.state, problem.u_operating
         vx0, r0 = x0[0], x0[2]
         th[self.theta_ltr] = (self.c_ay * r0, self.c_ay * vx0, self.c_phi, self.c_rate)
-        # e = dT (f0 - A x0 - B u0)
-        e = [
-            dt * (lin.xdot[k] - sum(a[k][c] * x0[c] for c in range(NX))
-                  - sum(lin.b[k][c] * u0[c] for c in range(NU)))
-            for k in range(NX)
-        ]
-        first = [sum(ad[k][c] * x0[c] for c in range(NX)) + e[k] for k in range(NX)]
-        lo, up = self.lower, self.upper
-        dyn = np.array(first + e * (p - 1))
-        lo[self.rows_dyn] = dyn
-        up[self.rows_dyn] = dyn
-        du = t.force_increment_max / KN
-        u_prev = [v / KN for v in problem.u_previous]
-        box_lo, box_hi = [], []
-        for j in range(nc):
-            reach = (j + 1) * du   # keep the boxes reachable from u_prev (always feasible)
-            for k in range(NU):
-                box_lo.append(min(problem.u_min[k] / KN, u_prev[k] + reach))
-                box_hi.append(max(problem.u_max[k] / KN, u_prev[k] - reach))
-        lo[self.rows_box] = box_lo
-        up[self.rows_box] = box_hi
-        inc_lo = [v - du for v in u_prev] + [-du] * (NU * (nc - 1))
-        inc_hi = [v + du for v in u_prev] + [du] * (NU * (nc - 1))
-        lo[self.rows_inc] = inc_lo
-        up[self.rows_inc] = inc_hi
+        # e = dT (f0 - A x0 - B u0); the first step also carries Ad x0.
+        e = [dt * (f0 - sum(map(mul, a_row, x0)) - sum(map(mul, b_row, u0)))
+             for f0, a_row, b_row in zip(lin.xdot, a, b, strict=True)]
+        first = [sum(map(mul, ad_row, x0)) + e_k
+                 for ad_row, e_k in zip(ad.tolist(), e, strict=True)]
+        self.lo_dyn[0] = self.up_dyn[0] = first
+        self.lo_dyn[1:] = self.up_dyn[1:] = e
+        lo, up, du = self.lower, self.upper, self.du
+        u_prev = np.array(problem.u_previous) / KN
+        np.minimum(np.array(problem.u_min) / KN, u_prev + self.reach, out=self.lo_box)
+        np.maximum(np.array(problem.u_max) / KN, u_prev - self.reach, out=self.up_box)
+        inc = self.rows_inc.start
+        lo[inc:inc + NU] = u_prev - du
+        up[inc:inc + NU] = u_prev + du
         if self.soft:
             constant = -self.c_ay * vx0 * r0   # a_y ~ vx r linearised: vx0 r + r0 vx - vx0 r0
-            lo[self.rows_ltr_hi] = -math.inf
             up[self.rows_ltr_hi] = problem.ltr_max - constant
             lo[self.rows_ltr_lo] = -problem.ltr_max - constant
-            up[self.rows_ltr_lo] = math.inf
-            lo[self.rows_slack] = 0.0
-            up[self.rows_slack] = math.inf
-        q = self.q
-        q[:] = 0.0
-        for j in range(1, p + 1):
-            q[self.ix(j)] = -2.0 * t.weight_speed * problem.speed_refs[j - 1]
-            q[self.ix(j) + 2] = -2.0 * t.weight_yaw_rate * problem.yaw_rate_ref
-        for j in range(nc):
-            for k in range(NU):
-                i = self.iu(j) + k
-                q[i] = -2.0 * t.weight_driver_split * problem.u_driver[k] / KN
-                if j == 0:
-                    q[i] -= 2.0 * t.weight_move * u_prev[k]
-        return th[self.src_csc], q, lo, up
+        self.q_vx[:] = self.q_vx_scale * np.array(problem.speed_refs)
+        self.q_r[:] = self.q_r_scale * problem.yaw_rate_ref
+        self.q_u[:] = self.q_driver_scale * np.array(problem.u_driver) / KN
+        self.q_u[0] -= self.q_move_scale * u_prev
+        return th[self.src_csc], self.q, lo, up
 
     def load(self, problem: MpcProblem) -> None:
         """Compute this tick's QP values (the linearisation stage)."""
