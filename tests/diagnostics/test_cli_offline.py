@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import json
 import re
-import shutil
-import subprocess
 from pathlib import Path
 
 import can
@@ -15,9 +13,6 @@ import pytest
 from diagnostics.logfile import candump_line
 from diagnostics.synth import hil_frames
 
-CANTOOLS_LINE = re.compile(r"^\((?P<t>[\d.]+)\) (?P<ch>\S+) (?P<id>[0-9A-F]+)#(?P<data>\S*) :: "
-                           r"(?P<name>\w+)\((?P<body>.*)\)$")
-
 
 def write_candump(path: Path, frames) -> list:
     frames = list(frames)
@@ -25,50 +20,15 @@ def write_candump(path: Path, frames) -> list:
     return frames
 
 
-def parse_cantools(output: str) -> list[tuple[str, dict[str, str]]]:
-    """``cantools decode -s`` lines -> (message, {signal: 'value[ unit]'})."""
-    decoded = []
-    for line in output.splitlines():
-        match = CANTOOLS_LINE.match(line)
-        assert match, line
-        fields = dict(item.split(": ", 1) for item in match["body"].split(", "))
-        decoded.append((match["name"], fields))
-    return decoded
-
-
-def cantools_decode(log: Path) -> list[tuple[str, dict[str, str]]]:
-    cantools = shutil.which("cantools") or str(Path(__import__("sys").executable).parent
-                                               / "cantools")
-    from dbc import DBC_PATH
-    done = subprocess.run([cantools, "decode", "-s", str(DBC_PATH)], stdin=log.open(),
-                          capture_output=True, text=True, check=True)
-    return parse_cantools(done.stdout)
-
-
-def assert_same_as_cantools(records: list[dict], reference: list[tuple[str, dict[str, str]]]
-                            ) -> None:
-    assert len(records) == len(reference)
-    for record, (name, fields) in zip(records, reference, strict=True):
-        assert record["message"] == name
-        assert set(record["signals"]) == set(fields)
-        for signal, text in fields.items():
-            value, _, unit = text.partition(" ")
-            assert record["units"].get(signal, "") == unit, (name, signal)
-            if signal in record["labels"]:
-                assert record["labels"][signal] == value, (name, signal)
-            else:
-                assert record["signals"][signal] == pytest.approx(float(value), abs=1e-9), \
-                    (name, signal, text)
-
-
-def test_log_decode_matches_cantools_decode(tmp_path: Path, contract, cli) -> None:
+def test_log_decode_matches_cantools_decode(tmp_path: Path, contract, cli, cantools_decode,
+                                            same_as_cantools) -> None:
     log = tmp_path / "hil.log"
     write_candump(log, hil_frames(contract, 0.5))
     result = cli("dump", "--json", "--e2e", "--log", str(log))
     assert result.returncode == 0, result.stderr
     records = [json.loads(line) for line in result.stdout.splitlines()]
     assert {r["verdict"] for r in records} == {"first", "ok"}
-    assert_same_as_cantools(records, cantools_decode(log))
+    same_as_cantools(records, cantools_decode(log))
 
 
 def test_stdin_and_path_give_the_same_lines(tmp_path: Path, contract, cli) -> None:
