@@ -57,7 +57,6 @@ class VehicleModel:
         # Wheel contact positions (x forward, y left) relative to the CoG, FL FR RL RR.
         self.pos_x = (lf, lf, -lr, -lr)
         self.pos_y = (tf / 2, -tf / 2, tr / 2, -tr / 2)
-        self.wheels = tuple(zip(self.pos_x, self.pos_y, (True, True, False, False), strict=True))
         # Load transfer (see wheel_loads).
         self.static_loads = vehicle.static_wheel_loads()
         self.track_front, self.track_rear = tf, tr
@@ -110,10 +109,10 @@ class VehicleModel:
                      sd: float) -> list[tuple[float, float, float]]:
         """(v_wheel_x, v_wheel_y, alpha) per wheel in the wheel frames (fronts steered)."""
         alphas = []
-        for px, py, steered in self.wheels:
-            vxi = vx - py * r
-            vyi = vy + px * r
-            if steered:
+        for i in range(4):
+            vxi = vx - self.pos_y[i] * r
+            vyi = vy + self.pos_x[i] * r
+            if i < 2:
                 vwx = vxi * cd + vyi * sd
                 vwy = -vxi * sd + vyi * cd
             else:
@@ -125,21 +124,24 @@ class VehicleModel:
         """Eq. (1)-(4): the state derivative (tyre forces only, no partials)."""
         vx, vy, r = x[0], x[1], x[2]
         cd, sd = math.cos(delta), math.sin(delta)
-        slip, lateral = self.tyre.slip_from_force, self.tyre.lateral_force
-        fy = [lateral(alpha, slip(u[i], fz[i], mu), fz[i], mu)
-              for i, (_, _, alpha) in enumerate(self._slip_angles(vx, vy, r, cd, sd))]
-        # Wheel-frame forces in the vehicle frame, summed in wheel order FL FR RL RR.
-        fxv_fl, fxv_fr = u[0] * cd - fy[0] * sd, u[1] * cd - fy[1] * sd
-        fyv_fl, fyv_fr = u[0] * sd + fy[0] * cd, u[1] * sd + fy[1] * cd
-        sum_fx = fxv_fl + fxv_fr + u[2] + u[3]
-        sum_fy = fyv_fl + fyv_fr + fy[2] + fy[3]
-        px, py = self.pos_x, self.pos_y
-        mz = ((px[0] * fyv_fl - py[0] * fxv_fl) + (px[1] * fyv_fr - py[1] * fxv_fr)
-              + (px[2] * fy[2] - py[2] * u[2]) + (px[3] * fy[3] - py[3] * u[3]))
+        tyre = self.tyre
+        fys = []
+        sum_fx = sum_fy = mz = 0.0
+        for i, (_vwx, _vwy, alpha) in enumerate(self._slip_angles(vx, vy, r, cd, sd)):
+            kappa = tyre.slip_from_force(u[i], fz[i], mu)
+            fy = tyre.lateral_force(alpha, kappa, fz[i], mu)
+            fys.append(fy)
+            if i < 2:
+                fxv, fyv = u[i] * cd - fy * sd, u[i] * sd + fy * cd
+            else:
+                fxv, fyv = u[i], fy
+            sum_fx += fxv
+            sum_fy += fyv
+            mz += self.pos_x[i] * fyv - self.pos_y[i] * fxv
         return ModelOutput(
             xdot=self._xdot(x, sum_fx, sum_fy, mz),
             lateral_accel=sum_fy / self.mass,
-            lateral_forces=(fy[0], fy[1], fy[2], fy[3]),
+            lateral_forces=(fys[0], fys[1], fys[2], fys[3]),
         )
 
     def _xdot(self, x: State, sum_fx: float, sum_fy: float, mz: float) -> State:
