@@ -1,10 +1,12 @@
 """Fast, precomputed decoding of the contract's frames in DBC units, with the contract verdict.
 
-``cantools``' ``Message.decode`` costs tens of microseconds a frame; this module compiles each
-message once into shifts, masks and scales (little-endian integer signals, which is all the
-contract uses; any other signal falls back to cantools) and reproduces
-:class:`dbc.contract.FrameChecker`'s verdicts (DLC, CRC, counter progression, range) exactly.
-Unlike the checker it also decodes the values of a frame with a bad CRC, for display.
+Measured (bench/bench_diagnostics.py): cantools 45's ``Message.decode`` (bitstruct's C code)
+is ~410,000 frames/s here, faster than a pure-Python shift-and-mask per signal (~310,000), so
+values come from the message's bound ``decode`` looked up once per ID (no database lookup per
+frame); everything around it (CRC from a precomputed seed, counter, range) is done here once
+per frame. The verdicts are :class:`dbc.contract.FrameChecker`'s exactly (tested); unlike the
+checker this also decodes the values of a frame with a bad CRC, for display. Values are the
+DBC's physical values (what ``cantools decode`` prints), not SI.
 """
 
 from __future__ import annotations
@@ -42,9 +44,6 @@ def decimals_of(scale: float, offset: float = 0.0) -> int:
 @dataclass(frozen=True)
 class SignalCodec:
     name: str
-    start: int
-    mask: int
-    sign_bit: int            # 0 for unsigned
     scale: float
     offset: float
     unit: str
@@ -53,14 +52,6 @@ class SignalCodec:
     choices: dict[int, str] | None
     decimals: int
     integer: bool            # scale and offset are integers: the value is an int
-
-    def value(self, raw_word: int) -> float | int:
-        raw = (raw_word >> self.start) & self.mask
-        if self.sign_bit and raw & self.sign_bit:
-            raw -= self.sign_bit << 1
-        if self.integer:
-            return int(raw * self.scale + self.offset)
-        return round(raw * self.scale + self.offset, self.decimals)
 
 
 @dataclass
@@ -72,7 +63,7 @@ class MessageCodec:
     crc_seed: int                            # CRC state after the two data-ID bytes
     signals: tuple[SignalCodec, ...]         # all signals in DBC order
     data_signals: tuple[SignalCodec, ...]    # without CRC8 / ALIVE_COUNTER
-    fallback: Callable[[bytes], dict[str, float]] | None = None
+    decode: Callable[..., dict[str, float]] | None = None    # cantools Message.decode
     by_name: dict[str, SignalCodec] = field(default_factory=dict)
 
 
@@ -106,10 +97,7 @@ class FastDecoder:
 
     def values(self, codec: MessageCodec, data: bytes) -> dict[str, float | int]:
         """DBC-unit values of every signal (no checks; ``data`` must have the DBC length)."""
-        if codec.fallback is not None:
-            return codec.fallback(data)
-        word = int.from_bytes(data, "little")
-        return {s.name: s.value(word) for s in codec.signals}
+        return codec.decode(data, False, True)      # decode_choices=False, scaling=True
 
     def decode(self, frame_id: int, data: bytes, is_extended: bool = False) -> Decoded:
         codec = None if is_extended else self.codecs.get(frame_id)
@@ -153,27 +141,19 @@ def _compile(contract: Contract, message) -> MessageCodec:
     crc = 0xFF
     for byte in (spec.data_id & 0xFF, spec.data_id >> 8):
         crc = CRC_TABLE[crc ^ byte]
-    simple = not message.is_multiplexed() and all(
-        s.byte_order == "little_endian" and not s.is_float for s in message.signals)
     codecs = []
     for s in message.signals:
         scale, offset = float(s.scale), float(s.offset)
         codecs.append(SignalCodec(
-            name=s.name, start=s.start, mask=(1 << s.length) - 1,
-            sign_bit=(1 << (s.length - 1)) if s.is_signed else 0,
-            scale=scale, offset=offset, unit=s.unit or "",
+            name=s.name, scale=scale, offset=offset, unit=s.unit or "",
             minimum=float(s.minimum) if s.minimum is not None else float("-inf"),
             maximum=float(s.maximum) if s.maximum is not None else float("inf"),
             choices={int(k): str(v) for k, v in s.choices.items()} if s.choices else None,
             decimals=decimals_of(scale, offset),
             integer=scale.is_integer() and offset.is_integer()))
-    fallback = None
-    if not simple:
-        def fallback(data: bytes, _m=message) -> dict[str, float]:
-            return dict(_m.decode(data, decode_choices=False, scaling=True))
     signals = tuple(codecs)
     return MessageCodec(
         name=message.name, frame_id=message.frame_id, length=message.length,
         cycle_time=(message.cycle_time or 0) / 1000.0, crc_seed=crc, signals=signals,
         data_signals=tuple(s for s in signals if s.name not in (CRC_SIGNAL, COUNTER_SIGNAL)),
-        fallback=fallback, by_name={s.name: s for s in signals})
+        decode=message.decode, by_name={s.name: s for s in signals})

@@ -126,7 +126,9 @@ class LineFormatter:
         if values:
             for signal in self.shown(codec):
                 value = values[signal.name]
-                signals[signal.name] = value
+                # at the signal's resolution: 199 * 0.05 is 9.95, not 9.950000000000001
+                signals[signal.name] = value if signal.integer else round(value,
+                                                                          signal.decimals)
                 if signal.unit:
                     units[signal.name] = signal.unit
                 if signal.choices is not None and int(value) in signal.choices:
