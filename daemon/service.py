@@ -135,7 +135,7 @@ class DaemonService:
     def run(self) -> int:
         """Run until :meth:`request_stop`; then ramp to the safe command and return 0."""
         realtime.apply(self.settings.loop)
-        self.notifier.send("STATUS=waiting for valid inputs")
+        self.notifier.send("STATUS=mode INIT: waiting for valid inputs")
         next_deadline = time.monotonic() + self.period
         while not self.stop_requested:
             next_deadline = self._timed_tick(self._await_tick(next_deadline))
@@ -171,8 +171,8 @@ class DaemonService:
         state = self.control.health.state
         if transition is not None:
             self.notifier.send(f"STATUS=mode {state.name}: {transition.reason}")
-        if not self.ready_sent and state is SystemState.ACTIVE:
-            self.notifier.send("READY=1", "STATUS=mode ACTIVE")
+        if not self.ready_sent and state in (SystemState.ACTIVE, SystemState.DEGRADED):
+            self.notifier.send("READY=1", f"STATUS=mode {state.name}")
             self.ready_sent = True
             log.info("inputs valid: ready")
         self.notifier.watchdog(now)

@@ -62,7 +62,7 @@ def test_notify_without_valid_inputs(notify_listener, start_daemon):
     first = listener.receive(START_TIMEOUT)
     assert first is not None, daemon.output()
     # The first message is the status, before the loop's first ping.
-    assert first.status() == "waiting for valid inputs", first
+    assert first.status() == "mode INIT: waiting for valid inputs", first
     assert first.pid == daemon.popen.pid      # from the main process (NotifyAccess=main)
 
     running = listener.collect(4.0)
@@ -155,7 +155,7 @@ def test_ready_once_inputs_are_valid(abstract_notify_listener, start_daemon, tmp
         assert ready.pid == daemon.popen.pid
         assert "ACTIVE" in (ready.status() or ""), ready
         before = listener.received[:-1]
-        assert before and before[0].status() == "waiting for valid inputs", before
+        assert before and before[0].status() == "mode INIT: waiting for valid inputs", before
         assert "inputs valid: ready" in daemon.output()
 
         after = listener.collect(6 * INTERVAL)
