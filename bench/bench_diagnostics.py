@@ -148,6 +148,8 @@ def main() -> None:
     parser.add_argument("--offline-only", action="store_true")
     parser.add_argument("--channel", default="vcan0")
     parser.add_argument("--count", type=int, default=20000, help="frames per live run")
+    parser.add_argument("--gaps", type=float, nargs="+", default=[0.25, 0.1],
+                        help="cangen -g gaps in ms")
     args = parser.parse_args()
     if not args.live_only:
         offline(args.seconds)
@@ -157,9 +159,13 @@ def main() -> None:
         print(f"live: skipped, no {args.channel} (run inside scripts/with-vcan)")
         return
     print(f"live on {args.channel}: fwid-diag dump to a file while cangen loads the bus")
-    live(args.channel, args.count, 0.25, "i", False)      # ~4,000 frames/s
-    live(args.channel, args.count, 0.25, "110", False)    # all decoded as WHEEL_SPEEDS
-    live(args.channel, args.count, 0.25, "i", True)
+    # cangen's real rate for a gap depends on the timer (in user-mode Linux -g 0.25 gives only
+    # ~2,300 frames/s): the printed rate is what was sent. 0x110 makes every frame a
+    # WHEEL_SPEEDS frame (decoded, mostly bad_crc), the costliest line.
+    for gap in args.gaps:
+        live(args.channel, args.count, gap, "i", False)
+        live(args.channel, args.count, gap, "110", False)
+        live(args.channel, args.count, gap, "110", True)
     live(args.channel, args.count, 0, "i", False)         # as fast as cangen can
 
 

@@ -142,9 +142,18 @@ def cmd_dump(args: argparse.Namespace, decoder: FastDecoder, out: IO[str]) -> in
              not args.no_errors)
         return 0
     with _open_live(args, selection.kernel_filters()) as source:
-        dump(_until(source.frames(), args.duration), decoder, selection, out, args.json,
-             args.count, args.e2e, not args.no_errors)
+        try:
+            dump(_until(source.frames(), args.duration), decoder, selection, out, args.json,
+                 args.count, args.e2e, not args.no_errors)
+        finally:
+            _report_drops(source)
     return 0
+
+
+def _report_drops(source: LiveSource) -> None:
+    if source.kernel_drops:
+        print(f"fwid-diag: the kernel dropped {source.kernel_drops} frames (receive buffer "
+              f"{source.receive_buffer} bytes full)", file=sys.stderr)
 
 
 def _emit_summary(snap: dict[str, object], decoder: FastDecoder, out: IO[str],
@@ -204,6 +213,7 @@ def cmd_record(args: argparse.Namespace, decoder: FastDecoder, out: IO[str]) -> 
             record(_until(source.frames(idle=0.2), args.duration), recorder, args.count)
         finally:
             recorder.close()
+            _report_drops(source)
             print(f"fwid-diag: recorded {recorder.frames} frames to "
                   f"{', '.join(str(p) for p in recorder.paths)}", file=sys.stderr)
     return 0

@@ -21,6 +21,11 @@ from diagnostics.frames import CAN_EFF_FLAG, CAN_EFF_MASK, CAN_ERR_FLAG, CAN_RTR
 
 SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)
 SO_RXQ_OVFL = 40
+SO_RCVBUFFORCE = getattr(socket, "SO_RCVBUFFORCE", 33)
+# open_bus asks for 1 MiB, which the kernel caps at net.core.rmem_max (often 208 KiB, a few
+# hundred frames: a vcan skb takes ~0.8 KiB). With CAP_NET_ADMIN (root on a rig) force more,
+# as candump -r does: a 1 s stall at a full 500 kbit/s bus then still loses nothing.
+FORCED_RECEIVE_BUFFER = 8 << 20
 _TIMESPEC = struct.Struct("@ll")
 _UINT32 = struct.Struct("@I")
 _HEADER = struct.Struct("=IB")
@@ -50,6 +55,15 @@ class LiveSource:
         if self.socket is not None:
             with contextlib.suppress(OSError):
                 self.socket.setsockopt(socket.SOL_SOCKET, SO_RXQ_OVFL, 1)
+            with contextlib.suppress(OSError):
+                self.socket.setsockopt(socket.SOL_SOCKET, SO_RCVBUFFORCE, FORCED_RECEIVE_BUFFER)
+
+    @property
+    def receive_buffer(self) -> int | None:
+        """The socket's receive buffer in bytes (what the kernel granted)."""
+        if self.socket is None:
+            return None
+        return self.socket.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
 
     def close(self) -> None:
         self.bus.shutdown()
