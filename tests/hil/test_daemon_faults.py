@@ -9,7 +9,6 @@ invalid suspension or torque feedback: DEGRADED. Recovery needs 0.5 s of valid i
 
 from __future__ import annotations
 
-import subprocess
 import time
 from types import SimpleNamespace
 
@@ -24,33 +23,13 @@ from dbc.crc8 import e2e_crc
 from offline.trace import BusTrace
 from rig.processes import read_candump_log, wait_for_line
 from rig.scripted_vehicle import Fault, ScriptedVehicle
+from rig.tool_shell import ToolShell
 
 from .conftest import CHANNEL
 
 CONTRACT = Contract()
 HOLD = 1.5      # s a fault is held
 RECOVER = 2.0   # s allowed for recovery after the fault clears
-
-
-class ToolShell:
-    """A shell started before the measurement that runs can-utils on request: forking the
-    large test process during a measurement stalls user-mode Linux's single CPU for longer
-    than an input timeout, which would be the test disturbing what it measures."""
-
-    def __init__(self) -> None:
-        self.shell = subprocess.Popen(["sh"], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                      text=True)
-
-    def run(self, command: str) -> None:
-        assert self.shell.stdin is not None and self.shell.stdout is not None
-        self.shell.stdin.write(f"{command}; echo done\n")
-        self.shell.stdin.flush()
-        assert self.shell.stdout.readline().strip() == "done"
-
-    def close(self) -> None:
-        if self.shell.stdin is not None:
-            self.shell.stdin.close()
-        self.shell.wait(5)
 
 
 @pytest.fixture
