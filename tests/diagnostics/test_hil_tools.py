@@ -161,3 +161,24 @@ def test_replay_puts_the_log_on_the_bus(vcan: str, tmp_path: Path, contract, cli
     else:
         assert span == pytest.approx(frames[-1].timestamp - frames[0].timestamp, abs=0.05)
         assert elapsed > 0.49
+
+
+@pytest.mark.parametrize("command", ["dump", "summary", "record"])
+def test_ctrl_c_ends_cleanly(vcan: str, tmp_path: Path, command: str) -> None:
+    output = tmp_path / "out.txt"
+    args = {"dump": ["dump", "--channel", vcan],
+            "summary": ["summary", "--channel", vcan, "--interval", "0.2"],
+            "record": ["record", "--channel", vcan, str(tmp_path / "rec.log")]}[command]
+    process = start_tool(*args, stdout=output)
+    watched = tmp_path / "rec.log" if command == "record" else output
+    if command == "summary":
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and "fwid-diag summary" not in output.read_text():
+            time.sleep(0.2)
+    else:
+        wait_listening(vcan, watched, process)
+    process.send_signal(signal.SIGINT)
+    code = process.wait(10)
+    stderr = process.stderr.read().decode()
+    assert code == 0, stderr
+    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr
