@@ -1,20 +1,223 @@
-"""``fwid-offline``: run manoeuvres with plant and controller in one process, lockstep."""
+"""``fwid-offline``: run manoeuvres with plant and controller in one process, lockstep.
+
+  run MANOEUVRE     one manoeuvre, passive and/or controlled: table, CSV/JSON, plots
+  suite             the standard suite passive vs controlled: report.md, runs.csv, runs.json
+  sweep MANOEUVRE   highest entry speed passed, by bisection (plus a grid check)
+  sweeps            the issue's sweeps: fishhook left/right and ISO 3888-2 at mu 1.0 and 0.5
+  robustness        fishhook 65 km/h and ISO 3888-2 with plant mismatch the controller is not told
+"""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
+from pathlib import Path
+
+from config.loader import ConfigError
+from plant_emulator.settings import Mismatch
+
+MISMATCH_KEYS = [f.name for f in dataclasses.fields(Mismatch)]
+
+
+def _mismatch(pairs: list[str], mu_scale: float | None) -> Mismatch:
+    values: dict[str, float] = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or key not in MISMATCH_KEYS:
+            raise ValueError(f"--mismatch {pair!r}: expected KEY=VALUE with KEY one of "
+                             f"{', '.join(MISMATCH_KEYS)}")
+        try:
+            values[key] = float(value)
+        except ValueError:
+            raise ValueError(f"--mismatch {pair!r}: {value!r} is not a number") from None
+    if mu_scale is not None:
+        values["friction_scale"] = mu_scale
+    mismatch = Mismatch(**values)
+    for f in dataclasses.fields(Mismatch):
+        low, high = f.metadata.get("min"), f.metadata.get("max")
+        value = getattr(mismatch, f.name)
+        if low is not None and high is not None and not low <= value <= high:
+            raise ValueError(f"--mismatch {f.name}={value:g}: out of {low:g}..{high:g}")
+    return mismatch
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from offline.progress import ProgressBar
+    from offline.report import case_table, flat_rows, rtf_line, write_csv, write_json
+    from offline.runner import Case, expected_duration, run_case
+    from offline.table import text_table
+
+    modes = ("passive", "active") if args.mode == "both" else (args.mode,)
+    case = Case(args.manoeuvre, args.speed_kph, args.direction,
+                _mismatch(args.mismatch, args.mu_scale), args.seed, modes)
+    total = expected_duration(args.manoeuvre, args.speed_kph)
+    bars: dict[str, ProgressBar] = {}
+
+    def progress(mode: str, t: float) -> None:
+        if mode not in bars:
+            for done in bars.values():
+                done.finish()
+            bars[mode] = ProgressBar(total, f"{case.label} {mode}")
+        bars[mode](t)
+
+    result = run_case(case, args.out, progress)
+    for bar in bars.values():
+        if bar.done < bar.total:
+            bar.finish()
+    print(f"{case.label}: {next(iter(result.metrics.values())).rule}")
+    print(text_table(case_table(result)))
+    print(rtf_line(result))
+    rows = flat_rows([result])
+    write_csv(rows, args.out / f"{case.label}.csv")
+    write_json(rows, args.out / f"{case.label}.json")
+    for plot in result.plots:
+        print(f"plot: {plot}")
+    print(f"figures: {args.out / case.label}.csv, .json")
+    return 0
+
+
+def cmd_suite(args: argparse.Namespace) -> int:
+    from offline.report import summary_table
+    from offline.suite import run_suite
+
+    results, paths = run_suite(args.out, args.processes)
+    print(summary_table(results))
+    print(f"\nreport: {paths['report']}\ntables: {paths['csv']}, {paths['json']}")
+    return 0
+
+
+def _run_sweeps(specs, processes: int, out: Path, name: str) -> int:
+    import multiprocessing
+
+    from offline.progress import ProgressBar
+    from offline.report import write_json
+    from offline.sweep import grid_text, sweep_table
+
+    bar = ProgressBar(len(specs), name, unit="bisections")
+    bar(0)
+    results = [None] * len(specs)
+    with multiprocessing.get_context("fork").Pool(processes) as pool:
+        for done, (index, result) in enumerate(
+                pool.imap_unordered(_indexed_sweep, list(enumerate(specs))), start=1):
+            results[index] = result
+            bar(done, f"{result.spec.label}: {result.text}")
+    bar.finish()
+    table = sweep_table(results)
+    print(table)
+    grids = "\n".join(f"- {r.spec.label}: {grid_text(r)}" for r in results)
+    rtfs = [f for r in results for f in r.real_time_factors]
+    out.mkdir(parents=True, exist_ok=True)
+    from offline.sweep import __doc__ as assumptions
+    (out / f"{name}.md").write_text(
+        f"# Speed sweeps (offline lockstep)\n\n{assumptions.strip()}\n\n{table}\n\n"
+        f"Grid verdicts (P pass, F fail):\n\n{grids}\n\n"
+        f"Offline closed-loop real-time factor over {len(rtfs)} runs: "
+        f"min {min(rtfs):.1f}x, mean {sum(rtfs) / len(rtfs):.1f}x.\n", encoding="utf-8")
+    write_json([r.as_dict() for r in results], out / f"{name}.json")
+    print(f"\nreal-time factor over {len(rtfs)} runs: min {min(rtfs):.1f}x, "
+          f"mean {sum(rtfs) / len(rtfs):.1f}x\nwritten: {out / name}.md, .json")
+    return 0
+
+
+def _indexed_sweep(item):
+    from offline.sweep import run_sweep
+
+    index, spec = item
+    return index, run_sweep(spec)
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from offline.sweep import SweepSpec
+
+    specs = [SweepSpec(args.manoeuvre, args.direction, args.mu, mode, args.low, args.high,
+                       args.tolerance, args.grid_step) for mode in ("passive", "active")]
+    name = f"sweep_{args.manoeuvre}_{args.direction}_mu{args.mu:g}"
+    return _run_sweeps(specs, args.processes, args.out, name)
+
+
+def cmd_sweeps(args: argparse.Namespace) -> int:
+    from offline.sweep import issue_sweeps
+
+    specs = issue_sweeps(args.low, args.high, args.tolerance, args.grid_step)
+    return _run_sweeps(specs, args.processes, args.out, "sweeps")
+
+
+def cmd_robustness(args: argparse.Namespace) -> int:
+    from offline import robustness
+    from offline.report import write_report
+    from offline.suite import run_cases
+
+    cases = robustness.robustness_cases(args.fishhook_kph, tuple(args.iso_kph))
+    results = run_cases(cases, args.out / "plots", args.processes, label="robustness")
+    table = robustness.robustness_table(results)
+    paths = write_report(results, args.out, "Robustness: plant mismatch the controller is not "
+                         "told about", preamble=(robustness.__doc__ or "") + "\n\n" + table)
+    print(table)
+    print(f"\nreport: {paths['report']}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="fwid-offline", formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Offline lockstep runner: plant emulator and controller core on a simulated "
+                    "clock, frames through the DBC codec, deterministic.\n\n" + (__doc__ or ""))
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    run = sub.add_parser("run", help="one manoeuvre, passive and/or controlled")
+    run.add_argument("manoeuvre", help="name in config/manoeuvres/ (or a .yaml path)")
+    run.add_argument("--speed-kph", type=float, default=None,
+                     help="entry speed (default: the manoeuvre file's)")
+    run.add_argument("--direction", choices=["left", "right"], default="left")
+    run.add_argument("--mode", choices=["passive", "active", "both"], default="both")
+    run.add_argument("--mu-scale", type=float, default=None,
+                     help="plant road friction scale (Mismatch.friction_scale); the controller "
+                          "is not told")
+    run.add_argument("--mismatch", nargs="*", default=[], metavar="KEY=VALUE",
+                     help=f"plant mismatch, KEY one of {', '.join(MISMATCH_KEYS)}")
+    run.add_argument("--seed", type=int, default=0)
+    run.add_argument("--out", type=Path, default=Path("reports/run"))
+    run.set_defaults(func=cmd_run)
+
+    suite = sub.add_parser("suite", help="the whole suite, passive vs controlled, with a report")
+    suite.add_argument("--out", type=Path, default=Path("reports/suite"))
+    suite.add_argument("--processes", type=int, default=2)
+    suite.set_defaults(func=cmd_suite)
+
+    for name, func, helptext in (("sweep", cmd_sweep, "bisection on entry speed"),
+                                 ("sweeps", cmd_sweeps, "the issue's 8 sweeps x 2 modes")):
+        p = sub.add_parser(name, help=helptext)
+        if name == "sweep":
+            p.add_argument("manoeuvre")
+            p.add_argument("--direction", choices=["left", "right"], default="left")
+            p.add_argument("--mu", type=float, default=1.0,
+                           help="road friction (plant friction_scale); controller not told")
+        p.add_argument("--low", type=float, default=30.0)
+        p.add_argument("--high", type=float, default=120.0)
+        p.add_argument("--tolerance", type=float, default=1.0)
+        p.add_argument("--grid-step", type=float, default=5.0,
+                       help="km/h of the monotonicity check grid (0: none)")
+        p.add_argument("--processes", type=int, default=2)
+        p.add_argument("--out", type=Path, default=Path("reports/sweeps"))
+        p.set_defaults(func=func)
+
+    rob = sub.add_parser("robustness", help="plant mismatch, one at a time and all together")
+    rob.add_argument("--fishhook-kph", type=float, default=65.0)
+    rob.add_argument("--iso-kph", type=float, nargs="+", default=[55.0])
+    rob.add_argument("--processes", type=int, default=2)
+    rob.add_argument("--out", type=Path, default=Path("reports/robustness"))
+    rob.set_defaults(func=cmd_robustness)
+    return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="fwid-offline",
-        description="Offline lockstep runner: plant emulator and controller core on a simulated "
-                    "clock, frames through the DBC codec. Not yet available.")
-    parser.parse_args(argv)
-    print("fwid-offline: not yet implemented (see the closed-loop evidence issue)",
-          file=sys.stderr)
-    return 2
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (ValueError, ConfigError) as error:
+        print(f"fwid-offline: {error}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

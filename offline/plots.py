@@ -71,3 +71,47 @@ def plot_comparison(traces: dict[str, BusTrace], title: str, path: Path) -> Path
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_path(traces: dict[str, BusTrace], manoeuvre: str, speed_kph: float, direction: str,
+              summaries: dict[str, dict], title: str, path: Path) -> Path:
+    """Lane changes: each run's path (derived from the trace, offline/path.py) over the course's
+    lanes and cones, and its lateral deviation from the driver's reference path."""
+    from config.vehicle import load_vehicle
+    from offline.path import course_path
+    from plant_emulator.courses import COURSES
+    from plant_emulator.manoeuvres import load_manoeuvre
+
+    spec = load_manoeuvre(manoeuvre, entry_speed_kph=speed_kph, direction=direction).spec
+    course = COURSES[spec.course](load_vehicle().body.width, 1.0 if direction == "left" else -1.0)
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(13, 7.5), sharex=True,
+                                      gridspec_kw={"height_ratios": (2, 1)})
+    xs = np.linspace(-10.0, course.end + 10.0, 600)
+    ref = np.array([course.reference_y(x) for x in xs])
+    top.plot(xs, ref, color="tab:green", lw=0.8, ls="--", label="driver reference path")
+    cx, cy = zip(*course.cones, strict=True)
+    top.plot(cx, cy, "^", color="tab:orange", ms=5, ls="none", label="cones")
+    for lane in course.lanes:
+        for edge in (-0.5, 0.5):
+            y = course.side * (lane.centre + edge * lane.width)
+            top.plot((lane.start, lane.end), (y, y), color="tab:orange", lw=0.6)
+    for label, trace in traces.items():
+        style = STYLES.get(label, {})
+        x, y = course_path(trace)
+        cones = summaries.get(label, {}).get("cones_struck", "?")
+        name = "controlled" if label == "active" else label
+        top.plot(x, y, label=f"{name} CoG path ({cones} cones struck)", **style)
+        bottom.plot(x, y - np.interp(x, xs, ref), label=name, **style)
+    top.set_ylabel("lateral position y (m)")
+    top.set_xlim(-10.0, course.end + 10.0)
+    bottom.set_ylabel("deviation from reference (m)")
+    bottom.set_xlabel("distance along the course x (m), 0 = entry gate")
+    for a in (top, bottom):
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=8, loc="best")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

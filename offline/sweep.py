@@ -1,0 +1,157 @@
+"""Speed sweeps: the highest entry speed a manoeuvre is passed at, by bisection, with a coarse
+grid as a check of bisection's assumption.
+
+Assumption: bisection assumes one pass -> fail threshold in [low, high] (pass below, fail
+above). Nothing guarantees it: a fishhook that spins out without lifting two wheels passes the
+"no two-wheel lift" rule at a speed above one where it lifts, and cone strikes come and go with
+the path's phase against the cones. So every sweep also runs a grid (every ``grid_step`` km/h)
+and reports whether the grid's verdicts are monotone; where they are not, the grid's highest
+speed passed below its first failure and every pass above it are reported beside the bisection.
+
+Friction: ``mu`` is the ROAD's friction, set in the plant (``Mismatch.friction_scale`` times
+``vehicle.road_friction`` = 1.0). The controller is not told: it starts from its nominal
+``vehicle.road_friction`` and estimates mu itself (the EKF of daemon/core/estimation), as it
+would on a real road. The manoeuvre's handwheel program (fishhook amplitude = 6.5 x the 0.3 g
+angle) is measured by the plant on the road as configured (plant_emulator/reference.py), as
+NHTSA measures it on the vehicle under test: at mu = 0.5 it is 5 % larger than at mu = 1.0.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+from offline.runner import Case, run_one
+from plant_emulator.settings import Mismatch
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    manoeuvre: str
+    direction: str = "left"
+    mu: float = 1.0
+    mode: str = "active"
+    low: float = 30.0
+    high: float = 120.0
+    tolerance: float = 1.0
+    grid_step: float = 5.0      # 0: no grid check
+
+    @property
+    def label(self) -> str:
+        return f"{self.manoeuvre}_{self.direction}_mu{self.mu:g}_{self.mode}"
+
+
+@dataclass
+class SweepResult:
+    spec: SweepSpec
+    highest_pass: float | None          # km/h; None: fails at ``low`` already
+    lowest_fail: float | None           # km/h; None: passes at ``high``
+    bisection: list[tuple[float, str]] = field(default_factory=list)
+    grid: list[tuple[float, str]] = field(default_factory=list)
+    monotone: bool | None = None        # None: no grid
+    grid_highest_pass: float | None = None    # below the grid's first failure
+    grid_passes_above: list[float] = field(default_factory=list)   # passes above it
+    real_time_factors: list[float] = field(default_factory=list)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+    @property
+    def text(self) -> str:
+        s = self.spec
+        if self.highest_pass is None:
+            return f"< {s.low:g} (fails at {s.low:g})"
+        if self.lowest_fail is None:
+            return f">= {s.high:g} (passes at {s.high:g})"
+        return f"{self.highest_pass:.1f} (fails at {self.lowest_fail:.1f})"
+
+
+def verdict_at(spec: SweepSpec, speed: float) -> tuple[str, float]:
+    case = Case(spec.manoeuvre, speed, spec.direction, Mismatch(friction_scale=spec.mu))
+    result, _, metrics = run_one(case.spec(spec.mode))
+    return metrics.verdict, result.real_time_factor
+
+
+def run_sweep(spec: SweepSpec) -> SweepResult:
+    out = SweepResult(spec, None, None)
+
+    def passed(speed: float) -> bool:
+        verdict, rtf = verdict_at(spec, speed)
+        out.bisection.append((speed, verdict))
+        out.real_time_factors.append(rtf)
+        return verdict == "pass"
+
+    lo, hi = spec.low, spec.high
+    if not passed(lo):
+        out.lowest_fail = lo
+    elif passed(hi):
+        out.highest_pass = hi
+    else:
+        while hi - lo > spec.tolerance:
+            mid = 0.5 * (lo + hi)
+            if passed(mid):
+                lo = mid
+            else:
+                hi = mid
+        out.highest_pass, out.lowest_fail = lo, hi
+    if spec.grid_step > 0:
+        known = dict(out.bisection)
+        n = math.floor((spec.high - spec.low) / spec.grid_step + 1e-9)
+        for k in range(n + 1):
+            speed = spec.low + k * spec.grid_step
+            if speed in known:
+                out.grid.append((speed, known[speed]))
+                continue
+            verdict, rtf = verdict_at(spec, speed)
+            out.grid.append((speed, verdict))
+            out.real_time_factors.append(rtf)
+        check_monotone(out)
+    return out
+
+
+def check_monotone(result: SweepResult) -> None:
+    verdicts = [v == "pass" for _, v in result.grid]
+    first_fail = next((i for i, ok in enumerate(verdicts) if not ok), len(verdicts))
+    result.grid_highest_pass = result.grid[first_fail - 1][0] if first_fail > 0 else None
+    result.grid_passes_above = [s for s, v in result.grid[first_fail:] if v == "pass"]
+    result.monotone = not result.grid_passes_above
+
+
+def issue_sweeps(low: float = 30.0, high: float = 120.0, tolerance: float = 1.0,
+                 grid_step: float = 5.0) -> list[SweepSpec]:
+    """The issue's eight: fishhook left/right and ISO 3888-2, mu 1.0 and 0.5, each passive and
+    controlled (16 bisections)."""
+    return [SweepSpec(m, d, mu, mode, low, high, tolerance, grid_step)
+            for m, d in (("fishhook", "left"), ("fishhook", "right"), ("iso3888_2", "left"))
+            for mu in (1.0, 0.5) for mode in ("passive", "active")]
+
+
+def sweep_table(results: list[SweepResult]) -> str:
+    """Markdown: one row per manoeuvre/direction/mu, passive beside controlled."""
+    rows: dict[tuple, dict[str, SweepResult]] = {}
+    for r in results:
+        s = r.spec
+        rows.setdefault((s.manoeuvre, s.direction, s.mu), {})[s.mode] = r
+    header = ["manoeuvre", "direction", "road mu", "passive: highest pass km/h",
+              "controlled: highest pass km/h", "grid check (passive; controlled)"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for (man, direction, mu), modes in rows.items():
+        cells = [modes[m].text if m in modes else "-" for m in ("passive", "active")]
+        checks = "; ".join(grid_note(modes[m]) for m in ("passive", "active") if m in modes)
+        lines.append(f"| {man} | {direction} | {mu:g} | {cells[0]} | {cells[1]} | {checks} |")
+    return "\n".join(lines)
+
+
+def grid_note(r: SweepResult) -> str:
+    if r.monotone is None:
+        return "no grid"
+    if r.monotone:
+        return f"monotone (every {r.spec.grid_step:g})"
+    passes = ", ".join(f"{s:g}" for s in r.grid_passes_above)
+    first = r.grid_highest_pass
+    return (f"NOT monotone: grid passes to {first:g}" if first is not None
+            else "NOT monotone: fails at low") + f", passes again at {passes}"
+
+
+def grid_text(r: SweepResult) -> str:
+    return " ".join(f"{s:g}:{'P' if v == 'pass' else 'F'}" for s, v in r.grid)
