@@ -86,7 +86,7 @@ def summary_table(results: list[CaseResult]) -> str:
 
         rtf = " / ".join(f"{r.real_time_factor[m]:.1f}" if m in r.real_time_factor else "-"
                          for m in ("passive", "active"))
-        rule = (p or a).rule
+        rule = (p or a).rule.replace("|", "\\|")   # a pipe would split the markdown cell
         lines.append("| " + " | ".join([
             r.case.label, rule, p.verdict.upper() if p else "-", a.verdict.upper() if a else "-",
             pair("max_true_ltr", "{:.3f}"), pair("two_wheel_lift_time", "{:.2f}"),
