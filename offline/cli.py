@@ -204,7 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     rob = sub.add_parser("robustness", help="plant mismatch, one at a time and all together")
     rob.add_argument("--fishhook-kph", type=float, default=65.0)
-    rob.add_argument("--iso-kph", type=float, nargs="+", default=[55.0])
+    rob.add_argument("--iso-kph", type=float, nargs="+", default=[45.0, 55.0])
     rob.add_argument("--processes", type=int, default=2)
     rob.add_argument("--out", type=Path, default=Path("reports/robustness"))
     rob.set_defaults(func=cmd_robustness)

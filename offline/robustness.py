@@ -25,7 +25,7 @@ ALL = ("all together", Mismatch(mass_scale=1.15, cg_height_offset=0.1, friction_
 MISMATCHES = (("nominal", Mismatch()), *SINGLE, ALL)
 
 
-def robustness_cases(fishhook_kph: float = 65.0, iso_speeds: tuple[float, ...] = (55.0,),
+def robustness_cases(fishhook_kph: float = 65.0, iso_speeds: tuple[float, ...] = (45.0, 55.0),
                      directions: tuple[str, ...] = ("left", "right")) -> list[Case]:
     cases = [Case("fishhook", fishhook_kph, d, m, tag=tag)
              for d in directions for tag, m in MISMATCHES]

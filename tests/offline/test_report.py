@@ -4,6 +4,7 @@ plots, and the sweep's bisection and monotonicity check behave on a scripted ver
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 
@@ -19,6 +20,15 @@ def test_suite_report_writes_markdown_csv_json_and_plots(tmp_path):
     report = paths["report"].read_text()
     assert "| iso3888_2_45kph_left |" in report
     assert "real-time factor" in report
+    # Every markdown table row has its header's column count (no stray "|" in a cell).
+    tables, current = [], []
+    for line in [*report.splitlines(), ""]:
+        if line.startswith("|"):
+            current.append(len(re.findall(r"(?<!\\)\|", line)))
+        elif current:
+            tables.append(current)
+            current = []
+    assert len(tables) >= 3 and all(len(set(t)) == 1 for t in tables)
     for plot in results[0].plots:       # comparison + path/cones for the lane change
         assert plot.exists() and plot.stat().st_size > 10_000
         assert f"]({plot.relative_to(tmp_path)})" in report
