@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import logging
 import os
@@ -73,6 +74,10 @@ def main(argv: list[str] | None = None) -> int:
                 "SCHED_FIFO priority %d not permitted: %s", args.realtime_priority, exc.strerror)
     plant = Plant(vehicle, settings, manoeuvre, seed=args.seed)
     node = PlantNode(PlantEndpoint(plant), bus, duration=args.duration)
+    # Start-up objects (numpy, cantools, the DBC) go to the permanent generation: a full
+    # collection over them stalls the loop ~100 ms in user-mode Linux (seen as frame gaps).
+    gc.collect()
+    gc.freeze()
     signal.signal(signal.SIGTERM, lambda *_: node.request_stop())
     signal.signal(signal.SIGINT, lambda *_: node.request_stop())
     try:

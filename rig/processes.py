@@ -12,6 +12,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,6 +22,7 @@ import can
 # The plant runs below the daemon (daemon.yaml: 40) and above everything else, as a HIL rig's
 # real-time model would.
 PLANT_PRIORITY = 30
+SPOOL_DIR = "/dev/shm"
 CANDUMP_BUFFER = 4 << 20   # bytes of socket receive buffer: no frame lost while starved
 
 
@@ -64,6 +66,22 @@ class Process:
 
 
 @dataclass
+class Recorder(Process):
+    """candump writing to a spool file on a local tmpfs, moved to ``log_path`` on stop. In
+    user-mode Linux every write to the host's filesystem (hostfs) is done synchronously by
+    the guest kernel, and a recorder flushing there stalled the plant by 50-100 ms."""
+
+    spool: Path | None = None
+
+    def stop(self, timeout: float = 3.0) -> tuple[int, float]:
+        result = super().stop(timeout)
+        if self.spool is not None and self.spool.exists():
+            shutil.move(self.spool, self.log_path)
+            self.spool = None
+        return result
+
+
+@dataclass
 class Rig:
     channel: str
     workdir: Path
@@ -80,17 +98,19 @@ class Rig:
         self.processes.append(process)
         return process
 
-    def candump(self, path: Path) -> Process:
-        """Record the channel in ``candump -L`` format (can-utils, an outside client)."""
-        handle = path.open("wb")
-        popen = subprocess.Popen(["candump", "-L", "-r", str(CANDUMP_BUFFER), self.channel],
-                                 stdout=handle,
-                                 stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL)
-        handle.close()
-        process = Process("candump", popen, path)
-        self.processes.append(process)
+    def candump(self, path: Path) -> Recorder:
+        """Record the channel in ``candump -L`` format (can-utils, an outside client); the
+        recording is at ``path`` once the recorder is stopped."""
+        spool = Path(tempfile.mkstemp(prefix="candump-", suffix=".log", dir=SPOOL_DIR)[1]) \
+            if os.access(SPOOL_DIR, os.W_OK) else path
+        with spool.open("wb") as handle:
+            popen = subprocess.Popen(["candump", "-L", "-r", str(CANDUMP_BUFFER), self.channel],
+                                     stdout=handle, stderr=subprocess.DEVNULL,
+                                     stdin=subprocess.DEVNULL)
+        recorder = Recorder("candump", popen, path, spool if spool != path else None)
+        self.processes.append(recorder)
         time.sleep(0.2)
-        return process
+        return recorder
 
     def plant(self, *args: str) -> Process:
         return self._start("plant", [sys.executable, "-m", "plant_emulator.cli",

@@ -36,13 +36,14 @@ RECOVER = 2.0   # s allowed for recovery after the fault clears
 def bench(rig, tmp_path):
     log_path = tmp_path / "bus.log"
     tools = ToolShell()
-    rig.candump(log_path)
+    recorder = rig.candump(log_path)
     daemon = rig.daemon()
     assert wait_for_line(daemon, f"bus {CHANNEL} open", 60), daemon.output()
     car = ScriptedVehicle(CHANNEL, load_vehicle().tyre.effective_radius)
     car.start()
     assert wait_for_line(daemon, "inputs valid", 30), daemon.output()
-    yield SimpleNamespace(rig=rig, daemon=daemon, car=car, log=log_path, tools=tools)
+    yield SimpleNamespace(rig=rig, daemon=daemon, car=car, log=log_path, tools=tools,
+                          recorder=recorder)
     car.stop()
     tools.close()
 
@@ -53,6 +54,7 @@ def status_after(bench) -> tuple[np.ndarray, BusTrace]:
     assert code == 0 and took < 1.0, bench.daemon.output()
     bench.car.stop()
     time.sleep(0.2)
+    bench.recorder.stop()
     trace = BusTrace(read_candump_log(bench.log), CONTRACT)
     return trace.time("CTRL_STATUS") + trace.start, trace
 

@@ -15,7 +15,7 @@ from daemon.health import SystemState
 from daemon.settings import load_daemon_settings
 from dbc.contract import Contract
 from offline.trace import BusTrace
-from rig.processes import read_candump_log, wait_for_line
+from rig.processes import Recorder, read_candump_log, wait_for_line
 from rig.tool_shell import ToolShell
 
 from .conftest import CHANNEL
@@ -31,18 +31,19 @@ def running(rig, tmp_path):
     """Plant (full throttle from rest: large torques) and daemon ACTIVE, candump recording."""
     tools = ToolShell()
     log_path = tmp_path / "bus.log"
-    rig.candump(log_path)
+    recorder = rig.candump(log_path)
     daemon = rig.daemon()
     assert wait_for_line(daemon, f"bus {CHANNEL} open", 60), daemon.output()
     plant = rig.plant("--manoeuvre", "straight_acceleration")
     assert wait_for_line(daemon, "inputs valid", 30), daemon.output()
-    yield rig, daemon, plant, log_path, tools
+    yield rig, daemon, plant, recorder, tools
     tools.close()
 
 
-def trace_of(log_path) -> BusTrace:
+def trace_of(recorder: Recorder) -> BusTrace:
     time.sleep(0.2)
-    return BusTrace(read_candump_log(log_path), CONTRACT)
+    recorder.stop()
+    return BusTrace(read_candump_log(recorder.log_path), CONTRACT)
 
 
 def absolute(trace: BusTrace, message: str) -> np.ndarray:
@@ -50,14 +51,14 @@ def absolute(trace: BusTrace, message: str) -> np.ndarray:
 
 
 def test_plant_killed_gives_failsafe_within_timeout_and_ramps_to_zero(running):
-    _, daemon, plant, log_path, _ = running
+    _, daemon, plant, recorder, _ = running
     time.sleep(1.5)
     os.kill(plant.popen.pid, signal.SIGKILL)
     plant.popen.wait(5)
     time.sleep(1.0)
     assert daemon.alive()
     assert daemon.stop()[0] == 0
-    trace = trace_of(log_path)
+    trace = trace_of(recorder)
     last_input = absolute(trace, "WHEEL_SPEEDS")[-1]
     status_t = absolute(trace, "CTRL_STATUS")
     state = trace.signal("CTRL_STATUS", "SYSTEM_STATE")
@@ -81,13 +82,13 @@ def test_plant_killed_gives_failsafe_within_timeout_and_ramps_to_zero(running):
 
 
 def test_sigterm_exits_within_a_second_with_the_safe_command_last(running):
-    _, daemon, plant, log_path, _ = running
+    _, daemon, plant, recorder, _ = running
     time.sleep(1.0)
     code, took = daemon.stop()
     assert code == 0 and took < 1.0, (code, took)
     time.sleep(0.3)
     plant.stop()
-    trace = trace_of(log_path)
+    trace = trace_of(recorder)
     assert trace.signal("MOTOR_TORQUE_CMD", "CMD_STATE")[-1] == 3      # SAFE_RAMP
     driver_t = absolute(trace, "DRIVER")
     last_cmd_t = absolute(trace, "MOTOR_TORQUE_CMD")[-1]
@@ -100,22 +101,21 @@ def test_sigterm_exits_within_a_second_with_the_safe_command_last(running):
 
 
 def test_interface_deleted_and_recreated(running):
-    rig, daemon, plant, log_path, tools = running
+    rig, daemon, plant, recorder, tools = running
     time.sleep(1.0)
     tools.run(f"ip link del dev {CHANNEL}")
     time.sleep(1.5)
     assert daemon.alive(), daemon.output()
     tools.run(f"ip link add dev {CHANNEL} type vcan && ip link set dev {CHANNEL} up")
     plant.stop()
-    second_log = log_path.with_name("after.log")
-    rig.candump(second_log)
+    second = rig.candump(recorder.log_path.with_name("after.log"))
     rig.plant("--manoeuvre", "straight_line")
     assert wait_for_line(daemon, "FAILSAFE -> ACTIVE", 30), daemon.output()
     time.sleep(1.0)
     output = daemon.output()
     assert daemon.stop()[0] == 0
     assert "lost" in output and output.count(f"bus {CHANNEL} open") >= 2, output
-    trace = trace_of(second_log)
+    trace = trace_of(second)
     assert trace.signal("CTRL_STATUS", "SYSTEM_STATE")[-10:].tolist() == \
         [SystemState.ACTIVE] * 10
 
@@ -126,7 +126,7 @@ def test_flood_from_cangen_keeps_the_loop_alive_without_catch_up_bursts(running)
     their CRC and are counted; the loop keeps ticking on its absolute schedule. On user-mode
     Linux's single CPU the guest kernel's frame handling delays ticks; the overrun policy
     then skips ticks (never sends catch-up bursts) and reports FAULT_OVERRUN."""
-    _, daemon, _, log_path, tools = running
+    _, daemon, _, recorder, tools = running
     time.sleep(1.0)
     start = time.time()
     tools.run(f"timeout 3 cangen {CHANNEL} -g 0 -I r -L 8 -D r")
@@ -134,14 +134,14 @@ def test_flood_from_cangen_keeps_the_loop_alive_without_catch_up_bursts(running)
     time.sleep(0.5)
     assert daemon.alive(), daemon.output()
     assert daemon.stop()[0] == 0
-    trace = trace_of(log_path)
+    trace = trace_of(recorder)
     cmd_t = absolute(trace, "MOTOR_TORQUE_CMD")
     during = cmd_t[(cmd_t >= start) & (cmd_t <= end)]
     diag_t = absolute(trace, "CTRL_DIAG")
     in_flood = (diag_t >= start) & (diag_t <= end)
     lateness = trace.signal("CTRL_DIAG", "TICK_LATENESS_MAX")[in_flood]
     overruns = np.ptp(trace.signal("CTRL_DIAG", "OVERRUN_TOTAL")[in_flood])
-    flood_frames = sum(1 for m in read_candump_log(log_path)
+    flood_frames = sum(1 for m in read_candump_log(recorder.log_path)
                        if start <= m.timestamp <= end and m.arbitration_id not in CONTRACT.by_id)
     expected = (end - start) / PERIOD
     print(f"flood: {flood_frames / (end - start):.0f} foreign frames/s; {len(during)} commands "
