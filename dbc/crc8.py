@@ -13,14 +13,14 @@ def _table() -> tuple[int, ...]:
     return tuple(entries)
 
 
-_TABLE = _table()
+CRC8_TABLE = _table()   # shared with fast decoders (diagnostics)
 
 
 def crc8_sae_j1850(data: bytes | bytearray) -> int:
     """CRC of ``data``; the catalogue check value of b"123456789" is 0x4B."""
     crc = 0xFF
     for byte in data:
-        crc = _TABLE[crc ^ byte]
+        crc = CRC8_TABLE[crc ^ byte]
     return crc ^ 0xFF
 
 

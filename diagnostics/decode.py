@@ -16,19 +16,7 @@ from dataclasses import dataclass, field
 from decimal import Decimal
 
 from dbc.contract import COUNTER_MODULO, COUNTER_SIGNAL, CRC_SIGNAL, Contract, Verdict
-
-
-def _crc_table() -> tuple[int, ...]:
-    entries = []
-    for byte in range(256):
-        crc = byte
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1D) if crc & 0x80 else (crc << 1)
-        entries.append(crc & 0xFF)
-    return tuple(entries)
-
-
-CRC_TABLE = _crc_table()
+from dbc.crc8 import CRC8_TABLE
 
 
 def decimals_of(scale: float, offset: float = 0.0) -> int:
@@ -107,7 +95,7 @@ class FastDecoder:
             return Decoded(codec.name, Verdict.BAD_DLC, {})
         values = self.values(codec, data)
         crc = codec.crc_seed
-        table = CRC_TABLE
+        table = CRC8_TABLE
         for byte in data[1:]:
             crc = table[crc ^ byte]
         counter = data[1] & 0x0F
@@ -140,7 +128,7 @@ def _compile(contract: Contract, message) -> MessageCodec:
     spec = contract.by_id[message.frame_id]
     crc = 0xFF
     for byte in (spec.data_id & 0xFF, spec.data_id >> 8):
-        crc = CRC_TABLE[crc ^ byte]
+        crc = CRC8_TABLE[crc ^ byte]
     codecs = []
     for s in message.signals:
         scale, offset = float(s.scale), float(s.offset)

@@ -9,14 +9,8 @@ import pytest
 
 from dbc.contract import FrameChecker, FrameEncoder, Verdict
 from dbc.crc8 import e2e_crc
-from diagnostics.decode import CRC_TABLE, FastDecoder, decimals_of
+from diagnostics.decode import FastDecoder, decimals_of
 from diagnostics.synth import values_at
-
-
-def test_crc_table_is_the_contracts_crc() -> None:
-    from dbc.crc8 import crc8_sae_j1850
-    for byte in range(256):
-        assert CRC_TABLE[byte] ^ 0xFF == crc8_sae_j1850(bytes([byte ^ 0xFF]))
 
 
 @pytest.mark.parametrize(("scale", "digits"), [(1, 0), (0.5, 1), (0.05, 2), (0.025, 3),
