@@ -8,6 +8,7 @@ plant summaries, real-time factors, plot paths), never the traces.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -67,7 +68,7 @@ class Case:
         parts = [self.manoeuvre, f"{self.entry_speed_kph:g}kph", self.direction]
         if self.mismatch != Mismatch():
             parts.append(self.tag or mismatch_label(self.mismatch))
-        return "_".join(p.replace("=", "").replace(",", "_") for p in parts)
+        return "_".join(re.sub(r"[^\w.+-]+", "", p.replace(",", "_")) for p in parts)
 
 
 @dataclass

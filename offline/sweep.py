@@ -5,8 +5,10 @@ Assumption: bisection assumes one pass -> fail threshold in [low, high] (pass be
 above). Nothing guarantees it: a fishhook that spins out without lifting two wheels passes the
 "no two-wheel lift" rule at a speed above one where it lifts, and cone strikes come and go with
 the path's phase against the cones. So every sweep also runs a grid (every ``grid_step`` km/h)
-and reports whether the grid's verdicts are monotone; where they are not, the grid's highest
-speed passed below its first failure and every pass above it are reported beside the bisection.
+and reports whether the grid's verdicts are monotone; where they are not, the FIRST pass ->
+fail threshold is bisected inside the grid's bracket (the highest speed passed below the first
+failure: the figure reported), and the whole-range bisection's answer and the grid's passes
+above the first failure are reported beside it.
 
 Friction: ``mu`` is the ROAD's friction, set in the plant (``Mismatch.friction_scale`` times
 ``vehicle.road_friction`` = 1.0). The controller is not told: it starts from its nominal
@@ -51,6 +53,8 @@ class SweepResult:
     monotone: bool | None = None        # None: no grid
     grid_highest_pass: float | None = None    # below the grid's first failure
     grid_passes_above: list[float] = field(default_factory=list)   # passes above it
+    # Non-monotone grid: the FIRST pass -> fail threshold, bisected inside the grid's bracket.
+    first_threshold: tuple[float, float] | None = None     # (highest pass, lowest fail)
     real_time_factors: list[float] = field(default_factory=list)
 
     def as_dict(self) -> dict:
@@ -58,6 +62,15 @@ class SweepResult:
 
     @property
     def text(self) -> str:
+        """The highest speed passed below the first failure; bisection's answer when the grid
+        agrees, else the grid bracket's own bisection (and bisection's answer beside it)."""
+        if self.first_threshold is not None:
+            lo, hi = self.first_threshold
+            return (f"{lo:.1f} (fails at {hi:.1f}; whole-range bisection said "
+                    f"{self._bisection_text()})")
+        return self._bisection_text()
+
+    def _bisection_text(self) -> str:
         s = self.spec
         if self.highest_pass is None:
             return f"< {s.low:g} (fails at {s.low:g})"
@@ -106,6 +119,16 @@ def run_sweep(spec: SweepSpec) -> SweepResult:
             out.grid.append((speed, verdict))
             out.real_time_factors.append(rtf)
         check_monotone(out)
+        if not out.monotone and out.grid_highest_pass is not None:
+            lo = out.grid_highest_pass
+            hi = next(v for v, verdict in out.grid if v > lo and verdict != "pass")
+            while hi - lo > spec.tolerance:
+                mid = 0.5 * (lo + hi)
+                if passed(mid):
+                    lo = mid
+                else:
+                    hi = mid
+            out.first_threshold = (lo, hi)
     return out
 
 

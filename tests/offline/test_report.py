@@ -86,3 +86,6 @@ def test_grid_check_reports_a_non_monotone_verdict(monkeypatch):
     assert r.grid_highest_pass == 55.0
     assert r.grid_passes_above[0] == 85.0
     assert "NOT monotone" in sweep.grid_note(r)
+    lo, hi = r.first_threshold                 # bisected inside the grid's bracket 55..60
+    assert 55.0 <= lo < 60.0 and lo < hi <= 60.0 and hi - lo <= 1.0
+    assert r.text.startswith(f"{lo:.1f} (fails at {hi:.1f}")
