@@ -1,9 +1,11 @@
 """Steady cornering and straight-line motion against analytic references from the same data.
 
-References: linear bicycle model (Gillespie 1992, ch. 6) with axle cornering stiffness from
-MF 4.E25 at the static loads; roll gradient from the roll-moment balance; lateral load transfer
-from the elastic + geometric + unsprung formula (Milliken 1995, ch. 18); Newton's law with the
-wheels' rotational inertia; the analytic coast-down solution of m_eff v' = -f_r m g - c v^2.
+References: steady-state bicycle model (Gillespie 1992, ch. 6) with each axle's side force from
+MF 5.2 pure side slip (4.E19-E26, offsets left out) at its two wheels' loads, plus the two yaw
+terms a four-wheel-driven car with rolling resistance adds (see ``_steady_turn_reference``);
+roll gradient from the roll-moment balance; lateral load transfer from the elastic + geometric
++ unsprung formula (Milliken 1995, ch. 18); Newton's law with the wheels' rotational inertia;
+the analytic coast-down solution of m_eff v' = -f_r m g - c v^2.
 """
 
 from __future__ import annotations
@@ -17,42 +19,121 @@ from plant_emulator.driver import DriverInputs
 from plant_emulator.plant import Plant
 
 
-def _axle_cornering_stiffness(vehicle, fz: float) -> float:
-    c = vehicle.tyre
-    return 2 * abs(c.pky1 * c.fnomin * math.sin(2 * math.atan(fz / (c.pky2 * c.fnomin))))
+def _side_force(c, alpha: float, fz: float, mu: float) -> float:
+    """|Fy0| of MF 5.2 (4.E19-E26) at slip ``alpha`` >= 0, without S_Hy/S_Vy, E at the mean
+    of its two signs (the left-right mean of the test cancels the P_EY3 asymmetry)."""
+    dfz = (fz - c.fnomin) / c.fnomin
+    d = abs(c.pdy1 + c.pdy2 * dfz) * mu * fz
+    k = abs(c.pky1 * c.fnomin * math.sin(2 * math.atan(fz / (c.pky2 * c.fnomin))))
+    e = min(c.pey1 + c.pey2 * dfz, 1.0)
+    x = k / (c.pcy1 * d) * alpha
+    return d * math.sin(c.pcy1 * math.atan(x - e * (x - math.atan(x))))
 
 
-def _bicycle(vehicle, speed):
-    """Understeer gradient at the axle loads of steady driving against drag: the tyres push
-    ``drag`` at the ground, which moves ``drag * h_cg / L`` from the front to the rear axle
-    (the gradient is a small difference, so this 1-2 % load shift changes it by 5-15 %)."""
-    b, d = vehicle.body, vehicle.driveline
+def _axle_slip(c, force: float, fz_inner: float, fz_outer: float, mu: float) -> float:
+    """Slip angle at which the axle's two wheels together give ``force`` (bisection)."""
+    lo, hi = 0.0, 0.2
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if _side_force(c, mid, fz_inner, mu) + _side_force(c, mid, fz_outer, mu) < force:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def _roll_moments(vehicle, a: float) -> tuple[float, float]:
+    """Steady roll moments (N m) the front and rear wheels react at lateral acceleration a:
+    elastic (roll gradient from the roll-moment balance) + geometric + unsprung."""
+    b, s = vehicle.body, vehicle.suspension
+    mu_f, mu_r = 2 * s.unsprung_mass_front, 2 * s.unsprung_mass_rear
+    ms = b.mass - mu_f - mu_r
+    h = b.cg_above_roll_axis
+    roll = ms * h * a / (s.roll_stiffness - ms * GRAVITY * h)
+    share = s.roll_stiffness_share_front
+    r_u = vehicle.tyre.effective_radius
+    front = (share * s.roll_stiffness * roll
+             + ms * a * b.cg_to_rear_axle / b.wheelbase * b.roll_centre_height_front
+             + mu_f * a * r_u)  # fmt: skip
+    rear = ((1 - share) * s.roll_stiffness * roll
+            + ms * a * b.cg_to_front_axle / b.wheelbase * b.roll_centre_height_rear
+            + mu_r * a * r_u)  # fmt: skip
+    return front, rear
+
+
+def _steady_turn_reference(vehicle, speed: float, delta: float) -> tuple[float, float]:
+    """Lateral acceleration and understeer gradient K = delta/a_y - L/v^2 (rad per m/s^2) of
+    a steady turn at road-wheel angle ``delta``, from the vehicle data alone.
+
+    Bicycle-model balance (small angles) with three things the plain linear model leaves out
+    (the first two move K by several times the test's tolerance, the third by half of it):
+
+    * Axle loads of steady driving against drag: the tyres push ``drag`` at the ground, which
+      moves ``drag * h_cg / L`` from the front to the rear axle (+6 % / +17 % of K at 15/25 m/s).
+    * Rolling resistance under lateral load transfer: all four wheels get the same torque, and
+      each loses ``f_r Fz`` of it to rolling resistance, so the outer wheels push less than the
+      inner ones: a yaw moment ``-f_r * sum(track * transfer) = -f_r * (overturning moment)``
+      against the turn (+15-17 % of K, at both speeds).
+    * The drive force of the steered front wheels, ``2 Fx_f`` along the wheel heading, has a
+      lateral component ``2 Fx_f delta`` that helps the front axle (-1 % of K).
+
+    Each axle's slip is then solved on the MF curve at its two wheels' actual loads (load
+    transfer from the roll-moment balance), which holds the MF curvature and the load
+    sensitivity of K_ya (+0.6 % of K at 1.3 m/s^2).
+    """
+    b, d, t = vehicle.body, vehicle.driveline, vehicle.tyre
+    length, m, mu, f_r = b.wheelbase, b.mass, vehicle.road_friction, t.rolling_resistance
     drag = 0.5 * d.air_density * d.drag_area * speed**2
-    shift = drag * b.cg_height / b.wheelbase / 2  # per wheel
+    shift = drag * b.cg_height / length / 2  # per wheel
     fl, _, rl, _ = vehicle.static_wheel_loads()
-    cf = _axle_cornering_stiffness(vehicle, fl - shift)
-    cr = _axle_cornering_stiffness(vehicle, rl + shift)
-    understeer = b.mass * (b.cg_to_rear_axle / cf - b.cg_to_front_axle / cr) / b.wheelbase
-    return understeer  # rad per m/s^2 of lateral acceleration
+    fz_f, fz_r = fl - shift, rl + shift
+    # Wheel balance T = (Fx + f_r Fz) R with equal T and sum(Fx) = drag:
+    fx_front = drag / 4 + f_r * (m * GRAVITY / 4 - fz_f)  # per front wheel, wheel frame
+
+    def steer(a: float) -> float:
+        m_front, m_rear = _roll_moments(vehicle, a)
+        dz_f, dz_r = m_front / b.track_front, m_rear / b.track_rear
+        yaw_moment = -f_r * (m_front + m_rear)
+        delta_a = 0.0
+        for _ in range(4):  # the drive-force term depends on delta itself
+            front = (m * a * b.cg_to_rear_axle - yaw_moment) / length - 2 * fx_front * delta_a
+            rear = (m * a * b.cg_to_front_axle + yaw_moment) / length
+            alpha_f = _axle_slip(t, front, fz_f - dz_f, fz_f + dz_f, mu)
+            alpha_r = _axle_slip(t, rear, fz_r - dz_r, fz_r + dz_r, mu)
+            delta_a = length * a / speed**2 + alpha_f - alpha_r
+        return delta_a
+
+    a = delta * speed**2 / length  # kinematic start; delta/a_y hardly depends on a_y
+    for _ in range(6):
+        a = delta / (steer(a) / a)
+    return a, steer(a) / a - length / speed**2
 
 
 @pytest.mark.parametrize("speed", [15.0, 25.0])
 def test_understeer_gradient_and_yaw_rate_gain(vehicle, steady_turn, speed):
-    swa = 6.0  # deg handwheel: about 1 m/s^2, the linear range
+    swa = 6.0  # deg handwheel: 0.5 / 1.3 m/s^2, the linear range
     left, right = steady_turn(speed, swa), steady_turn(speed, -swa)
     # Half the left-right difference removes the tyre data's conicity/ply-steer offsets.
     yaw_rate = 0.5 * (left.body.yaw_rate - right.body.yaw_rate)
     lat = 0.5 * (left.body.lat_accel - right.body.lat_accel)
     delta = math.radians(swa) / vehicle.driveline.steering_ratio
-    b, k = vehicle.body, _bicycle(vehicle, speed)
+    b = vehicle.body
+    _, k = _steady_turn_reference(vehicle, speed, delta)
     gain_reference = speed / (b.wheelbase + k * speed**2)
     understeer = delta / lat - b.wheelbase / speed**2
-    # Conditioning: K = m (l_r/C_f - l_f/C_r)/L is a difference of two terms 11x larger than
-    # itself here, so a 0.7 % axle-stiffness effect the linear model leaves out (MF curvature at
-    # the S_Hy-shifted operating point, combined slip from the drive torque, lateral transfer)
-    # moves K by 8 %. Measured: +16 % at both speeds (yaw-rate gain -0.8 % / -2.2 %).
-    assert yaw_rate / delta == pytest.approx(gain_reference, rel=0.03)
-    assert understeer == pytest.approx(k, rel=0.20)
+    # Tolerance. K = m (l_r/C_f - l_f/C_r)/L is a difference of two terms 11x larger than
+    # itself, so a 0.1 % error in one axle's side force moves K by 1.1 %: the test is that
+    # sensitive on purpose. What the reference still leaves out, each estimated from the tyre
+    # data: the MF curvature around the operating point the S_Hy/S_Vy offsets set (straight
+    # ahead the curve sits at -S_Vy/K_ya ~ -4 mrad, not at 0; ~0.4 % of K), the kappa-induced
+    # side force S_Vyk and G_yk at the kappa the S_Hx offset holds (~2.5e-3; ~0.15 %), the
+    # extra drive for the front side force's drag component delta*F_yf (~0.1 %) and the
+    # two-track kinematics (r t / 2 v_x ~ 0.2 % of the slip, opposite at the two wheels;
+    # second order). Together <= 0.7 %; 2 % holds them with margin for other tyre data and
+    # still catches a 0.2 % axle-stiffness error. The yaw-rate gain carries K's error times
+    # K v^2/(L + K v^2) <= 0.16, so 2 % of K is 0.3 % of the gain: 0.5 %.
+    assert understeer == pytest.approx(k, rel=0.02)
+    assert yaw_rate / delta == pytest.approx(gain_reference, rel=0.005)
 
 
 def test_steady_roll_gradient(vehicle, steady_turn):
@@ -66,19 +147,11 @@ def test_steady_roll_gradient(vehicle, steady_turn):
 
 def test_steady_lateral_load_transfer(vehicle, steady_turn):
     plant = steady_turn(20.0, 60.0)
-    body, b, s = plant.body, vehicle.body, vehicle.suspension
+    body, b = plant.body, vehicle.body
     a = body.lat_accel
     ms = body.sprung_mass
-    h = body.roll_lever
-    roll = ms * h * a / (s.roll_stiffness - ms * GRAVITY * h)
-    share = s.roll_stiffness_share_front
-    r_u = vehicle.tyre.effective_radius
-    front = (share * s.roll_stiffness * roll
-             + ms * a * b.cg_to_rear_axle / b.wheelbase * b.roll_centre_height_front
-             + 2 * s.unsprung_mass_front * a * r_u) / b.track_front  # fmt: skip
-    rear = ((1 - share) * s.roll_stiffness * roll
-            + ms * a * b.cg_to_front_axle / b.wheelbase * b.roll_centre_height_rear
-            + 2 * s.unsprung_mass_rear * a * r_u) / b.track_rear  # fmt: skip
+    m_front, m_rear = _roll_moments(vehicle, a)
+    front, rear = m_front / b.track_front, m_rear / b.track_rear
     loads = body.loads
     assert a > 4.0 and min(loads) > 0.0
     assert 0.5 * (loads[1] - loads[0]) == pytest.approx(front, rel=0.01)
