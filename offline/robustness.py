@@ -3,9 +3,10 @@
 Mismatches (issue 7): mass +15 %, CoG 0.1 m higher, road mu 20 % below the controller's
 assumption (vehicle.road_friction = 1.0), sensor noise doubled, in-wheel-motor lag doubled; one
 at a time and all together. Cases: the fishhook at 65 km/h both directions (the paper's case:
-two-wheel lift must still be prevented for each single mismatch) and ISO 3888-2 at fixed
-speeds. The plant measures the fishhook's handwheel amplitude on itself (as NHTSA does on the
-vehicle under test), so a heavier or lower-mu plant gets an up to 3 % larger amplitude.
+two-wheel lift must still be prevented for each single mismatch) and ISO 3888-2 at 45 km/h
+(both pass on the nominal plant) and 55 km/h (both fail). The plant measures the fishhook's
+handwheel amplitude on itself (as NHTSA does on the vehicle under test): +3.3 % for mass +15 %,
++0.7 % for CoG +0.1 m and for mu -20 %, unchanged for noise and motor lag.
 """
 
 from __future__ import annotations
