@@ -17,7 +17,7 @@ from offline.trace import BusTrace
 
 RUN_PHASE = 2                    # MANOEUVRE_PHASE value of the manoeuvre proper
 MODE_NAMES = ("PASSIVE", "NORMAL", "LATERAL_STABILITY", "ROLLOVER_PREVENTION")
-STABLE_SIDESLIP_DEG = 10.0       # lane changes: |beta| beyond this counts as unstable (chosen)
+STABLE_SIDESLIP_DEG = 10.0       # |beta| beyond this counts as a loss of stability (chosen)
 FMVSS126_RATIOS = ((1.0, 0.35), (1.75, 0.20))   # s after end of steer, max yaw-rate ratio
 FMVSS126_DISPLACEMENT = (1.07, 1.83)             # s after start of steer, min lateral disp. m
 
@@ -105,7 +105,12 @@ def judge(kind: str, trace: BusTrace, summary: dict, window: tuple[float, float]
           ) -> tuple[str, str]:
     """Pass/fail by the test's own rule."""
     if kind == "fishhook":
-        return ("fail" if summary["two_wheel_lift"] else "pass"), "no two-wheel lift"
+        # NHTSA counts only tip-ups; a vehicle that spins out never tips up, so without the
+        # sideslip check a spin would pass (and pass/fail would not be monotone in speed).
+        ok = not summary["two_wheel_lift"] and \
+            summary["max_abs_sideslip_deg"] <= STABLE_SIDESLIP_DEG
+        return ("pass" if ok else "fail"), \
+            f"no two-wheel lift, |sideslip| <= {STABLE_SIDESLIP_DEG:g} deg (no spin-out)"
     if kind == "lane_change":
         stable = (summary["max_abs_sideslip_deg"] <= STABLE_SIDESLIP_DEG
                   and not summary["two_wheel_lift"] and not summary["aborted"])

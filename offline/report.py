@@ -10,7 +10,7 @@ from pathlib import Path
 
 from offline.metrics import MODE_NAMES
 from offline.runner import CaseResult, mismatch_label
-from offline.table import rows as table_rows
+from offline.table import markdown_cell, markdown_table
 from plant_emulator.settings import Mismatch
 
 MODE_LABEL = {"passive": "passive", "active": "controlled"}
@@ -67,18 +67,6 @@ def case_table(result: CaseResult) -> dict:
     return {MODE_LABEL.get(mode, mode): m for mode, m in result.metrics.items()}
 
 
-def _cell(text: str) -> str:
-    return text.replace("|", "\\|")     # "max |LTR|" would split a markdown cell
-
-
-def markdown_table(runs: dict) -> str:
-    """offline.table's figures as markdown, with the pipes in its headers escaped."""
-    header, body = table_rows(runs)
-    lines = ["| " + " | ".join(map(_cell, header)) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(map(_cell, row)) + " |" for row in body]
-    return "\n".join(lines)
-
-
 def rtf_line(result: CaseResult) -> str:
     return "offline closed-loop real-time factor: " + ", ".join(
         f"{MODE_LABEL.get(mode, mode)} {rtf:.1f}x ({result.wall_time[mode]:.1f} s wall)"
@@ -98,7 +86,7 @@ def summary_table(results: list[CaseResult]) -> str:
 
         rtf = " / ".join(f"{r.real_time_factor[m]:.1f}" if m in r.real_time_factor else "-"
                          for m in ("passive", "active"))
-        rule = _cell((p or a).rule)
+        rule = markdown_cell((p or a).rule)
         lines.append("| " + " | ".join([
             r.case.label, rule, p.verdict.upper() if p else "-", a.verdict.upper() if a else "-",
             pair("max_true_ltr", "{:.3f}"), pair("two_wheel_lift_time", "{:.2f}"),

@@ -45,8 +45,12 @@ def text_table(runs: dict[str, RunMetrics]) -> str:
     return "\n".join(lines)
 
 
+def markdown_cell(text: str) -> str:
+    return text.replace("|", "\\|")     # "max |LTR|" would split a markdown cell
+
+
 def markdown_table(runs: dict[str, RunMetrics]) -> str:
     header, body = rows(runs)
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(row) + " |" for row in body]
+    lines = ["| " + " | ".join(map(markdown_cell, header)) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(map(markdown_cell, row)) + " |" for row in body]
     return "\n".join(lines)
