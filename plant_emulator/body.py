@@ -11,7 +11,8 @@ m_s with its CoG h above the roll axis (Segel 1956 roll model):
 
 Tyre slips follow first-order relaxation (Pacejka 2006 sec. 7.2.1), which keeps them defined at
 standstill: ``sigma_x kappa' + |Vcx| kappa = w R_e - Vcx``, ``sigma_y t' + |Vcx| t = Vcy``
-(t = tan alpha). Method: semi-implicit (symplectic) Euler — forces from the state at the start
+(t = tan alpha); below ``low_speed_tyre.fade_speed`` a slip-velocity damping force is added,
+limited to what friction leaves (ellipse of the MF peaks D_x, D_y at that load and mu). Method: semi-implicit (symplectic) Euler — forces from the state at the start
 of the step, velocities updated first, positions with the new velocities — with the two slip
 equations solved by implicit Euler (unconditionally stable as |Vcx| h / sigma grows). One
 force evaluation per step keeps the plant fast; at h = 1 ms the stiffest explicit mode (wheel
@@ -155,10 +156,12 @@ class Body:
                 vcx, vcy = vxw, vyw
             fx, fy = tyre.forces(self.kappa[i], self.tan_alpha[i], fz, mu)
             speed = abs(vcx)
-            if speed < fade:  # low-speed damping of the relaxed slips (settings.LowSpeedTyre)
+            if speed < fade and fz > 0.0:  # low-speed damping of the relaxed slips
                 weight = 0.5 * (1.0 + math.cos(math.pi * speed / fade)) * fz
-                fx += self.damping_x * weight * (omega[i] * radius - vcx)
-                fy -= self.damping_y * weight * vcy
+                fx, fy = _add_within_friction(
+                    fx, fy, self.damping_x * weight * (omega[i] * radius - vcx),
+                    -self.damping_y * weight * vcy, *tyre.friction_limits(fz, mu),
+                )  # fmt: skip
             self.wheel_fx[i], self.wheel_fy[i] = fx, fy
             # Rolling-resistance moment, smoothed through standstill over 5 cm/s of rim speed.
             rim = omega[i] * radius
@@ -221,3 +224,28 @@ class Body:
             slip_speed = self.omega[i] * radius - vcx
             self.kappa[i] = (self.kappa[i] + gx * slip_speed) / (1.0 + gx * speed)
             self.tan_alpha[i] = (self.tan_alpha[i] + gy * vcy) / (1.0 + gy * speed)
+
+
+def _add_within_friction(
+    fx: float, fy: float, dx: float, dy: float, cap_x: float, cap_y: float
+) -> tuple[float, float]:
+    """``(fx, fy) + s (dx, dy)`` with the largest ``s`` in [0, 1] that keeps the sum inside the
+    friction ellipse ``(Fx/cap_x)^2 + (Fy/cap_y)^2 <= 1``.
+
+    The low-speed damping (settings.LowSpeedTyre) is a force of the contact patch, so friction
+    limits it like any other: proportional to the slip velocity, it would otherwise reach
+    several times mu Fz when a spun-out car slides sideways with its forward speed gone. A tyre
+    whose Magic Formula force is already at the ellipse is sliding and gets no damping.
+    """
+    if cap_x <= 0.0 or cap_y <= 0.0:
+        return fx, fy
+    ux, uy, vx, vy = fx / cap_x, fy / cap_y, dx / cap_x, dy / cap_y
+    c = ux * ux + uy * uy - 1.0
+    if c >= 0.0:
+        return fx, fy
+    a = vx * vx + vy * vy
+    b = 2.0 * (ux * vx + uy * vy)
+    if a + b + c <= 0.0:  # the whole damping force fits
+        return fx + dx, fy + dy
+    s = (-b + math.sqrt(b * b - 4.0 * a * c)) / (2.0 * a)
+    return fx + s * dx, fy + s * dy

@@ -78,6 +78,12 @@ class MagicFormulaTyre:
         dfz = (fz - self.fz0) / self.fz0
         return fz * (c.pkx1 + c.pkx2 * dfz) * math.exp(c.pkx3 * dfz) * self.lam_kxk
 
+    def friction_limits(self, fz: float, mu: float) -> tuple[float, float]:
+        """Peak factors D_x and |D_y| (4.E12-13, 4.E22-23), N: the friction ellipse's axes."""
+        c = self.c
+        dfz = (fz - self.fz0) / self.fz0
+        return (c.pdx1 + c.pdx2 * dfz) * mu * fz, abs(c.pdy1 + c.pdy2 * dfz) * mu * fz
+
     # --- combined slip -----------------------------------------------------------------------
     def weight_longitudinal(self, kappa: float, tan_alpha: float, fz: float) -> float:
         """G_xa of (4.E50)-(4.E55): reduces Fx by lateral slip; 1 at alpha = 0."""
