@@ -12,9 +12,10 @@ m_s with its CoG h above the roll axis (Segel 1956 roll model):
 Tyre slips follow first-order relaxation (Pacejka 2006 sec. 7.2.1), which keeps them defined at
 standstill: ``sigma_x kappa' + |Vcx| kappa = w R_e - Vcx``, ``sigma_y t' + |Vcx| t = Vcy``
 (t = tan alpha); below ``low_speed_tyre.fade_speed`` a slip-velocity damping force is added,
-limited to what friction leaves (ellipse of the MF peaks D_x, D_y at that load and mu). Method: semi-implicit (symplectic) Euler — forces from the state at the start
-of the step, velocities updated first, positions with the new velocities — with the two slip
-equations solved by implicit Euler (unconditionally stable as |Vcx| h / sigma grows). One
+limited to what friction leaves (ellipse of the MF peaks D_x, D_y at that load and mu).
+Method: semi-implicit (symplectic) Euler — forces from the state at the start of the step,
+velocities updated first, positions with the new velocities — with the two slip equations
+solved by implicit Euler (unconditionally stable as |Vcx| h / sigma grows). One
 force evaluation per step keeps the plant fast; at h = 1 ms the stiffest explicit mode (wheel
 spin against the relaxed tyre spring, 30-45 Hz) has omega*h <= 0.3, well inside stability.
 Wheel loads are quasi-static (``loads.py``) from the previous step's accelerations and forces.
