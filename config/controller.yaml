@@ -70,10 +70,16 @@ prediction:
   n_predict: 25
   step: 0.02                   # s, stable for the lateral modes above min_speed
   # Driver steering: quadratic least-squares fit to the samples of the last window, evaluated
-  # ahead, held constant after steering_hold_after and clipped to the wheel's range.
-  steering_fit_window: 0.12    # s, chosen: 12 samples at 100 Hz
+  # ahead with the fitted rate clamped to the handwheel's maximum and the quadratic term only
+  # while it decelerates the handwheel (to the parabola's vertex), held constant after
+  # steering_hold_after and clipped to the wheel's range (daemon/core/ltr_prediction.py).
+  # Replayed on plant data (65 km/h fishhook, 50 km/h ISO 3888-2), an accelerating quadratic
+  # gave single-tick sign flips of the predicted LTR at the ramp ends (fit bent by the corner).
+  steering_fit_window: 0.16    # s, chosen: 16 samples at 100 Hz against the 0.1 deg quantisation
   steering_hold_after: 0.25    # s, chosen: a quadratic is not trusted further
   max_steering_wheel_angle_deg: 540.0   # deg, chosen: 1.5 turns
+  max_steering_wheel_rate_deg_s: 1000.0 # deg/s, chosen: fast human handwheel rate (the NHTSA
+                                        # fishhook steering robot ramps at 720 deg/s)
 
 mpc:
   step: 0.02                   # s, eq. (23) Euler step Delta T, chosen (10-50 ms typical)

@@ -27,7 +27,7 @@ from daemon.core.allocation import (
     passive_torques,
 )
 from daemon.core.estimation.estimator import StateEstimator, VehicleEstimate
-from daemon.core.ltr_prediction import SteeringExtrapolator, predict_ltr
+from daemon.core.ltr_prediction import SteeringExtrapolator, predict_ltr, steering_profile
 from daemon.core.measurements import Measurements, Quad
 from daemon.core.mpc import ModelPredictiveController, MpcProblem, SolverStatus
 from daemon.core.supervisor import ControlMode, References, Supervisor
@@ -140,10 +140,10 @@ class StabilityController:
         if vx < tuning.supervisor.min_speed:
             return self._passive(passive, est, None, 0.0, timings=(t1 - t0, 0.0, 0.0, 0.0))
         driver_forces = passive_forces(m, self.vehicle)
+        steering = steering_profile(self.steering.coefficients(), tuning.prediction)
         prediction = predict_ltr(
             self.model, tuning.prediction, self.vehicle.driveline.steering_ratio, est.state,
-            self.steering.coefficients(), driver_forces, est.mu, est.ay_kin,
-            m.longitudinal_accel)
+            steering, driver_forces, est.mu, est.ay_kin, m.longitudinal_accel)
         refs = self.supervisor.update(
             m.time, dt, vx, est.state[3], est.state[4], est.state[2], est.ay_kin, est.delta,
             est.rear_slip_angle, est.mu, m.accel_pedal, m.brake_pedal, prediction.ltr,

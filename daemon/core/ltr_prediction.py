@@ -1,11 +1,15 @@
 """Predicted load transfer ratio, eq. (15), after ``n_predict`` steps of the nonlinear model.
 
 The driver's steering over the prediction is extrapolated with a quadratic polynomial fitted by
-least squares to the samples of the last ``steering_fit_window`` seconds, held constant beyond
-``steering_hold_after`` or beyond the parabola's vertex (whichever comes first: the end of a
-steering ramp bends the fit, and a parabola continued past its vertex would invent a reversal
-the driver has not begun) and clipped to the wheel's range; the wheel forces are the driver's
-request split equally and held (what happens if the controller does not intervene). Each step
+least squares to the samples of the last ``steering_fit_window`` seconds (``steering_profile``):
+the fitted rate is clamped to the handwheel's physical maximum; the quadratic term is used only
+while it slows the handwheel down, up to the parabola's vertex (a driver's ramp ends, it does
+not steepen for the whole horizon; and at the end of a ramp the window's corner bends the fit
+so that an accelerating parabola would invent a reversal the driver has not begun: single-tick
+sign flips of the prediction; a fitted rate against the window's net motion is such a bend
+and is dropped); the angle is held beyond ``steering_hold_after`` or the vertex
+and clipped to the wheel's range. The wheel forces are the driver's request split equally and
+held (what happens if the controller does not intervene). Each step
 recomputes the wheel loads from the predicted roll, roll rate and lateral acceleration
 (``VehicleModel.wheel_loads``). The LTR adds the geometric roll-centre and unsprung part that
 eq. (15) leaves out, estimated from the predicted a_y (``VehicleModel.load_transfer_ratio``).
@@ -62,10 +66,43 @@ class SteeringExtrapolator:
         for col in range(3):
             mc = tuple(tuple(b[r] if c == col else m[r][c] for c in range(3)) for r in range(3))
             coeffs.append(_det3(mc) / det)
+        if coeffs[1] * (latest - self.samples[0][1]) < 0.0:
+            # The fitted rate opposes the window's net motion: the corner at the end of a ramp
+            # bent the fit, the driver is holding. (A reversal moves the window the new way.)
+            return coeffs[0], 0.0, 0.0
         return coeffs[0], coeffs[1], coeffs[2]
 
     def reset(self) -> None:
         self.samples.clear()
+
+
+@dataclass(frozen=True)
+class SteeringProfile:
+    """angle(tau) = c0 + c1 t + c2 t^2 with t = min(tau, hold), clipped to +-limit."""
+
+    c0: float
+    c1: float
+    c2: float
+    hold: float
+    limit: float
+
+    def angle(self, tau: float) -> float:
+        t = min(tau, self.hold)
+        return max(-self.limit, min(self.limit, self.c0 + self.c1 * t + self.c2 * t * t))
+
+
+def steering_profile(coefficients: tuple[float, float, float],
+                     tuning: PredictionTuning) -> SteeringProfile:
+    """The fit shaped as the module docstring says: rate clamp, decelerating quadratic only."""
+    c0, c1, c2 = coefficients
+    rate_max = tuning.max_steering_wheel_rate
+    c1 = max(-rate_max, min(rate_max, c1))
+    hold = tuning.steering_hold_after
+    if c1 * c2 < 0.0:
+        hold = min(hold, -c1 / (2.0 * c2))   # vertex of the parabola ahead
+    else:
+        c2 = 0.0                             # accelerating: continue the current rate only
+    return SteeringProfile(c0, c1, c2, hold, tuning.max_steering_wheel_angle)
 
 
 def _det3(m) -> float:
@@ -83,23 +120,17 @@ class LtrPrediction:
 
 
 def predict_ltr(model: VehicleModel, tuning: PredictionTuning, steering_ratio: float,
-                state: State, steering: tuple[float, float, float], forces: Quad, mu: float,
+                state: State, steering: SteeringProfile, forces: Quad, mu: float,
                 ay: float, ax: float) -> LtrPrediction:
     """Euler rollout of eq. (1)-(7) over n_predict steps of ``tuning.step``."""
-    c0, c1, c2 = steering
-    limit = tuning.max_steering_wheel_angle
     vx, vy, r, roll, rate = state
     peak = abs(model.load_transfer_ratio(roll, rate, ay))
     ltr = 0.0
     h = tuning.step
-    hold = tuning.steering_hold_after
-    if c1 * c2 < 0.0:
-        hold = min(hold, -c1 / (2.0 * c2))   # vertex of the parabola ahead
     for k in range(1, tuning.n_predict + 1):
         if vx < _MIN_SPEED:
             break
-        tau = min((k - 1) * h, hold)
-        angle = max(-limit, min(limit, c0 + c1 * tau + c2 * tau * tau))
+        angle = steering.angle((k - 1) * h)
         fz = model.wheel_loads(roll, rate, ay, ax)
         out = model.derivatives((vx, vy, r, roll, rate), forces, angle / steering_ratio, fz, mu)
         d = out.xdot

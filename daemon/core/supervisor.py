@@ -65,10 +65,11 @@ def stable_yaw_rate(ay: float, vx: float, delta: float, k_gamma_s: float, mu: fl
 
 def permitted_lateral_accel(ltr_desired: float, steady_roll: float, ay: float, mu: float,
                             model: VehicleModel) -> float:
-    """Eq. (17) with the geometric part: the a_y whose steady roll moment gives LTR_d."""
-    m, h, t = model.mass, model.h, model.track
-    value = (m * GRAVITY * t * ltr_desired - 2.0 * m * GRAVITY * h * math.sin(steady_roll)) / (
-        2.0 * m * (h * math.cos(steady_roll) + model.geometric_height))
+    """Eq. (17) with the geometric part: the a_y whose steady roll moment gives LTR_d (the
+    sprung mass m_s rolls, eq. 4; the geometric part acts on the whole mass)."""
+    m, ms, h, t = model.mass, model.roll_mass, model.h, model.track
+    value = (m * GRAVITY * t * ltr_desired - 2.0 * ms * GRAVITY * h * math.sin(steady_roll)) / (
+        2.0 * (ms * h * math.cos(steady_roll) + m * model.geometric_height))
     return min(abs(value), abs(ay), 0.85 * mu * GRAVITY)
 
 

@@ -88,10 +88,15 @@ class PredictionTuning:
     steering_fit_window: float = field(metadata=bounds(0.02, 1.0))
     steering_hold_after: float = field(metadata=bounds(0.0, 2.0))
     max_steering_wheel_angle_deg: float = field(metadata=bounds(90.0, 1500.0))
+    max_steering_wheel_rate_deg_s: float = field(metadata=bounds(100.0, 3000.0))
 
     @property
     def max_steering_wheel_angle(self) -> float:
         return math.radians(self.max_steering_wheel_angle_deg)
+
+    @property
+    def max_steering_wheel_rate(self) -> float:
+        return math.radians(self.max_steering_wheel_rate_deg_s)
 
 
 @dataclass(frozen=True)

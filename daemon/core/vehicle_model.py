@@ -65,6 +65,9 @@ class VehicleModel:
         self.share_front = share_f
         mu_f, mu_r = susp.unsprung_mass_front, susp.unsprung_mass_rear
         sprung = self.mass - 2 * (mu_f + mu_r)
+        # Eq. (4) rolls the sprung mass only (Segel): m_s h is the roll moment arm mass. With the
+        # whole mass the steady roll reads ~16 % high (5.0 vs 4.2 deg at 8.3 m/s^2, plant data).
+        self.roll_mass = sprung
         wheel_centre = vehicle.tyre.effective_radius
         # Lateral transfer per axle per unit lateral acceleration not seen by the springs:
         # sprung axle share through the roll centre plus the unsprung masses at wheel centre.
@@ -101,7 +104,7 @@ class VehicleModel:
 
     def steady_roll(self, ay: float) -> float:
         """Roll angle the lateral acceleration ``ay`` gives in steady state (eq. 4, small angle)."""
-        mh = self.mass * self.h
+        mh = self.roll_mass * self.h
         return mh * ay / (self.roll_stiffness - mh * GRAVITY)
 
     # -- dynamics -----------------------------------------------------------------------------
@@ -146,13 +149,13 @@ class VehicleModel:
 
     def _xdot(self, x: State, sum_fx: float, sum_fy: float, mz: float) -> State:
         vx, vy, r, roll, roll_rate = x
-        m = self.mass
+        m, ms = self.mass, self.roll_mass
         return (
             (sum_fx - self.drag * vx * abs(vx)) / m + vy * r,                       # eq. (1)
             sum_fy / m - vx * r,                                                     # eq. (2)
             mz / self.yaw_inertia,                                                   # eq. (3)
             roll_rate,
-            (sum_fy * math.cos(roll) * self.h + m * GRAVITY * self.h * math.sin(roll)
+            (sum_fy * ms / m * math.cos(roll) * self.h + ms * GRAVITY * self.h * math.sin(roll)
              - self.roll_stiffness * roll - self.roll_damping * roll_rate)
             / self.roll_inertia,                                                     # eq. (4)
         )
@@ -196,7 +199,8 @@ class VehicleModel:
             b_fy[i] = s + dfy_du * c
             b_mz[i] = px * b_fy[i] - py * b_fx[i]
         cos_roll, sin_roll = math.cos(roll), math.sin(roll)
-        h_ix = self.h * cos_roll / self.roll_inertia
+        ms = self.roll_mass
+        h_ix = ms / m * self.h * cos_roll / self.roll_inertia
         a = (
             (d_fx[0] / m - 2.0 * self.drag * abs(vx) / m, d_fx[1] / m + r, d_fx[2] / m + vy,
              0.0, 0.0),
@@ -205,7 +209,7 @@ class VehicleModel:
              0.0, 0.0),
             (0.0, 0.0, 0.0, 0.0, 1.0),
             (d_fy[0] * h_ix, d_fy[1] * h_ix, d_fy[2] * h_ix,
-             (-sum_fy * self.h * sin_roll + m * GRAVITY * self.h * cos_roll
+             (-sum_fy * ms / m * self.h * sin_roll + ms * GRAVITY * self.h * cos_roll
               - self.roll_stiffness) / self.roll_inertia,
              -self.roll_damping / self.roll_inertia),
         )

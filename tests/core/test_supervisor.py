@@ -42,10 +42,11 @@ def test_eq9_small_angle_limit_is_kinematic_yaw_rate(vehicle):
 
 
 def test_eq17_inverts_the_roll_moment_balance(vehicle):
-    """Steady roll from the exact balance K phi = m a_y h cos phi + m g h sin phi (root found
-    by bisection), LTR from eq. (15) plus the geometric part; eq. (17) must return a_y."""
+    """Steady roll from the exact balance K phi = m_s a_y h cos phi + m_s g h sin phi (the
+    sprung mass rolls; root found by bisection), LTR from eq. (15) plus the geometric part;
+    eq. (17) must return a_y."""
     model = VehicleModel(vehicle)
-    m, h, k = model.mass, model.h, model.roll_stiffness
+    m, h, k = model.roll_mass, model.h, model.roll_stiffness
     for ay in (2.0, 5.0, 7.5):
         lo_, hi_ = 0.0, 0.5
         for _ in range(200):

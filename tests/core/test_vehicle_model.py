@@ -83,6 +83,8 @@ def test_steady_roll_balances_eq4(vehicle):
     model = VehicleModel(vehicle)
     ay = 5.0
     roll = model.steady_roll(ay)
-    m, h, k = vehicle.body.mass, vehicle.body.cg_above_roll_axis, vehicle.suspension.roll_stiffness
+    s = vehicle.suspension
+    m = vehicle.body.mass - 2 * (s.unsprung_mass_front + s.unsprung_mass_rear)   # sprung mass
+    h, k = vehicle.body.cg_above_roll_axis, s.roll_stiffness
     assert k * roll == pytest.approx(m * ay * h + m * GRAVITY * h * roll)   # small-angle eq. (4)
-    assert math.degrees(roll) == pytest.approx(2.8, abs=0.2)
+    assert math.degrees(roll) == pytest.approx(2.4, abs=0.2)
