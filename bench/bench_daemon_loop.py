@@ -101,7 +101,9 @@ def main() -> int:
         with tempfile.TemporaryDirectory() as tmp:
             figures = run(args.channel, Path(tmp), rate, schedule, args.seconds)
         print(f"\n{label}: {figures['ticks']} commands of {figures['expected']:.0f} ticks, "
-              f"{figures['overruns']:.0f} overruns, daemon CPU {figures['cpu']:.0%} of one core")
+              f"{figures['overruns']:.0f} overruns, daemon CPU {figures['cpu']:.0%} of one core "
+              "(/proc, tick-sampled: under user-mode Linux a loop phase-locked to the kernel "
+              "tick is under-counted)")
         print(f"  command sent after its deadline (jitter)  {percentiles(figures['send'])}")
         print(f"  worst lateness per 100 ms (CTRL_DIAG)     "
               f"{percentiles(figures['diag_lateness'])}")

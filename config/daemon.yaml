@@ -3,8 +3,11 @@ loop:
   rate_hz: 100.0            # control tick rate; 100 Hz matches the 10 ms sensor frames
   # fixed: absolute deadlines, the socket drained at each tick (sensor age up to one period).
   # sensor_sync: tick as soon as sync_message arrives (lowest sensor-to-command latency); if it
-  # does not come within sync_timeout periods after the deadline, tick anyway.
-  schedule: fixed
+  # does not come within sync_timeout periods after the deadline, tick anyway. Measured over
+  # vcan0 in user-mode Linux, 60 s at 100 Hz (bench/bench_daemon_loop.py): latency from the
+  # burst's last frame p50 2.4 / p99 3.6 ms synced against 5.3 / 10.0 ms fixed, 2 overruns
+  # against 11. Use fixed for rates above the sensor rate (e.g. 500 Hz).
+  schedule: sensor_sync
   sync_message: DRIVER      # the last vehicle frame of the plant's 10 ms burst
   sync_timeout: 0.5         # periods
   # SCHED_FIFO priority (1-99; 0 keeps the default scheduler). Needs root or LimitRTPRIO; where
