@@ -40,9 +40,15 @@ estimation:
 supervisor:
   min_speed: 3.0               # m/s, chosen: below it the commands are the passive split
   # Quadratic understeer coefficient C of eq. (8)-(9): delta = L a_y / vx^2 + C a_y^2.
-  # 0.0008 rad s^4/m^2 adds 0.05 rad (2.9 deg) road-wheel angle at 8 m/s^2, a mild SUV
-  # understeer that keeps the reference reachable.
-  understeer_quad: 0.0008      # rad s^4 / m^2, chosen
+  # Set against the passive vehicle: its steady-state understeer (the plant's own steady-turn
+  # balance, tests/plant/test_steady_state.py _steady_turn_reference) is delta - L a_y/vx^2
+  # = K a_y with K a_y / a_y^2 ~ 0.00017-0.00025 rad s^4/m^2 for a_y 3-7 m/s^2 at 14-18 m/s.
+  # The reference must ask for LESS understeer than passive, else yaw tracking makes the car
+  # slower to respond than with no controller (the previous 0.0008, ~4x passive, did: ISO
+  # 3888-2 yaw rate 0.36 vs passive 0.51 rad/s at the first gate, more path deviation).
+  # 0.0001 is about half the passive value: a sharper but still understeering target
+  # (+0.006 rad road-wheel angle at 8 m/s^2); mu g still caps it.
+  understeer_quad: 0.0001      # rad s^4 / m^2, chosen (passive ~0.0002)
   # Eq. (12): rear slip angle where the blend toward the stable yaw rate starts / is complete
   # (typical dry-road sideslip limits 3-5 deg, REFERENCES.md).
   beta_act_deg: 3.0            # deg, chosen; also the LATERAL_STABILITY entry threshold
@@ -59,9 +65,12 @@ supervisor:
   min_dwell: 0.30              # s, chosen: minimum time in a mode before leaving it (entering
                                # a higher-priority mode is immediate)
   # Eq. (16): desired LTR reduced by k1 |phi - phi_s| + k2 |phi_dot - phi_dot_s|; 1 deg of roll
-  # off its steady state costs 0.05 of LTR, 10 deg/s of roll rate costs 0.05.
+  # off its steady state costs 0.05 of LTR, 10 deg/s of roll rate costs 0.17. The roll rate
+  # (20 deg/s through a fishhook reversal) is what carries the roll overshoot past the steady
+  # state, so it is weighted harder than the roll offset (k2 0.29 -> 1.0: 65 km/h fishhook
+  # true max |LTR| 0.813/0.820 -> 0.793/0.803 L/R with understeer_quad 0.0001).
   k1: 2.9                      # 1/rad, chosen
-  k2: 0.29                     # s/rad, chosen
+  k2: 1.0                      # s/rad, chosen
   tau: 0.2                     # s, eq. (18) speed-reference lag, chosen
 
 prediction:
