@@ -79,10 +79,15 @@ class DaemonService:
             time.sleep(max(0.0, min(deadline, self._next_reconnect) - time.monotonic()))
             return max(deadline, time.monotonic())
         if self.settings.loop.schedule is Schedule.SENSOR_SYNC:
+            # Never earlier than half a period after the last tick: a late sync frame followed
+            # by a punctual one must not make a burst of commands.
+            earliest = deadline - 0.5 * self.period
+            if earliest > time.monotonic():
+                time.sleep(earliest - time.monotonic())
             timeout_at = deadline + self.settings.loop.sync_timeout * self.period
             synced_at = self._receive(block_until=timeout_at, stop_at_id=self._sync_id)
             self._receive(block_until=None)
-            return synced_at if synced_at is not None else timeout_at
+            return max(synced_at, earliest) if synced_at is not None else timeout_at
         remaining = deadline - time.monotonic()
         if remaining > 0:
             time.sleep(remaining)

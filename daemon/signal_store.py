@@ -38,6 +38,7 @@ class SignalStore:
             for name in messages
         }
         self.verdict_counts: Counter[tuple[str, Verdict]] = Counter()
+        self.last_error_time: dict[Verdict, float] = {}   # newest failed check of each kind
         self.unknown_frames = 0
 
     def feed(self, frame: DecodedFrame, timestamp: float) -> None:
@@ -49,6 +50,7 @@ class SignalStore:
         if state is None:       # a known message this node does not consume (its own, the rig's)
             return
         if frame.verdict.is_error:
+            self.last_error_time[frame.verdict] = timestamp
             state.error_level = min(state.error_level + 1, self._error_threshold)
             state.last_error = frame.verdict
             if state.error_level >= self._error_threshold:
@@ -78,9 +80,11 @@ class SignalStore:
             state.locked_out = False
             state.last_error = None
 
-    def recent_errors(self) -> set[Verdict]:
-        """The failed checks of messages whose error counter has not decayed to zero."""
-        return {s.last_error for s in self.states.values() if s.last_error is not None}
+    def recent_errors(self, now: float, hold: float) -> set[Verdict]:
+        """The kinds of failed check seen within ``hold`` seconds, or still held by a
+        message's error counter: a single bad frame stays visible for ``hold``."""
+        held = {s.last_error for s in self.states.values() if s.last_error is not None}
+        return held | {v for v, t in self.last_error_time.items() if now - t <= hold}
 
     def error_count(self, verdict: Verdict) -> int:
         return sum(n for (_, v), n in self.verdict_counts.items() if v is verdict)

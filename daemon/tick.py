@@ -32,7 +32,7 @@ GROUP_FAULTS = {
 }
 E2E_VERDICTS = {Verdict.BAD_CRC, Verdict.BAD_DLC, Verdict.COUNTER_REPEATED,
                 Verdict.COUNTER_SKIPPED}
-OVERRUN_FAULT_HOLD = 1.0   # s the overrun fault bit stays set after an overrun
+FAULT_HOLD = 1.0   # s a transient fault (overrun, E2E or range error) stays set in the status
 
 Frame = tuple[int, bytes]
 
@@ -163,13 +163,13 @@ class ControlTick:
         if not bus_up or error_frames > self._error_frames_reported:
             faults.add("FAULT_BUS")
         self._error_frames_reported = error_frames
-        recent = self.store.recent_errors()
+        recent = self.store.recent_errors(now, FAULT_HOLD)
         if recent & E2E_VERDICTS:
             faults.add("FAULT_E2E")
         if Verdict.OUT_OF_RANGE in recent:
             faults.add("FAULT_RANGE")
         last_overrun = self.stats.last_overrun_time
-        if last_overrun is not None and now - last_overrun < OVERRUN_FAULT_HOLD:
+        if last_overrun is not None and now - last_overrun < FAULT_HOLD:
             faults.add("FAULT_OVERRUN")
         return StatusReport(
             mode=int(core.mode) if core is not None else 0,
