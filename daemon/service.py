@@ -74,7 +74,7 @@ class DaemonService:
     def _await_tick(self, deadline: float) -> float:
         """Wait for the next tick and drain the socket; return the time the tick is due at.
         FIXED: sleep to ``deadline``. SENSOR_SYNC: tick when the sync frame arrives, or
-        ``sync_timeout`` periods after ``deadline`` if it does not."""
+        ``sync_timeout`` periods after ``deadline`` if it does not (then due at ``deadline``)."""
         if self._bus is None and not self._ensure_bus(time.monotonic()):
             time.sleep(max(0.0, min(deadline, self._next_reconnect) - time.monotonic()))
             return max(deadline, time.monotonic())
@@ -82,15 +82,14 @@ class DaemonService:
             # Never earlier than half a period after the last tick: a late sync frame followed
             # by a punctual one must not make a burst of commands.
             earliest = deadline - 0.5 * self.period
-            if earliest > time.monotonic():
-                time.sleep(earliest - time.monotonic())
+            time.sleep(max(0.0, earliest - time.monotonic()))
             timeout_at = deadline + self.settings.loop.sync_timeout * self.period
             synced_at = self._receive(block_until=timeout_at, stop_at_id=self._sync_id)
             self._receive(block_until=None)
-            return max(synced_at, earliest) if synced_at is not None else timeout_at
-        remaining = deadline - time.monotonic()
-        if remaining > 0:
-            time.sleep(remaining)
+            # Without the sync frame the tick keeps the deadline grid (it is late by the
+            # timeout, and says so in its lateness) rather than stretching the period.
+            return max(synced_at, earliest) if synced_at is not None else deadline
+        time.sleep(max(0.0, deadline - time.monotonic()))
         self._receive(block_until=None)
         return deadline
 
@@ -143,7 +142,12 @@ class DaemonService:
         self.notifier.send("STATUS=mode INIT: waiting for valid inputs")
         next_deadline = time.monotonic() + self.period
         while not self.stop_requested:
-            next_deadline = self._timed_tick(self._await_tick(next_deadline))
+            try:
+                next_deadline = self._timed_tick(self._await_tick(next_deadline))
+            except Exception:  # a bug in the shell must not leave the motors uncommanded
+                self.stats.loop_errors += 1
+                log.exception("loop error %d; the loop goes on", self.stats.loop_errors)
+                next_deadline = time.monotonic() + self.period
         self._shutdown(next_deadline)
         return 0
 

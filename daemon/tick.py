@@ -46,6 +46,7 @@ class LoopStatistics:
     skipped_ticks: int = 0
     send_failures: int = 0
     reconnects: int = 0
+    loop_errors: int = 0
     last_overrun_time: float | None = None
     error_frames: Counter[str] = field(default_factory=Counter)
     period_tick_time_max: float = 0.0
