@@ -72,6 +72,15 @@ supervisor:
   k1: 2.9                      # 1/rad, chosen
   k2: 1.0                      # s/rad, chosen
   tau: 0.2                     # s, eq. (18) speed-reference lag, chosen
+  # Beyond the paper: in ROLLOVER_PREVENTION the eq. (19) yaw-rate reference is rate-limited
+  # (from the previous reference, so it is also continuous at the mode entry). Eq. (19) flips
+  # sign with the steering faster than the car's yaw rate does, so through a fishhook reversal
+  # the MPC drove the car into the new turn (outer-wheel braking on the old side, 2.75-2.95 s)
+  # and built the roll rate of the overshoot, with the motors saturated afterwards. The car's
+  # own reversal is ~2.5 rad/s^2; at 2.0 the MPC holds it back instead. 65 km/h fishhook true
+  # max |LTR| L/R: 0.793/0.803 unlimited, 0.763/0.775 at 3.0, 0.720/0.733 at 2.0, 0.706/0.744
+  # at 1.5 (right side worsens below 2); ISO 3888-2 controlled pass 50.0 -> 50.3 km/h.
+  rollover_yaw_ref_rate: 2.0   # rad/s^2, chosen
 
 prediction:
   # Eq. (15): n_predict Euler steps of the nonlinear model; 25 x 20 ms = 0.5 s look-ahead,

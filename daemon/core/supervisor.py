@@ -18,6 +18,7 @@ from daemon.core.tuning import SupervisorTuning
 from daemon.core.vehicle_model import VehicleModel
 
 _MIN_YAW_RATE = 0.02   # rad/s: below it eq. (18)'s a_y / |yaw rate| is not used
+_MAX_REF_GAP = 0.1     # s: a previous yaw-rate reference older than this is not rate-limited from
 
 
 class ControlMode(enum.IntEnum):
@@ -128,10 +129,13 @@ class Supervisor:
         self.tuning = tuning
         self.modes = ModeSelector(tuning)
         self.speed_lag = 0.0   # eq. (18) first-order lag state
+        self.yaw_ref: float | None = None   # last yaw-rate reference (rollover rate limit)
+        self.yaw_ref_time = 0.0
 
     def reset(self) -> None:
         self.modes.reset()
         self.speed_lag = 0.0
+        self.yaw_ref = None
 
     def update(self, time: float, dt: float, vx: float, roll: float, roll_rate: float,
                yaw_rate: float, ay: float, delta: float, rear_slip: float, mu: float,
@@ -162,6 +166,14 @@ class Supervisor:
                 self.speed_lag += dt / (t.tau + dt) * (target - self.speed_lag)
                 speed_cap = vx + self.speed_lag
             yaw_ref = math.copysign(ay_d / vx, delta)                              # eq. (19)
+            # Beyond the paper: eq. (19) flips sign with the steering, faster than the car's
+            # yaw rate, so through a reversal the MPC helped the car swing into the new turn and
+            # built the roll rate of the overshoot. Rate-limited from the previous reference
+            # (continuous through the mode entry), it holds the car back instead.
+            previous_ref = self.yaw_ref
+            if previous_ref is not None and time - self.yaw_ref_time <= _MAX_REF_GAP:
+                step = t.rollover_yaw_ref_rate * dt
+                yaw_ref = max(previous_ref - step, min(previous_ref + step, yaw_ref))
         elif mode is ControlMode.LATERAL_STABILITY:
             yaw_s = stable_yaw_rate(ay, vx, delta, t.k_gamma_s, mu)
             yaw_ref = (1.0 - k_beta) * yaw_d + k_beta * yaw_s                      # eq. (11)
@@ -169,6 +181,7 @@ class Supervisor:
                 speed_cap = abs(ay / yaw_ref)
         else:
             yaw_ref = yaw_d
+        self.yaw_ref, self.yaw_ref_time = yaw_ref, time
         return References(mode=mode, yaw_rate_ref=yaw_ref, speed_rate=speed_rate,
                           speed_cap=speed_cap, ltr_desired=ltr_desired, ltr_max=ltr_max,
                           slip_weight=k_beta)

@@ -60,6 +60,7 @@ class SupervisorTuning:
     k1: float = field(metadata=bounds(0.0, 100.0))
     k2: float = field(metadata=bounds(0.0, 100.0))
     tau: float = field(metadata=bounds(0.001, 5.0))
+    rollover_yaw_ref_rate: float = field(metadata=bounds(0.1, 100.0))
 
     @property
     def beta_act(self) -> float:

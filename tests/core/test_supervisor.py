@@ -149,3 +149,26 @@ def test_rollover_references_cut_speed_and_yaw_rate(vehicle, tuning):
     assert refs.ltr_desired <= tuning.supervisor.ltr_max
     assert abs(refs.yaw_rate_ref) < yaw          # eq. (19) with a_yd < a_y
     assert refs.speed_cap < vx                   # eq. (18) lags toward a_yd / |yaw rate| < vx
+
+
+def test_rollover_yaw_reference_is_rate_limited_through_a_steering_reversal(vehicle, tuning):
+    model = VehicleModel(vehicle)
+    t = dataclasses.replace(tuning.supervisor, min_dwell=0.0)
+    sup = Supervisor(vehicle, model, t)
+    ay, vx, yaw, dt = 7.0, 17.0, 7.0 / 17.0, 0.01
+    refs = [sup.update(i * dt, dt, vx, model.steady_roll(ay), 0.0, yaw, ay, 0.08, 0.0, 1.0,
+                       0.0, 0.0, 0.9, True) for i in range(30)]
+    held = refs[-1].yaw_rate_ref
+    assert refs[-1].mode is ControlMode.ROLLOVER_PREVENTION and held > 0.0
+    # Steering flips: eq. (19) alone jumps to the opposite sign within one tick.
+    after = [sup.update((30 + i) * dt, dt, vx, model.steady_roll(ay), 0.0, yaw, ay, -0.08, 0.0,
+                        1.0, 0.0, 0.0, 0.9, True) for i in range(10)]
+    previous = held
+    for r in after:
+        assert abs(r.yaw_rate_ref - previous) <= t.rollover_yaw_ref_rate * dt + 1e-12
+        previous = r.yaw_rate_ref
+    assert after[-1].yaw_rate_ref == pytest.approx(held - 10 * t.rollover_yaw_ref_rate * dt)
+    # After a gap (supervisor not updated: passive), the limit restarts from eq. (19).
+    late = sup.update(10.0, dt, vx, model.steady_roll(ay), 0.0, yaw, ay, -0.08, 0.0, 1.0, 0.0,
+                      0.0, 0.9, True)
+    assert late.yaw_rate_ref < 0.0
