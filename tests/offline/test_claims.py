@@ -42,13 +42,6 @@ def test_fishhook_65_controlled_has_no_two_wheel_lift(lockstep, direction):
     assert runs["passive"].max_true_ltr > controlled.max_true_ltr
 
 
-# A known gap, kept visible rather than hidden: with 1000 N m in-wheel motors the controller
-# prevents wheel lift (true max |LTR| 0.79 left / 0.80 right against 1.00 passive with lift)
-# but does not hold the true LTR under LTR_max = 0.75: after the countersteer the inner
-# wheels sit at the motor limit, so the MPC has no authority left. strict: the day it
-# passes, this marker must go.
-@pytest.mark.xfail(strict=True, reason="controlled fishhook 65 km/h peaks at true |LTR| "
-                   "0.79-0.80 > LTR_max 0.75 (motor authority saturated after the reversal)")
 @pytest.mark.parametrize("direction", ["left", "right"])
 def test_fishhook_65_controlled_keeps_true_ltr_below_ltr_max(lockstep, tuning, direction):
     ltr_max = tuning.supervisor.ltr_max        # config/controller.yaml supervisor.ltr_max
