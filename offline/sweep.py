@@ -21,6 +21,7 @@ NHTSA measures it on the vehicle under test: at mu = 0.5 it is 5 % larger than a
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
 from offline.runner import Case, run_one
@@ -85,6 +86,18 @@ def verdict_at(spec: SweepSpec, speed: float) -> tuple[str, float]:
     return metrics.verdict, result.real_time_factor
 
 
+def bisect(passed: Callable[[float], bool], lo: float, hi: float, tolerance: float
+           ) -> tuple[float, float]:
+    """Narrow a pass (``lo``) / fail (``hi``) bracket to ``tolerance``; returns it."""
+    while hi - lo > tolerance:
+        mid = 0.5 * (lo + hi)
+        if passed(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo, hi
+
+
 def run_sweep(spec: SweepSpec) -> SweepResult:
     out = SweepResult(spec, None, None)
 
@@ -100,13 +113,7 @@ def run_sweep(spec: SweepSpec) -> SweepResult:
     elif passed(hi):
         out.highest_pass = hi
     else:
-        while hi - lo > spec.tolerance:
-            mid = 0.5 * (lo + hi)
-            if passed(mid):
-                lo = mid
-            else:
-                hi = mid
-        out.highest_pass, out.lowest_fail = lo, hi
+        out.highest_pass, out.lowest_fail = bisect(passed, lo, hi, spec.tolerance)
     if spec.grid_step > 0:
         known = dict(out.bisection)
         n = math.floor((spec.high - spec.low) / spec.grid_step + 1e-9)
@@ -122,13 +129,7 @@ def run_sweep(spec: SweepSpec) -> SweepResult:
         if not out.monotone and out.grid_highest_pass is not None:
             lo = out.grid_highest_pass
             hi = next(v for v, verdict in out.grid if v > lo and verdict != "pass")
-            while hi - lo > spec.tolerance:
-                mid = 0.5 * (lo + hi)
-                if passed(mid):
-                    lo = mid
-                else:
-                    hi = mid
-            out.first_threshold = (lo, hi)
+            out.first_threshold = bisect(passed, lo, hi, spec.tolerance)
     return out
 
 
