@@ -39,14 +39,8 @@ def verdict_text(decoded: Decoded) -> str:
 
 
 def frame_head(frame: Frame) -> str:
-    if frame.is_error:
-        ident = f"{frame.arbitration_id | 0x20000000:08X}"
-    elif frame.is_extended:
-        ident = f"{frame.arbitration_id:08X}"
-    else:
-        ident = f"{frame.arbitration_id:03X}"
     body = "remote request" if frame.is_remote else frame.data.hex(" ").upper()
-    return f"({frame.timestamp:.6f}) {frame.channel} {ident} [{frame.dlc}] {body}"
+    return f"({frame.timestamp:.6f}) {frame.channel} {frame.candump_id()} [{frame.dlc}] {body}"
 
 
 class LineFormatter:

@@ -34,6 +34,15 @@ class Frame:
                 f"{self.data.hex()}, ext={self.is_extended}, rtr={self.is_remote}, "
                 f"err={self.is_error})")
 
+    def candump_id(self) -> str:
+        """The identifier as candump writes it: 3 hex digits, 8 for extended and error frames
+        (an error frame carries CAN_ERR_FLAG)."""
+        if self.is_error:
+            return f"{(self.arbitration_id & CAN_EFF_MASK) | CAN_ERR_FLAG:08X}"
+        if self.is_extended:
+            return f"{self.arbitration_id:08X}"
+        return f"{self.arbitration_id:03X}"
+
     def key(self) -> tuple[object, ...]:
         """What identifies the frame on the bus (timestamp and channel left out)."""
         return (self.arbitration_id, self.is_extended, self.is_remote, self.is_error,

@@ -99,12 +99,7 @@ def read_log(path: str, default_channel: str = "can0") -> Iterator[Frame]:
 
 def candump_line(frame: Frame) -> str:
     """A frame as candump -L writes it (canplayer reads it back)."""
-    if frame.is_error:
-        ident = f"{(frame.arbitration_id & 0x1FFFFFFF) | CAN_ERR_FLAG:08X}"
-    elif frame.is_extended:
-        ident = f"{frame.arbitration_id:08X}"
-    else:
-        ident = f"{frame.arbitration_id:03X}"
+    ident = frame.candump_id()
     if frame.is_remote:
         body = "R" if frame.dlc == 0 else f"R{frame.dlc:X}"
     elif frame.is_fd:
