@@ -3,6 +3,7 @@ and coming back, and a bus flooded by cangen."""
 
 from __future__ import annotations
 
+import itertools
 import os
 import signal
 import time
@@ -13,7 +14,7 @@ import pytest
 from config.vehicle import load_vehicle
 from daemon.health import SystemState
 from daemon.settings import load_daemon_settings
-from dbc.contract import Contract
+from dbc.contract import COUNTER_MODULO, Contract, FrameChecker
 from offline.trace import BusTrace
 from rig.processes import Recorder, read_candump_log, wait_for_line
 from rig.tool_shell import ToolShell
@@ -44,6 +45,19 @@ def trace_of(recorder: Recorder) -> BusTrace:
     time.sleep(0.2)
     recorder.stop()
     return BusTrace(read_candump_log(recorder.log_path), CONTRACT)
+
+
+def commands_sent(log_path, start: float, end: float) -> int:
+    """MOTOR_TORQUE_CMD frames the daemon sent between ``start`` and ``end``, counted by the
+    progression of the recorded frames' alive counters (frames candump missed included)."""
+    checker = FrameChecker(CONTRACT)
+    command_id = CONTRACT.messages["MOTOR_TORQUE_CMD"].frame_id
+    decoded = [checker.check(m.arbitration_id, bytes(m.data)) for m in read_candump_log(log_path)
+               if m.arbitration_id == command_id and start <= m.timestamp <= end]
+    # cangen's random frames hit the command ID too; they fail the CRC and carry no counter.
+    counters = [d.counter for d in decoded if d.counter is not None]
+    steps = [(b - a) % COUNTER_MODULO or COUNTER_MODULO for a, b in itertools.pairwise(counters)]
+    return 1 + sum(steps) if counters else 0
 
 
 def absolute(trace: BusTrace, message: str) -> np.ndarray:
@@ -144,11 +158,14 @@ def test_flood_from_cangen_keeps_the_loop_alive_without_catch_up_bursts(running)
     flood_frames = sum(1 for m in read_candump_log(recorder.log_path)
                        if start <= m.timestamp <= end and m.arbitration_id not in CONTRACT.by_id)
     expected = (end - start) / PERIOD
-    print(f"flood: {flood_frames / (end - start):.0f} foreign frames/s; {len(during)} commands "
-          f"of {expected:.0f} ticks ({len(during) / expected:.0%}), {overruns:.0f} overruns; "
-          f"worst lateness per 100 ms: median {1e3 * np.median(lateness):.1f} ms, "
-          f"max {1e3 * lateness.max():.1f} ms")
-    assert len(during) >= 0.5 * expected
+    # candump (an ordinary process) may itself lose frames under the flood; the alive
+    # counter of the recorded commands says how many the daemon really sent.
+    sent = commands_sent(recorder.log_path, start, end)
+    print(f"flood: {flood_frames / (end - start):.0f} foreign frames/s; {sent} commands sent "
+          f"({len(during)} recorded) of {expected:.0f} ticks ({sent / expected:.0%}), "
+          f"{overruns:.0f} overruns; worst lateness per 100 ms: median "
+          f"{1e3 * np.median(lateness):.1f} ms, max {1e3 * lateness.max():.1f} ms")
+    assert sent >= 0.5 * expected
     # No catch-up bursts: the schedule keeps the due times of any three consecutive ticks at
     # least one period apart; a command leaves its tick's due time late by at most the
     # tick's lateness plus its compute time, both reported by the daemon itself (CTRL_DIAG).
