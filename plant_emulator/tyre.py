@@ -94,10 +94,7 @@ class MagicFormulaTyre:
         bxa = c.rbx1 * math.cos(math.atan(c.rbx2 * kappa))  # (4.E54)
         cxa = c.rcx1  # (4.E55)
         exa = min(c.rex1 + c.rex2 * dfz, 1.0)  # (4.E56)
-        x0 = bxa * shxa
-        g0 = math.cos(cxa * math.atan(x0 - exa * (x0 - math.atan(x0))))
-        x = bxa * a_s
-        return math.cos(cxa * math.atan(x - exa * (x - math.atan(x)))) / g0
+        return _cosine_weight(bxa * a_s, cxa, exa) / _cosine_weight(bxa * shxa, cxa, exa)
 
     def weight_lateral(self, kappa: float, tan_alpha: float, fz: float) -> float:
         """G_yk of (4.E58)-(4.E64): reduces Fy by longitudinal slip; 1 at kappa = 0."""
@@ -108,10 +105,7 @@ class MagicFormulaTyre:
         byk = c.rby1 * math.cos(math.atan(c.rby2 * (tan_alpha - c.rby3)))  # (4.E62)
         cyk = c.rcy1  # (4.E63)
         eyk = min(c.rey1 + c.rey2 * dfz, 1.0)  # (4.E64)
-        x0 = byk * shyk
-        g0 = math.cos(cyk * math.atan(x0 - eyk * (x0 - math.atan(x0))))
-        x = byk * k_s
-        return math.cos(cyk * math.atan(x - eyk * (x - math.atan(x)))) / g0
+        return _cosine_weight(byk * k_s, cyk, eyk) / _cosine_weight(byk * shyk, cyk, eyk)
 
     def kappa_induced_lateral(self, kappa: float, tan_alpha: float, fz: float, mu: float) -> float:
         """S_Vyk of (4.E66)-(4.E67): lateral force from longitudinal slip ('ply-steer' part)."""
@@ -137,3 +131,9 @@ def _sign(x: float) -> float:
 def _mu_prime(mu: float) -> float:
     """lambda'_mu = A_mu lambda_mu / (1 + (A_mu - 1) lambda_mu), A_mu = 10 (4.E8)."""
     return 10.0 * mu / (1.0 + 9.0 * mu)
+
+
+def _cosine_weight(x: float, c: float, e: float) -> float:
+    """The cosine form shared by the combined-slip weighting functions (4.E52), (4.E60):
+    cos(C atan(x - E (x - atan x))), x being B times the shifted slip."""
+    return math.cos(c * math.atan(x - e * (x - math.atan(x))))
