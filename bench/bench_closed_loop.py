@@ -7,7 +7,7 @@ from __future__ import annotations
 import statistics
 import sys
 
-from offline.lockstep import Configs, RunSpec, run_lockstep
+from fwid.offline.lockstep import Configs, RunSpec, run_lockstep
 
 RUNS = (("fishhook", 65.0), ("iso3888_2", 55.0), ("sine_with_dwell", 80.0))
 REPEATS = 3

@@ -9,7 +9,7 @@
    route; benchmark-only dependency) and prints the OSQP / DAQP time ratio.
 ``--ltr-study`` also runs the closed loop with the soft LTR constraint at several weights.
 
-    PYTHONPATH=. python bench/bench_controller.py [--speed-kph 65] [--ltr-study]
+    python bench/bench_controller.py [--speed-kph 65] [--ltr-study]
 """
 
 from __future__ import annotations
@@ -22,13 +22,13 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from config.vehicle import load_vehicle
-from daemon.core.controller import StabilityController
-from daemon.core.measurements import WHEELS, Measurements
-from daemon.core.tuning import ControllerTuning, load_tuning
-from plant_emulator.manoeuvres import load_manoeuvre
-from plant_emulator.plant import Plant
-from plant_emulator.settings import load_plant_settings
+from fwid.config.vehicle import load_vehicle
+from fwid.daemon.core.controller import StabilityController
+from fwid.daemon.core.measurements import WHEELS, Measurements
+from fwid.daemon.core.tuning import ControllerTuning, load_tuning
+from fwid.plant_emulator.manoeuvres import load_manoeuvre
+from fwid.plant_emulator.plant import Plant
+from fwid.plant_emulator.settings import load_plant_settings
 
 
 def to_measurements(time_s: float, s: dict[str, dict[str, float]]) -> Measurements:

@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from config.vehicle import CONFIG_DIR
-from offline.trace import BusTrace
-from rig.processes import Rig, read_candump_log, require_interface, wait_for_line
+from fwid.config.vehicle import CONFIG_DIR
+from fwid.offline.trace import BusTrace
+from fwid.rig.processes import Rig, read_candump_log, require_interface, wait_for_line
 
 CONFIGURATIONS = (("100 Hz fixed", 100.0, "fixed"), ("100 Hz sensor_sync", 100.0, "sensor_sync"),
                   ("500 Hz fixed", 500.0, "fixed"))

@@ -9,7 +9,7 @@ Live (needs vcan0, e.g. inside scripts/with-vcan): ``fwid-diag dump`` on vcan0 w
 ``cangen -n COUNT`` loads the bus, at about 4,000 frames/s (a full 500 kbit/s bus) and at
 full speed (-g 0); frames received (lines written, probes excluded) against frames sent.
 
-    PYTHONPATH=. taskset -c 0 .venv/bin/python bench/bench_diagnostics.py
+    taskset -c 0 .venv/bin/python bench/bench_diagnostics.py
     scripts/with-vcan -- .venv/bin/python bench/bench_diagnostics.py --live-only
 """
 
@@ -27,14 +27,13 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
-from dbc.contract import Contract, FrameChecker  # noqa: E402
-from diagnostics.decode import FastDecoder  # noqa: E402
-from diagnostics.dump import dump  # noqa: E402
-from diagnostics.filters import Selection  # noqa: E402
-from diagnostics.logfile import candump_line, read_log  # noqa: E402
-from diagnostics.synth import hil_frames  # noqa: E402
+from fwid.dbc.contract import Contract, FrameChecker  # noqa: E402
+from fwid.diagnostics.decode import FastDecoder  # noqa: E402
+from fwid.diagnostics.dump import dump  # noqa: E402
+from fwid.diagnostics.filters import Selection  # noqa: E402
+from fwid.diagnostics.logfile import candump_line, read_log  # noqa: E402
+from fwid.diagnostics.synth import hil_frames  # noqa: E402
 
 RUNS = 5
 
@@ -94,22 +93,20 @@ def offline(seconds: float) -> None:
             print(f"  {name:<46} {rate:>10,.0f} frames/s")
         start = time.perf_counter()
         with open(os.devnull, "w") as null:
-            subprocess.run([sys.executable, "-m", "diagnostics.cli", "dump", "--log", str(log)],
-                           stdout=null, check=True, cwd=ROOT,
-                           env={**os.environ, "PYTHONPATH": str(ROOT)})
+            subprocess.run([sys.executable, "-m", "fwid.diagnostics.cli", "dump",
+                            "--log", str(log)], stdout=null, check=True, cwd=ROOT)
         wall = time.perf_counter() - start
         print(f"  {'fwid-diag dump --log (process, incl. start)':<46} {n / wall:>10,.0f} "
               f"frames/s ({wall:.2f} s)")
 
 
 def live(channel: str, count: int, gap_ms: float, ident: str, as_json: bool) -> None:
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
     with tempfile.TemporaryDirectory() as tmp:
         out_path = Path(tmp) / "dump.out"
         with out_path.open("wb") as out:
-            tool = subprocess.Popen([sys.executable, "-m", "diagnostics.cli", "dump",
+            tool = subprocess.Popen([sys.executable, "-m", "fwid.diagnostics.cli", "dump",
                                      "--channel", channel, *(["--json"] if as_json else [])],
-                                    stdout=out, cwd=ROOT, env=env)
+                                    stdout=out, cwd=ROOT)
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:            # probe until it listens
             subprocess.run(["cansend", channel, "7F0#00"], check=True)

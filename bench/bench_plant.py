@@ -3,7 +3,7 @@
 Runs the 65 km/h fishhook and a straight line at 100 km/h in lockstep (passive command every
 10 ms, sensor and truth signals read every 10 ms as the node would), timing each 1 ms step.
 
-    PYTHONPATH=. taskset -c 0 python bench/bench_plant.py
+    taskset -c 0 python bench/bench_plant.py
 """
 
 from __future__ import annotations
@@ -11,10 +11,10 @@ from __future__ import annotations
 import statistics
 import time
 
-from config.vehicle import load_vehicle
-from plant_emulator.manoeuvres import load_manoeuvre
-from plant_emulator.plant import Plant
-from plant_emulator.settings import load_plant_settings
+from fwid.config.vehicle import load_vehicle
+from fwid.plant_emulator.manoeuvres import load_manoeuvre
+from fwid.plant_emulator.plant import Plant
+from fwid.plant_emulator.settings import load_plant_settings
 
 
 def bench(name: str, speed: float, seconds: float) -> None:

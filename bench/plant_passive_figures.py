@@ -5,18 +5,18 @@ Passive = every 10 ms the motors are commanded the driver's pedal request split 
 two-wheel lift (time, inner-wheel height, NHTSA tip-up at 2 in) and max roll; then the highest
 ISO 3888-2 entry speed (1 km/h steps) passed with no cone struck, both directions.
 
-    PYTHONPATH=. python bench/plant_passive_figures.py
+    python bench/plant_passive_figures.py
 """
 
 from __future__ import annotations
 
 import math
 
-from config.vehicle import load_vehicle
-from plant_emulator.manoeuvres import load_manoeuvre
-from plant_emulator.plant import Plant
-from plant_emulator.reference import reference_steer_angle
-from plant_emulator.settings import load_plant_settings
+from fwid.config.vehicle import load_vehicle
+from fwid.plant_emulator.manoeuvres import load_manoeuvre
+from fwid.plant_emulator.plant import Plant
+from fwid.plant_emulator.reference import reference_steer_angle
+from fwid.plant_emulator.settings import load_plant_settings
 
 
 def run_passive(plant: Plant, limit: float = 60.0) -> dict:

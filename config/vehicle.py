@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from config.loader import bounds, load_file
+from fwid.config.loader import bounds, load_file
 
 GRAVITY = 9.80665  # m/s^2, standard gravity
 CONFIG_DIR = Path(__file__).resolve().parent

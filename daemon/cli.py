@@ -9,8 +9,8 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from config.loader import ConfigError, exit_on_config_error
-from config.vehicle import CONFIG_DIR, load_vehicle
+from fwid.config.loader import ConfigError, exit_on_config_error
+from fwid.config.vehicle import CONFIG_DIR, load_vehicle
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -40,11 +40,11 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(stream=sys.stderr, level=args.log_level,
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")
     # Imports after argument parsing keep --help fast.
-    from daemon.core.controller import StabilityController
-    from daemon.core.tuning import OperatingMode, load_tuning
-    from daemon.service import DaemonService
-    from daemon.settings import load_daemon_settings
-    from daemon.tick import ControlTick
+    from fwid.daemon.core.controller import StabilityController
+    from fwid.daemon.core.tuning import OperatingMode, load_tuning
+    from fwid.daemon.service import DaemonService
+    from fwid.daemon.settings import load_daemon_settings
+    from fwid.daemon.tick import ControlTick
 
     try:
         settings = load_daemon_settings(args.config)

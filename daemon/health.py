@@ -14,7 +14,7 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass, fields
 
-from daemon.core.measurements import InputValidity
+from fwid.daemon.core.measurements import InputValidity
 
 CRITICAL_GROUPS = ("wheel_speeds", "imu", "steering", "driver")
 NON_CRITICAL_GROUPS = ("suspension", "motor_torques")

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from daemon.core.measurements import WHEELS, InputValidity, Measurements
-from daemon.signal_store import SignalStore
+from fwid.daemon.core.measurements import WHEELS, InputValidity, Measurements
+from fwid.daemon.signal_store import SignalStore
 
 # Input group (InputValidity field) -> the CAN message that carries it.
 INPUT_MESSAGES = {

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from daemon.core.measurements import WHEELS, Quad
-from daemon.health import SystemState
+from fwid.daemon.core.measurements import WHEELS, Quad
+from fwid.daemon.health import SystemState
 
 CMD_STATES = {"ZERO_TORQUE": 0, "PASSIVE": 1, "ACTIVE": 2, "SAFE_RAMP": 3}
 

@@ -12,7 +12,7 @@ import gc
 import logging
 import os
 
-from daemon.settings import LoopSettings
+from fwid.daemon.settings import LoopSettings
 
 log = logging.getLogger("fwid.daemon")
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-from daemon.core.measurements import Quad
+from fwid.daemon.core.measurements import Quad
 
 
 class SafetyLimiter:

@@ -16,13 +16,13 @@ import time
 
 import can
 
-from daemon import realtime
-from daemon.health import SystemState, Transition
-from daemon.logs import log
-from daemon.sdnotify import Notifier
-from daemon.settings import Schedule
-from daemon.tick import ControlTick, Frame
-from dbc.canbus import open_bus, send_frame
+from fwid.daemon import realtime
+from fwid.daemon.health import SystemState, Transition
+from fwid.daemon.logs import log
+from fwid.daemon.sdnotify import Notifier
+from fwid.daemon.settings import Schedule
+from fwid.daemon.tick import ControlTick, Frame
+from fwid.dbc.canbus import open_bus, send_frame
 
 
 class DaemonService:

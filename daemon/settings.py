@@ -6,8 +6,8 @@ import enum
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from config.loader import bounds, load_file
-from config.vehicle import CONFIG_DIR
+from fwid.config.loader import bounds, load_file
+from fwid.config.vehicle import CONFIG_DIR
 
 
 class Schedule(enum.Enum):

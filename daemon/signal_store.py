@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections import Counter
 from dataclasses import dataclass
 
-from dbc.contract import Contract, DecodedFrame, Verdict
+from fwid.dbc.contract import Contract, DecodedFrame, Verdict
 
 
 @dataclass

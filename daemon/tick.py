@@ -13,18 +13,18 @@ import math
 from collections import Counter
 from dataclasses import dataclass, field
 
-from config.vehicle import VehicleConfig
-from daemon.core.controller import Commands, StabilityController, Status, passive_torques
-from daemon.core.measurements import Measurements, Quad
-from daemon.health import HealthMonitor, SystemState, Transition
-from daemon.inputs import INPUT_MESSAGES, snapshot
-from daemon.logs import RateLimitedLog, log
-from daemon.outputs import StatusReport, diagnostics, status, torque_command
-from daemon.safety import SafetyLimiter
-from daemon.settings import DaemonSettings, SafeCommand
-from daemon.signal_store import SignalStore
-from dbc.contract import Contract, FrameChecker, FrameEncoder, Verdict
-from dbc.error_frames import error_classes
+from fwid.config.vehicle import VehicleConfig
+from fwid.daemon.core.controller import Commands, StabilityController, Status, passive_torques
+from fwid.daemon.core.measurements import Measurements, Quad
+from fwid.daemon.health import HealthMonitor, SystemState, Transition
+from fwid.daemon.inputs import INPUT_MESSAGES, snapshot
+from fwid.daemon.logs import RateLimitedLog, log
+from fwid.daemon.outputs import StatusReport, diagnostics, status, torque_command
+from fwid.daemon.safety import SafetyLimiter
+from fwid.daemon.settings import DaemonSettings, SafeCommand
+from fwid.daemon.signal_store import SignalStore
+from fwid.dbc.contract import Contract, FrameChecker, FrameEncoder, Verdict
+from fwid.dbc.error_frames import error_classes
 
 GROUP_FAULTS = {
     "wheel_speeds": "FAULT_WHEEL_SPEED", "imu": "FAULT_IMU", "steering": "FAULT_STEERING",

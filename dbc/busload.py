@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dbc.contract import MessageSpec
+from fwid.dbc.contract import MessageSpec
 
 
 def worst_case_frame_bits(data_length: int) -> int:

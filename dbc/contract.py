@@ -16,9 +16,9 @@ from pathlib import Path
 
 import cantools
 
-from dbc import DBC_PATH
-from dbc.crc8 import e2e_crc
-from dbc.units import si_factor
+from fwid.dbc import DBC_PATH
+from fwid.dbc.crc8 import e2e_crc
+from fwid.dbc.units import si_factor
 
 CRC_SIGNAL = "CRC8"
 COUNTER_SIGNAL = "ALIVE_COUNTER"

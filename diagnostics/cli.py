@@ -19,16 +19,16 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import IO
 
-from dbc.contract import Contract
-from diagnostics.decode import FastDecoder
-from diagnostics.dump import dump
-from diagnostics.filters import FilterError, Selection
-from diagnostics.frames import Frame
-from diagnostics.live import LiveSource, SourceError
-from diagnostics.logfile import LogError, RotatingRecorder, read_log
-from diagnostics.record import record
-from diagnostics.replay import ReplayError, Sender, replay
-from diagnostics.summary import BusSummary, render_text
+from fwid.dbc.contract import Contract
+from fwid.diagnostics.decode import FastDecoder
+from fwid.diagnostics.dump import dump
+from fwid.diagnostics.filters import FilterError, Selection
+from fwid.diagnostics.frames import Frame
+from fwid.diagnostics.live import LiveSource, SourceError
+from fwid.diagnostics.logfile import LogError, RotatingRecorder, read_log
+from fwid.diagnostics.record import record
+from fwid.diagnostics.replay import ReplayError, Sender, replay
+from fwid.diagnostics.summary import BusSummary, render_text
 
 EXIT_USAGE = 2
 EXIT_FAILURE = 1

@@ -15,8 +15,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from decimal import Decimal
 
-from dbc.contract import COUNTER_MODULO, COUNTER_SIGNAL, CRC_SIGNAL, Contract, Verdict
-from dbc.crc8 import CRC8_TABLE
+from fwid.dbc.contract import COUNTER_MODULO, COUNTER_SIGNAL, CRC_SIGNAL, Contract, Verdict
+from fwid.dbc.crc8 import CRC8_TABLE
 
 
 def decimals_of(scale: float, offset: float = 0.0) -> int:

@@ -5,10 +5,10 @@ from __future__ import annotations
 from collections.abc import Iterable
 from typing import IO
 
-from diagnostics.decode import FastDecoder
-from diagnostics.filters import Selection
-from diagnostics.formatting import LineFormatter
-from diagnostics.frames import Frame
+from fwid.diagnostics.decode import FastDecoder
+from fwid.diagnostics.filters import Selection
+from fwid.diagnostics.formatting import LineFormatter
+from fwid.diagnostics.frames import Frame
 
 FLUSH_EVERY = 0.1   # s of frame time between flushes while frames keep coming
 

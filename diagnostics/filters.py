@@ -13,7 +13,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from diagnostics.decode import FastDecoder
+from fwid.diagnostics.decode import FastDecoder
 
 CAN_INV_FILTER = 0x20000000
 

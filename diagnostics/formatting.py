@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import json
 
-from dbc.contract import COUNTER_SIGNAL, CRC_SIGNAL, Verdict
-from dbc.error_frames import controller_details, error_classes
-from diagnostics.decode import Decoded, FastDecoder, MessageCodec, SignalCodec
-from diagnostics.filters import Selection
-from diagnostics.frames import Frame
+from fwid.dbc.contract import COUNTER_SIGNAL, CRC_SIGNAL, Verdict
+from fwid.dbc.error_frames import controller_details, error_classes
+from fwid.diagnostics.decode import Decoded, FastDecoder, MessageCodec, SignalCodec
+from fwid.diagnostics.filters import Selection
+from fwid.diagnostics.frames import Frame
 
 E2E = (CRC_SIGNAL, COUNTER_SIGNAL)
 

@@ -16,8 +16,8 @@ from collections.abc import Iterator
 
 import can
 
-from dbc.canbus import open_bus
-from diagnostics.frames import CAN_EFF_FLAG, CAN_EFF_MASK, CAN_ERR_FLAG, CAN_RTR_FLAG, Frame
+from fwid.dbc.canbus import open_bus
+from fwid.diagnostics.frames import CAN_EFF_FLAG, CAN_EFF_MASK, CAN_ERR_FLAG, CAN_RTR_FLAG, Frame
 
 SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)
 SO_RXQ_OVFL = 40

@@ -17,7 +17,7 @@ from typing import IO
 
 import can
 
-from diagnostics.frames import CAN_EFF_MASK, CAN_ERR_FLAG, Frame
+from fwid.diagnostics.frames import CAN_EFF_MASK, CAN_ERR_FLAG, Frame
 
 
 class LogError(Exception):

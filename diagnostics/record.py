@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
-from diagnostics.frames import Frame
-from diagnostics.logfile import RotatingRecorder
+from fwid.diagnostics.frames import Frame
+from fwid.diagnostics.logfile import RotatingRecorder
 
 FLUSH_EVERY = 0.5   # s of frame time
 

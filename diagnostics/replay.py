@@ -11,8 +11,8 @@ from collections.abc import Iterable
 
 import can
 
-from diagnostics.frames import CAN_EFF_FLAG, CAN_RTR_FLAG, Frame
-from diagnostics.live import LiveSource
+from fwid.diagnostics.frames import CAN_EFF_FLAG, CAN_RTR_FLAG, Frame
+from fwid.diagnostics.live import LiveSource
 
 _CAN_FRAME = struct.Struct("=IB3x8s")
 RETRY_BUDGET = 1.0   # s to retry a full transmit queue (ENOBUFS) before giving up on a frame

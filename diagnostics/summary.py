@@ -14,12 +14,12 @@ import statistics
 from collections import Counter
 from dataclasses import dataclass, field
 
-from dbc.busload import worst_case_frame_bits
-from dbc.contract import Verdict
-from dbc.error_frames import controller_details, error_classes
-from diagnostics.decode import FastDecoder, MessageCodec
-from diagnostics.formatting import E2E, format_value
-from diagnostics.frames import Frame
+from fwid.dbc.busload import worst_case_frame_bits
+from fwid.dbc.contract import Verdict
+from fwid.dbc.error_frames import controller_details, error_classes
+from fwid.diagnostics.decode import FastDecoder, MessageCodec
+from fwid.diagnostics.formatting import E2E, format_value
+from fwid.diagnostics.frames import Frame
 
 TIMEOUT_CYCLES = 10
 STATUS_MESSAGE = "CTRL_STATUS"

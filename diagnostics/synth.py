@@ -6,8 +6,8 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 
-from dbc.contract import Contract, FrameEncoder
-from diagnostics.frames import Frame
+from fwid.dbc.contract import Contract, FrameEncoder
+from fwid.diagnostics.frames import Frame
 
 
 def values_at(contract: Contract, name: str, t: float) -> dict[str, float]:

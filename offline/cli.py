@@ -14,8 +14,8 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from config.loader import ConfigError
-from plant_emulator.settings import Mismatch
+from fwid.config.loader import ConfigError
+from fwid.plant_emulator.settings import Mismatch
 
 MISMATCH_KEYS = [f.name for f in dataclasses.fields(Mismatch)]
 
@@ -43,10 +43,10 @@ def _mismatch(pairs: list[str], mu_scale: float | None) -> Mismatch:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from offline.progress import ProgressBar
-    from offline.report import case_table, flat_rows, rtf_line, write_csv, write_json
-    from offline.runner import Case, expected_duration, run_case
-    from offline.table import text_table
+    from fwid.offline.progress import ProgressBar
+    from fwid.offline.report import case_table, flat_rows, rtf_line, write_csv, write_json
+    from fwid.offline.runner import Case, expected_duration, run_case
+    from fwid.offline.table import text_table
 
     modes = ("passive", "active") if args.mode == "both" else (args.mode,)
     case = Case(args.manoeuvre, args.speed_kph, args.direction,
@@ -78,8 +78,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_suite(args: argparse.Namespace) -> int:
-    from offline.report import summary_table
-    from offline.suite import run_suite
+    from fwid.offline.report import summary_table
+    from fwid.offline.suite import run_suite
 
     results, paths = run_suite(args.out, args.processes)
     print(summary_table(results))
@@ -90,9 +90,9 @@ def cmd_suite(args: argparse.Namespace) -> int:
 def _run_sweeps(specs, processes: int, out: Path, name: str) -> int:
     import multiprocessing
 
-    from offline.progress import ProgressBar
-    from offline.report import write_json
-    from offline.sweep import grid_text, sweep_table
+    from fwid.offline.progress import ProgressBar
+    from fwid.offline.report import write_json
+    from fwid.offline.sweep import grid_text, sweep_table
 
     bar = ProgressBar(len(specs), name, unit="bisections")
     bar(0)
@@ -108,7 +108,7 @@ def _run_sweeps(specs, processes: int, out: Path, name: str) -> int:
     grids = "\n".join(f"- {r.spec.label}: {grid_text(r)}" for r in results)
     rtfs = [f for r in results for f in r.real_time_factors]
     out.mkdir(parents=True, exist_ok=True)
-    from offline.sweep import __doc__ as assumptions
+    from fwid.offline.sweep import __doc__ as assumptions
     (out / f"{name}.md").write_text(
         f"# Speed sweeps (offline lockstep)\n\n{assumptions.strip()}\n\n{table}\n\n"
         f"Grid verdicts (P pass, F fail):\n\n{grids}\n\n"
@@ -121,14 +121,14 @@ def _run_sweeps(specs, processes: int, out: Path, name: str) -> int:
 
 
 def _indexed_sweep(item):
-    from offline.sweep import run_sweep
+    from fwid.offline.sweep import run_sweep
 
     index, spec = item
     return index, run_sweep(spec)
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from offline.sweep import SweepSpec
+    from fwid.offline.sweep import SweepSpec
 
     specs = [SweepSpec(args.manoeuvre, args.direction, args.mu, mode, args.low, args.high,
                        args.tolerance, args.grid_step) for mode in ("passive", "active")]
@@ -137,16 +137,16 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_sweeps(args: argparse.Namespace) -> int:
-    from offline.sweep import issue_sweeps
+    from fwid.offline.sweep import issue_sweeps
 
     specs = issue_sweeps(args.low, args.high, args.tolerance, args.grid_step)
     return _run_sweeps(specs, args.processes, args.out, "sweeps")
 
 
 def cmd_robustness(args: argparse.Namespace) -> int:
-    from offline import robustness
-    from offline.report import write_report
-    from offline.suite import run_cases
+    from fwid.offline import robustness
+    from fwid.offline.report import write_report
+    from fwid.offline.suite import run_cases
 
     cases = robustness.robustness_cases(args.fishhook_kph, tuple(args.iso_kph))
     results = run_cases(cases, args.out / "plots", args.processes, label="robustness")

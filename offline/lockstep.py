@@ -17,15 +17,15 @@ from pathlib import Path
 
 import can
 
-from config.vehicle import CONFIG_DIR, VehicleConfig, load_vehicle
-from daemon.core.controller import StabilityController
-from daemon.core.tuning import ControllerTuning, OperatingMode, load_tuning
-from daemon.settings import DaemonSettings, load_daemon_settings
-from daemon.tick import ControlTick
-from plant_emulator.endpoint import PlantEndpoint
-from plant_emulator.manoeuvres import load_manoeuvre
-from plant_emulator.plant import Plant
-from plant_emulator.settings import Mismatch, PlantSettings, load_plant_settings
+from fwid.config.vehicle import CONFIG_DIR, VehicleConfig, load_vehicle
+from fwid.daemon.core.controller import StabilityController
+from fwid.daemon.core.tuning import ControllerTuning, OperatingMode, load_tuning
+from fwid.daemon.settings import DaemonSettings, load_daemon_settings
+from fwid.daemon.tick import ControlTick
+from fwid.plant_emulator.endpoint import PlantEndpoint
+from fwid.plant_emulator.manoeuvres import load_manoeuvre
+from fwid.plant_emulator.plant import Plant
+from fwid.plant_emulator.settings import Mismatch, PlantSettings, load_plant_settings
 
 MAX_RUN_TIME = 120.0   # s of simulated time: a manoeuvre that never finishes is cut here
 

@@ -12,8 +12,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from config.vehicle import VehicleConfig
-from offline.trace import BusTrace
+from fwid.config.vehicle import VehicleConfig
+from fwid.offline.trace import BusTrace
 
 RUN_PHASE = 2                    # MANOEUVRE_PHASE value of the manoeuvre proper
 MODE_NAMES = ("PASSIVE", "NORMAL", "LATERAL_STABILITY", "ROLLOVER_PREVENTION")

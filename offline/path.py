@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from offline.metrics import RUN_PHASE
-from offline.trace import BusTrace
+from fwid.offline.metrics import RUN_PHASE
+from fwid.offline.trace import BusTrace
 
 
 def vehicle_path(trace: BusTrace) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

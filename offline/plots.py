@@ -10,8 +10,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from offline.metrics import MODE_NAMES
-from offline.trace import BusTrace
+from fwid.offline.metrics import MODE_NAMES
+from fwid.offline.trace import BusTrace
 
 STYLES = {"passive": {"color": "tab:gray"}, "active": {"color": "tab:blue"}}
 
@@ -77,10 +77,10 @@ def plot_path(traces: dict[str, BusTrace], manoeuvre: str, speed_kph: float, dir
               summaries: dict[str, dict], title: str, path: Path) -> Path:
     """Lane changes: each run's path (derived from the trace, offline/path.py) over the course's
     lanes and cones, and its lateral deviation from the driver's reference path."""
-    from config.vehicle import load_vehicle
-    from offline.path import course_path
-    from plant_emulator.courses import COURSES
-    from plant_emulator.manoeuvres import load_manoeuvre
+    from fwid.config.vehicle import load_vehicle
+    from fwid.offline.path import course_path
+    from fwid.plant_emulator.courses import COURSES
+    from fwid.plant_emulator.manoeuvres import load_manoeuvre
 
     spec = load_manoeuvre(manoeuvre, entry_speed_kph=speed_kph, direction=direction).spec
     course = COURSES[spec.course](load_vehicle().body.width, 1.0 if direction == "left" else -1.0)

@@ -8,10 +8,10 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
-from offline.metrics import MODE_NAMES
-from offline.runner import CaseResult, mismatch_label
-from offline.table import markdown_cell, markdown_table
-from plant_emulator.settings import Mismatch
+from fwid.offline.metrics import MODE_NAMES
+from fwid.offline.runner import CaseResult, mismatch_label
+from fwid.offline.table import markdown_cell, markdown_table
+from fwid.plant_emulator.settings import Mismatch
 
 MODE_LABEL = {"passive": "passive", "active": "controlled"}
 

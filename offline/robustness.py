@@ -11,8 +11,8 @@ handwheel amplitude on itself (as NHTSA does on the vehicle under test): +3.3 % 
 
 from __future__ import annotations
 
-from offline.runner import Case
-from plant_emulator.settings import Mismatch
+from fwid.offline.runner import Case
+from fwid.plant_emulator.settings import Mismatch
 
 SINGLE: tuple[tuple[str, Mismatch], ...] = (
     ("mass +15%", Mismatch(mass_scale=1.15)),

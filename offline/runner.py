@@ -13,11 +13,11 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
-from offline.lockstep import Configs, RunResult, RunSpec, run_lockstep
-from offline.metrics import RunMetrics, compute_metrics
-from offline.trace import BusTrace
-from plant_emulator.manoeuvres import load_manoeuvre
-from plant_emulator.settings import Mismatch
+from fwid.offline.lockstep import Configs, RunResult, RunSpec, run_lockstep
+from fwid.offline.metrics import RunMetrics, compute_metrics
+from fwid.offline.trace import BusTrace
+from fwid.plant_emulator.manoeuvres import load_manoeuvre
+from fwid.plant_emulator.settings import Mismatch
 
 MODES = ("passive", "active")
 _CONFIGS: Configs | None = None
@@ -127,7 +127,7 @@ def run_case(case: Case, out: Path | None = None,
         result.real_time_factor[mode] = run.real_time_factor
         result.wall_time[mode] = run.wall_time
     if out is not None:
-        from offline.plots import plot_comparison, plot_path
+        from fwid.offline.plots import plot_comparison, plot_path
 
         title = verdict_title(case, result.metrics)
         result.plots.append(plot_comparison(traces, title, out / f"{case.label}.png"))

@@ -13,8 +13,8 @@ import sys
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
-from offline.progress import ProgressBar
-from offline.runner import Case, CaseResult, run_case
+from fwid.offline.progress import ProgressBar
+from fwid.offline.runner import Case, CaseResult, run_case
 
 PROCESSES = 2     # the CI machine's cores
 
@@ -79,7 +79,7 @@ def _collect(iterator, results, bar, on_result):
 
 def run_suite(out: Path, processes: int = PROCESSES, cases: Iterable[Case] = SUITE
               ) -> tuple[list[CaseResult], dict[str, Path]]:
-    from offline.report import write_report
+    from fwid.offline.report import write_report
 
     results = run_cases(cases, out / "plots", processes, label="suite")
     paths = write_report(results, out, "Manoeuvre suite: passive versus controlled (offline "

@@ -24,8 +24,8 @@ import math
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
-from offline.runner import Case, run_one
-from plant_emulator.settings import Mismatch
+from fwid.offline.runner import Case, run_one
+from fwid.plant_emulator.settings import Mismatch
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from offline.metrics import RunMetrics
+from fwid.offline.metrics import RunMetrics
 
 COLUMNS = (
     ("verdict", "verdict", "{}"),

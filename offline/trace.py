@@ -7,7 +7,7 @@ from collections import defaultdict
 import can
 import numpy as np
 
-from dbc.contract import Contract, FrameChecker
+from fwid.dbc.contract import Contract, FrameChecker
 
 
 class BusTrace:

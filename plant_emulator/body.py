@@ -26,10 +26,10 @@ from __future__ import annotations
 
 import math
 
-from config.vehicle import GRAVITY, VehicleConfig
-from plant_emulator.loads import LoadModel, load_transfer_ratio
-from plant_emulator.settings import PlantSettings
-from plant_emulator.tyre import MagicFormulaTyre
+from fwid.config.vehicle import GRAVITY, VehicleConfig
+from fwid.plant_emulator.loads import LoadModel, load_transfer_ratio
+from fwid.plant_emulator.settings import PlantSettings
+from fwid.plant_emulator.tyre import MagicFormulaTyre
 
 
 def build_load_model(vehicle: VehicleConfig, settings: PlantSettings) -> LoadModel:

@@ -11,8 +11,8 @@ import signal
 import sys
 from pathlib import Path
 
-from config.loader import ConfigError, exit_on_config_error
-from config.vehicle import CONFIG_DIR, load_vehicle
+from fwid.config.loader import ConfigError, exit_on_config_error
+from fwid.config.vehicle import CONFIG_DIR, load_vehicle
 
 COMMAND_ID = 0x100   # MOTOR_TORQUE_CMD: the only frame the plant's kernel filter lets through
 
@@ -47,12 +47,12 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     logging.basicConfig(stream=sys.stderr, level=args.log_level,
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")
-    from dbc.canbus import open_bus
-    from plant_emulator.endpoint import PlantEndpoint
-    from plant_emulator.manoeuvres import load_manoeuvre
-    from plant_emulator.node import PlantNode
-    from plant_emulator.plant import Plant
-    from plant_emulator.settings import load_plant_settings
+    from fwid.dbc.canbus import open_bus
+    from fwid.plant_emulator.endpoint import PlantEndpoint
+    from fwid.plant_emulator.manoeuvres import load_manoeuvre
+    from fwid.plant_emulator.node import PlantNode
+    from fwid.plant_emulator.plant import Plant
+    from fwid.plant_emulator.settings import load_plant_settings
 
     try:
         vehicle = load_vehicle(args.vehicle)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from config.vehicle import GRAVITY, VehicleConfig
+from fwid.config.vehicle import GRAVITY, VehicleConfig
 
 
 @dataclass

@@ -6,8 +6,8 @@ from __future__ import annotations
 
 from collections import Counter
 
-from dbc.contract import Contract, FrameChecker, FrameEncoder, Verdict
-from plant_emulator.plant import Plant
+from fwid.dbc.contract import Contract, FrameChecker, FrameEncoder, Verdict
+from fwid.plant_emulator.plant import Plant
 
 WHEELS = ("FL", "FR", "RL", "RR")
 COMMAND = "MOTOR_TORQUE_CMD"

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from config.vehicle import GRAVITY
+from fwid.config.vehicle import GRAVITY
 
 
 @dataclass(frozen=True)

@@ -15,12 +15,17 @@ import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from config.loader import ConfigError, bounds, load_file
-from config.vehicle import VehicleConfig
-from plant_emulator.body import Body
-from plant_emulator.courses import COURSES, Course
-from plant_emulator.driver import DriverInputs, HandwheelActuator, SpeedHolder, pure_pursuit_steer
-from plant_emulator.settings import CONFIG_DIR, PlantSettings
+from fwid.config.loader import ConfigError, bounds, load_file
+from fwid.config.vehicle import VehicleConfig
+from fwid.plant_emulator.body import Body
+from fwid.plant_emulator.courses import COURSES, Course
+from fwid.plant_emulator.driver import (
+    DriverInputs,
+    HandwheelActuator,
+    SpeedHolder,
+    pure_pursuit_steer,
+)
+from fwid.plant_emulator.settings import CONFIG_DIR, PlantSettings
 
 MANOEUVRE_DIR = CONFIG_DIR / "manoeuvres"
 KINDS = ("straight_line", "slowly_increasing_steer", "fishhook", "step_steer",
@@ -141,7 +146,7 @@ class Manoeuvre:
         self.speed = SpeedHolder(vehicle)
         self.arm = HandwheelActuator(math.radians(spec.arm_rate_dps), spec.arm_time_constant)
         if spec.amplitude_factor is not None:
-            from plant_emulator.reference import reference_steer_angle  # runs the SIS test
+            from fwid.plant_emulator.reference import reference_steer_angle  # runs the SIS test
 
             self.reference_angle = reference_steer_angle(vehicle, settings)
             self.amplitude = spec.amplitude_factor * self.reference_angle

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from config.vehicle import MotorParameters
+from fwid.config.vehicle import MotorParameters
 
 
 class Motors:

@@ -14,8 +14,8 @@ import time
 
 import can
 
-from dbc.canbus import send_frame
-from plant_emulator.endpoint import PlantEndpoint
+from fwid.dbc.canbus import send_frame
+from fwid.plant_emulator.endpoint import PlantEndpoint
 
 log = logging.getLogger("fwid.plant")
 

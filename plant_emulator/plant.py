@@ -15,16 +15,16 @@ import math
 from collections import Counter
 from typing import TYPE_CHECKING
 
-from config.vehicle import VehicleConfig
-from plant_emulator.body import Body
-from plant_emulator.driver import DriverInputs, equal_split_torques, requested_force
-from plant_emulator.motors import Motors
-from plant_emulator.record import RunRecord
-from plant_emulator.sensors import WHEELS, Sensors, SuspensionKinematics, imu_specific_force
-from plant_emulator.settings import PlantSettings
+from fwid.config.vehicle import VehicleConfig
+from fwid.plant_emulator.body import Body
+from fwid.plant_emulator.driver import DriverInputs, equal_split_torques, requested_force
+from fwid.plant_emulator.motors import Motors
+from fwid.plant_emulator.record import RunRecord
+from fwid.plant_emulator.sensors import WHEELS, Sensors, SuspensionKinematics, imu_specific_force
+from fwid.plant_emulator.settings import PlantSettings
 
 if TYPE_CHECKING:
-    from plant_emulator.manoeuvres import Manoeuvre
+    from fwid.plant_emulator.manoeuvres import Manoeuvre
 
 PHASE_IDLE, PHASE_SETTLE, PHASE_RUN, PHASE_DONE, PHASE_ABORTED = range(5)
 COMMAND_STATES = ("ZERO_TORQUE", "PASSIVE", "ACTIVE", "SAFE_RAMP")

@@ -18,8 +18,8 @@ import os
 from dataclasses import replace
 from pathlib import Path
 
-from config.vehicle import GRAVITY, VehicleConfig
-from plant_emulator.settings import PlantSettings, Sensors
+from fwid.config.vehicle import GRAVITY, VehicleConfig
+from fwid.plant_emulator.settings import PlantSettings, Sensors
 
 TARGET_G = 0.3
 _memory: dict[str, float] = {}
@@ -40,8 +40,8 @@ def measure_steer_angle_at(
     vehicle: VehicleConfig, settings: PlantSettings, direction: str, target_g: float = TARGET_G
 ) -> float:
     """Handwheel angle magnitude (rad) where |a_y| first reaches ``target_g`` in a SIS run."""
-    from plant_emulator.manoeuvres import load_manoeuvre
-    from plant_emulator.plant import Plant
+    from fwid.plant_emulator.manoeuvres import load_manoeuvre
+    from fwid.plant_emulator.plant import Plant
 
     plant = Plant(vehicle, settings, load_manoeuvre("slowly_increasing_steer",
                                                     direction=direction))  # fmt: skip
@@ -62,7 +62,7 @@ def measure_steer_angle_at(
 
 def reference_steer_angle(vehicle: VehicleConfig, settings: PlantSettings) -> float:
     """The 0.3 g handwheel angle (rad), mean of left and right runs; cached."""
-    from plant_emulator.manoeuvres import MANOEUVRE_DIR
+    from fwid.plant_emulator.manoeuvres import MANOEUVRE_DIR
 
     text = (MANOEUVRE_DIR / "slowly_increasing_steer.yaml").read_text(encoding="utf-8")
     key = _key(vehicle, settings, text)

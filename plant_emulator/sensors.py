@@ -13,8 +13,8 @@ from __future__ import annotations
 import math
 import random
 
-from config.vehicle import GRAVITY, VehicleConfig
-from plant_emulator.settings import PlantSettings
+from fwid.config.vehicle import GRAVITY, VehicleConfig
+from fwid.plant_emulator.settings import PlantSettings
 
 WHEELS = ("FL", "FR", "RL", "RR")
 

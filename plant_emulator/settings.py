@@ -9,9 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from config.loader import bounds, load_file
-
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
+from fwid.config.loader import bounds, load_file
+from fwid.config.vehicle import CONFIG_DIR
 
 # Every noisy signal the plant publishes (DBC signal names); noise/bias keys must be among them.
 SENSOR_SIGNALS = (

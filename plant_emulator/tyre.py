@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from config.vehicle import TyreCoefficients
+from fwid.config.vehicle import TyreCoefficients
 
 _EPS = 1e-6  # epsilon_x, epsilon_y of (4.E11)/(4.E26): keeps B finite at zero load
 

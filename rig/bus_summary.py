@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import can
 
-from dbc.contract import Contract, FrameChecker, Verdict
+from fwid.dbc.contract import Contract, FrameChecker, Verdict
 
 
 @dataclass(frozen=True)

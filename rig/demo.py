@@ -12,14 +12,14 @@ import sys
 import time
 from pathlib import Path
 
-from config.vehicle import load_vehicle
-from offline.metrics import RunMetrics, compute_metrics
-from offline.plots import plot_comparison
-from offline.table import text_table
-from offline.trace import BusTrace
-from plant_emulator.manoeuvres import load_manoeuvre
-from rig.bus_summary import format_table, summarise
-from rig.processes import Rig, RigError, read_candump_log, require_interface, wait_for_line
+from fwid.config.vehicle import load_vehicle
+from fwid.offline.metrics import RunMetrics, compute_metrics
+from fwid.offline.plots import plot_comparison
+from fwid.offline.table import text_table
+from fwid.offline.trace import BusTrace
+from fwid.plant_emulator.manoeuvres import load_manoeuvre
+from fwid.rig.bus_summary import format_table, summarise
+from fwid.rig.processes import Rig, RigError, read_candump_log, require_interface, wait_for_line
 
 READY_TIMEOUT = 60.0     # s for the daemon to see valid inputs (imports are slow in UML)
 RUN_TIMEOUT = 60.0       # s for the manoeuvre to finish

@@ -113,12 +113,12 @@ class Rig:
         return recorder
 
     def plant(self, *args: str) -> Process:
-        return self._start("plant", [sys.executable, "-m", "plant_emulator.cli",
+        return self._start("plant", [sys.executable, "-m", "fwid.plant_emulator.cli",
                                      "--channel", self.channel, "--realtime-priority",
                                      str(PLANT_PRIORITY), *args])
 
     def daemon(self, *args: str) -> Process:
-        return self._start("daemon", [sys.executable, "-m", "daemon.cli",
+        return self._start("daemon", [sys.executable, "-m", "fwid.daemon.cli",
                                       "--channel", self.channel, *args])
 
     def stop_all(self) -> None:

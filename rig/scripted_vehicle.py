@@ -13,10 +13,10 @@ from multiprocessing.connection import Connection
 
 import can
 
-from dbc.canbus import open_bus, send_frame
-from dbc.contract import Contract, FrameEncoder
-from dbc.crc8 import e2e_crc
-from rig.processes import PLANT_PRIORITY
+from fwid.dbc.canbus import open_bus, send_frame
+from fwid.dbc.contract import Contract, FrameEncoder
+from fwid.dbc.crc8 import e2e_crc
+from fwid.rig.processes import PLANT_PRIORITY
 
 SPEED = 20.0   # m/s
 

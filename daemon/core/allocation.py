@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import math
 
-from config.vehicle import VehicleConfig
-from daemon.core.estimation.wheel_forces import rolling_resistance_moment
-from daemon.core.measurements import Measurements, Quad
-from daemon.core.tyre_model import MagicFormulaTyre
+from fwid.config.vehicle import VehicleConfig
+from fwid.daemon.core.estimation.wheel_forces import rolling_resistance_moment
+from fwid.daemon.core.measurements import Measurements, Quad
+from fwid.daemon.core.tyre_model import MagicFormulaTyre
 
 _MIN_ADHESION_SHARE = 0.05   # the friction-ellipse bound never shrinks below this share of Dx
 

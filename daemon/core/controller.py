@@ -19,20 +19,20 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
-from config.vehicle import VehicleConfig
-from daemon.core.allocation import (
+from fwid.config.vehicle import VehicleConfig
+from fwid.daemon.core.allocation import (
     force_limits,
     forces_to_torques,
     passive_forces,
     passive_torques,
 )
-from daemon.core.estimation.estimator import StateEstimator, VehicleEstimate
-from daemon.core.ltr_prediction import SteeringExtrapolator, predict_ltr, steering_profile
-from daemon.core.measurements import Measurements, Quad
-from daemon.core.mpc import ModelPredictiveController, MpcProblem, SolverStatus
-from daemon.core.supervisor import ControlMode, References, Supervisor
-from daemon.core.tuning import ControllerTuning, OperatingMode
-from daemon.core.vehicle_model import VehicleModel
+from fwid.daemon.core.estimation.estimator import StateEstimator, VehicleEstimate
+from fwid.daemon.core.ltr_prediction import SteeringExtrapolator, predict_ltr, steering_profile
+from fwid.daemon.core.measurements import Measurements, Quad
+from fwid.daemon.core.mpc import ModelPredictiveController, MpcProblem, SolverStatus
+from fwid.daemon.core.supervisor import ControlMode, References, Supervisor
+from fwid.daemon.core.tuning import ControllerTuning, OperatingMode
+from fwid.daemon.core.vehicle_model import VehicleModel
 
 __all__ = ["Commands", "ControlMode", "SolverStatus", "StabilityController", "Status",
            "passive_torques"]

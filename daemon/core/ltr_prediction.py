@@ -20,9 +20,9 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass
 
-from daemon.core.measurements import Quad
-from daemon.core.tuning import PredictionTuning
-from daemon.core.vehicle_model import State, VehicleModel
+from fwid.daemon.core.measurements import Quad
+from fwid.daemon.core.tuning import PredictionTuning
+from fwid.daemon.core.vehicle_model import State, VehicleModel
 
 _MIN_SPEED = 1.0   # m/s: the rollout stops when the predicted vehicle has (almost) stopped
 

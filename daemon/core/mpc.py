@@ -23,10 +23,10 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from config.vehicle import GRAVITY
-from daemon.core.measurements import Quad
-from daemon.core.tuning import MpcTuning
-from daemon.core.vehicle_model import Linearisation, State, VehicleModel
+from fwid.config.vehicle import GRAVITY
+from fwid.daemon.core.measurements import Quad
+from fwid.daemon.core.tuning import MpcTuning
+from fwid.daemon.core.vehicle_model import Linearisation, State, VehicleModel
 
 NX, NU = 5, 4
 KN = 1000.0   # the QP works in kN

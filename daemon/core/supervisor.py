@@ -13,9 +13,9 @@ import enum
 import math
 from dataclasses import dataclass
 
-from config.vehicle import GRAVITY, VehicleConfig
-from daemon.core.tuning import SupervisorTuning
-from daemon.core.vehicle_model import VehicleModel
+from fwid.config.vehicle import GRAVITY, VehicleConfig
+from fwid.daemon.core.tuning import SupervisorTuning
+from fwid.daemon.core.vehicle_model import VehicleModel
 
 _MIN_YAW_RATE = 0.02   # rad/s: below it eq. (18)'s a_y / |yaw rate| is not used
 _MAX_REF_GAP = 0.1     # s: a previous yaw-rate reference older than this is not rate-limited from

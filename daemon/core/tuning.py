@@ -10,8 +10,8 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from config.loader import bounds, load_file
-from config.vehicle import CONFIG_DIR
+from fwid.config.loader import bounds, load_file
+from fwid.config.vehicle import CONFIG_DIR
 
 
 class OperatingMode(enum.Enum):

@@ -19,7 +19,7 @@ from __future__ import annotations
 from math import asin, atan, copysign, cos, exp, sin, tan
 from typing import Literal, overload
 
-from config.vehicle import TyreCoefficients
+from fwid.config.vehicle import TyreCoefficients
 
 _PEAK_UTILISATION = 0.999   # |Fx| / Dx above which the slip is held at (almost) the peak slip
 _MIN_LOAD = 10.0            # N: a lifted wheel is evaluated at this load (no division by zero)

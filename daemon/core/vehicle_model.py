@@ -13,9 +13,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from config.vehicle import GRAVITY, VehicleConfig
-from daemon.core.measurements import Quad
-from daemon.core.tyre_model import MagicFormulaTyre
+from fwid.config.vehicle import GRAVITY, VehicleConfig
+from fwid.daemon.core.measurements import Quad
+from fwid.daemon.core.tyre_model import MagicFormulaTyre
 
 State = tuple[float, float, float, float, float]
 

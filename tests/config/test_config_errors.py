@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from config.loader import EX_CONFIG, ConfigError, load_file
-from config.vehicle import CONFIG_DIR, VehicleConfig, load_vehicle
-from daemon.settings import DaemonSettings
+from fwid.config.loader import EX_CONFIG, ConfigError, load_file
+from fwid.config.vehicle import CONFIG_DIR, VehicleConfig, load_vehicle
+from fwid.daemon.settings import DaemonSettings
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -68,7 +68,7 @@ def test_not_yaml_and_missing_file(tmp_path):
         load_file(tmp_path / "absent.yaml", VehicleConfig)
 
 
-@pytest.mark.parametrize("program", ["daemon.cli", "plant_emulator.cli"])
+@pytest.mark.parametrize("program", ["fwid.daemon.cli", "fwid.plant_emulator.cli"])
 def test_programs_exit_78_with_one_line(tmp_path, program):
     path = write_variant(tmp_path, "vehicle.yaml", lambda d: d["body"].update(colour="red"))
     result = subprocess.run([sys.executable, "-m", program, "--vehicle", str(path),

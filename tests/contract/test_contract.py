@@ -7,9 +7,9 @@ import math
 import cantools
 import pytest
 
-from dbc import DBC_PATH
-from dbc.contract import Contract, FrameChecker, FrameEncoder, Verdict
-from dbc.crc8 import crc8_sae_j1850, e2e_crc
+from fwid.dbc import DBC_PATH
+from fwid.dbc.contract import Contract, FrameChecker, FrameEncoder, Verdict
+from fwid.dbc.crc8 import crc8_sae_j1850, e2e_crc
 
 CONTRACT = Contract()
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import canmatrix.formats
 import cantools
 
-from dbc import DBC_PATH
-from dbc.busload import bus_load, worst_case_frame_bits
-from dbc.contract import Contract
+from fwid.dbc import DBC_PATH
+from fwid.dbc.busload import bus_load, worst_case_frame_bits
+from fwid.dbc.contract import Contract
 
 CONTRACT = Contract()
 BITRATE = 500_000

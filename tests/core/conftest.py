@@ -11,9 +11,9 @@ from dataclasses import dataclass, replace
 
 import pytest
 
-from config.vehicle import VehicleConfig, load_vehicle
-from daemon.core.measurements import WHEELS, InputValidity, Measurements
-from daemon.core.tuning import ControllerTuning, load_tuning
+from fwid.config.vehicle import VehicleConfig, load_vehicle
+from fwid.daemon.core.measurements import WHEELS, InputValidity, Measurements
+from fwid.daemon.core.tuning import ControllerTuning, load_tuning
 
 ALL_VALID = InputValidity()
 
@@ -72,9 +72,9 @@ RunFn = Callable[..., list]
 def plant_run(vehicle: VehicleConfig) -> RunFn:
     """run(manoeuvre, controller=None, dt=0.01, duration=None, speed_kph=None, direction=None,
     validity=InputValidity()) -> list[(Sample, Commands | None, Status | None)]"""
-    from plant_emulator.manoeuvres import load_manoeuvre
-    from plant_emulator.plant import Plant
-    from plant_emulator.settings import load_plant_settings
+    from fwid.plant_emulator.manoeuvres import load_manoeuvre
+    from fwid.plant_emulator.plant import Plant
+    from fwid.plant_emulator.settings import load_plant_settings
 
     settings = load_plant_settings()
 

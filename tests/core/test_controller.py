@@ -8,11 +8,11 @@ import math
 
 import pytest
 
-from daemon.core.allocation import passive_torques
-from daemon.core.controller import Commands, ControlMode, SolverStatus, StabilityController
-from daemon.core.measurements import InputValidity, Measurements
-from daemon.core.mpc import MpcSolution
-from daemon.core.tuning import OperatingMode
+from fwid.daemon.core.allocation import passive_torques
+from fwid.daemon.core.controller import Commands, ControlMode, SolverStatus, StabilityController
+from fwid.daemon.core.measurements import InputValidity, Measurements
+from fwid.daemon.core.mpc import MpcSolution
+from fwid.daemon.core.tuning import OperatingMode
 
 
 @pytest.fixture(scope="module")

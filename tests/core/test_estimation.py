@@ -16,17 +16,17 @@ import dataclasses
 import numpy as np
 import pytest
 
-from config.vehicle import load_vehicle
-from daemon.core.controller import StabilityController
-from daemon.core.measurements import InputValidity
-from daemon.core.tuning import load_tuning
+from fwid.config.vehicle import load_vehicle
+from fwid.daemon.core.controller import StabilityController
+from fwid.daemon.core.measurements import InputValidity
+from fwid.daemon.core.tuning import load_tuning
 
 
 def run_estimator(to_measurements, manoeuvre: str, friction_scale: float = 1.0,
                   suspension: bool = True):
-    from plant_emulator.manoeuvres import load_manoeuvre
-    from plant_emulator.plant import Plant
-    from plant_emulator.settings import load_plant_settings
+    from fwid.plant_emulator.manoeuvres import load_manoeuvre
+    from fwid.plant_emulator.plant import Plant
+    from fwid.plant_emulator.settings import load_plant_settings
 
     vehicle = load_vehicle()
     settings = load_plant_settings()

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from daemon.core.ltr_prediction import SteeringExtrapolator, steering_profile
+from fwid.daemon.core.ltr_prediction import SteeringExtrapolator, steering_profile
 
 
 def _profile(tuning, samples):

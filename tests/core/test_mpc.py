@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from daemon.core.mpc import KN, NU, ModelPredictiveController, MpcProblem, SolverStatus
-from daemon.core.vehicle_model import VehicleModel
+from fwid.daemon.core.mpc import KN, NU, ModelPredictiveController, MpcProblem, SolverStatus
+from fwid.daemon.core.vehicle_model import VehicleModel
 
 
 def make_problem(model: VehicleModel, tight: bool, p: int) -> MpcProblem:

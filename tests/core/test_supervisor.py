@@ -10,8 +10,8 @@ import math
 import numpy as np
 import pytest
 
-from config.vehicle import GRAVITY
-from daemon.core.supervisor import (
+from fwid.config.vehicle import GRAVITY
+from fwid.daemon.core.supervisor import (
     ControlMode,
     ModeSelector,
     Supervisor,
@@ -21,7 +21,7 @@ from daemon.core.supervisor import (
     slip_weight,
     stable_yaw_rate,
 )
-from daemon.core.vehicle_model import VehicleModel
+from fwid.daemon.core.vehicle_model import VehicleModel
 
 
 @pytest.mark.parametrize("vx", [5.0, 12.0, 18.0, 30.0])

@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from daemon.core.tyre_model import MagicFormulaTyre
+from fwid.daemon.core.tyre_model import MagicFormulaTyre
 
 
 def pure_fx(c, kappa: float, fz: float, mu: float) -> float:

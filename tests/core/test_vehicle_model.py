@@ -7,8 +7,8 @@ import math
 
 import pytest
 
-from config.vehicle import GRAVITY
-from daemon.core.vehicle_model import VehicleModel
+from fwid.config.vehicle import GRAVITY
+from fwid.daemon.core.vehicle_model import VehicleModel
 
 POINTS = [  # x, u, delta
     ((20.0, 0.3, 0.25, 0.03, 0.1), (500.0, -300.0, 800.0, -200.0), 0.05),

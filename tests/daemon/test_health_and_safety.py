@@ -7,9 +7,9 @@ from dataclasses import replace
 
 import pytest
 
-from daemon.core.measurements import InputValidity
-from daemon.health import HealthMonitor, SystemState
-from daemon.safety import SafetyLimiter
+from fwid.daemon.core.measurements import InputValidity
+from fwid.daemon.health import HealthMonitor, SystemState
+from fwid.daemon.safety import SafetyLimiter
 
 ALL = InputValidity()
 HOLD = 0.5

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from daemon.signal_store import SignalStore
-from dbc.contract import Contract, DecodedFrame, Verdict
+from fwid.daemon.signal_store import SignalStore
+from fwid.dbc.contract import Contract, DecodedFrame, Verdict
 
 CONTRACT = Contract()
 IMU_TIMEOUT = 10 * 0.010

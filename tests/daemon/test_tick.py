@@ -5,14 +5,14 @@ from __future__ import annotations
 
 import math
 
-from config.vehicle import load_vehicle
-from daemon.core.controller import Commands, StabilityController
-from daemon.core.tuning import load_tuning
-from daemon.health import SystemState
-from daemon.settings import load_daemon_settings
-from daemon.tick import ControlTick
-from dbc.contract import Contract, FrameChecker, FrameEncoder
-from rig.scripted_vehicle import steady_values
+from fwid.config.vehicle import load_vehicle
+from fwid.daemon.core.controller import Commands, StabilityController
+from fwid.daemon.core.tuning import load_tuning
+from fwid.daemon.health import SystemState
+from fwid.daemon.settings import load_daemon_settings
+from fwid.daemon.tick import ControlTick
+from fwid.dbc.contract import Contract, FrameChecker, FrameEncoder
+from fwid.rig.scripted_vehicle import steady_values
 
 CONTRACT = Contract()
 VEHICLE = load_vehicle()

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import pytest
 
-from dbc import DBC_PATH
-from dbc.contract import Contract
-from diagnostics.decode import FastDecoder
+from fwid.dbc import DBC_PATH
+from fwid.dbc.contract import Contract
+from fwid.diagnostics.decode import FastDecoder
 
 ROOT = Path(__file__).resolve().parents[2]
 CHANNEL = os.environ.get("FWID_HIL_CHANNEL", "vcan0")
@@ -39,9 +39,8 @@ class Result:
 
 def run_cli(*args: str, stdin: str | None = None, timeout: float = 60.0) -> Result:
     """``fwid-diag`` as a separate process, as a user runs it."""
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    done = subprocess.run([sys.executable, "-m", "diagnostics.cli", *args], input=stdin,
-                          capture_output=True, text=True, timeout=timeout, env=env, cwd=ROOT)
+    done = subprocess.run([sys.executable, "-m", "fwid.diagnostics.cli", *args], input=stdin,
+                          capture_output=True, text=True, timeout=timeout, cwd=ROOT)
     return Result(done.returncode, done.stdout, done.stderr)
 
 
@@ -53,7 +52,7 @@ def cli():
 @pytest.fixture
 def vcan() -> str:
     """The HIL channel; its absence is a failure, never a skip."""
-    from rig.processes import RigError, require_interface
+    from fwid.rig.processes import RigError, require_interface
     try:
         require_interface(CHANNEL)
     except RigError as error:

@@ -10,8 +10,8 @@ from pathlib import Path
 import can
 import pytest
 
-from diagnostics.logfile import candump_line
-from diagnostics.synth import hil_frames
+from fwid.diagnostics.logfile import candump_line
+from fwid.diagnostics.synth import hil_frames
 
 
 def write_candump(path: Path, frames) -> list:

@@ -7,10 +7,10 @@ import random
 
 import pytest
 
-from dbc.contract import FrameChecker, FrameEncoder, Verdict
-from dbc.crc8 import e2e_crc
-from diagnostics.decode import FastDecoder, decimals_of
-from diagnostics.synth import values_at
+from fwid.dbc.contract import FrameChecker, FrameEncoder, Verdict
+from fwid.dbc.crc8 import e2e_crc
+from fwid.diagnostics.decode import FastDecoder, decimals_of
+from fwid.diagnostics.synth import values_at
 
 
 @pytest.mark.parametrize(("scale", "digits"), [(1, 0), (0.5, 1), (0.05, 2), (0.025, 3),

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from diagnostics.filters import CAN_INV_FILTER, FilterError, IdFilter, Selection, parse_filter
+from fwid.diagnostics.filters import CAN_INV_FILTER, FilterError, IdFilter, Selection, parse_filter
 
 
 def test_id_mask_passes_when_masked_bits_equal() -> None:

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import json
 
-from dbc.contract import FrameEncoder
-from diagnostics.filters import Selection
-from diagnostics.formatting import LineFormatter
-from diagnostics.frames import Frame
+from fwid.dbc.contract import FrameEncoder
+from fwid.diagnostics.filters import Selection
+from fwid.diagnostics.formatting import LineFormatter
+from fwid.diagnostics.frames import Frame
 
 
 def _frame(contract, name: str, values: dict[str, float], t: float = 12.5) -> Frame:

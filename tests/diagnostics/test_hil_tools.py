@@ -6,7 +6,6 @@ These need vcan0 (scripts/with-vcan); without it they fail, never skip.
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -16,10 +15,10 @@ from pathlib import Path
 import can
 import pytest
 
-from dbc.contract import FrameEncoder
-from diagnostics.frames import Frame
-from diagnostics.logfile import candump_line, read_log
-from diagnostics.synth import hil_frames, values_at
+from fwid.dbc.contract import FrameEncoder
+from fwid.diagnostics.frames import Frame
+from fwid.diagnostics.logfile import candump_line, read_log
+from fwid.diagnostics.synth import hil_frames, values_at
 
 pytestmark = pytest.mark.hil
 
@@ -28,10 +27,9 @@ PROBE = 0x7F0          # not in the DBC: sent until a tool under test shows it i
 
 
 def start_tool(*args: str, stdout: Path) -> subprocess.Popen[bytes]:
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
     with stdout.open("wb") as out:
-        return subprocess.Popen([sys.executable, "-m", "diagnostics.cli", *args], stdout=out,
-                                stderr=subprocess.PIPE, env=env, cwd=ROOT)
+        return subprocess.Popen([sys.executable, "-m", "fwid.diagnostics.cli", *args], stdout=out,
+                                stderr=subprocess.PIPE, cwd=ROOT)
 
 
 def start_candump(channel: str, path: Path) -> subprocess.Popen[bytes]:

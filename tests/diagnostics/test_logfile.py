@@ -7,9 +7,9 @@ from pathlib import Path
 import can
 import pytest
 
-from diagnostics.frames import Frame
-from diagnostics.logfile import RotatingRecorder, candump_line, read_log
-from diagnostics.synth import hil_frames
+from fwid.diagnostics.frames import Frame
+from fwid.diagnostics.logfile import RotatingRecorder, candump_line, read_log
+from fwid.diagnostics.synth import hil_frames
 
 ODD = [Frame(1.5, "vcan0", 0x123, b"", is_remote=True, dlc=0),
        Frame(1.6, "vcan0", 0x1ABCDEF0, b"\x01\x02\x03", is_extended=True),

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import can
 
-from diagnostics.cli import main
-from diagnostics.logfile import candump_line, read_log
-from diagnostics.synth import hil_frames
+from fwid.diagnostics.cli import main
+from fwid.diagnostics.logfile import candump_line, read_log
+from fwid.diagnostics.synth import hil_frames
 
 
 def test_record_with_rotation_on_the_virtual_bus(tmp_path: Path, contract) -> None:

@@ -11,13 +11,13 @@ from pathlib import Path
 import can
 import pytest
 
-from dbc.busload import worst_case_frame_bits
-from dbc.contract import FrameEncoder
-from diagnostics.cli import main
-from diagnostics.frames import Frame
-from diagnostics.logfile import candump_line
-from diagnostics.summary import BusSummary
-from diagnostics.synth import values_at
+from fwid.dbc.busload import worst_case_frame_bits
+from fwid.dbc.contract import FrameEncoder
+from fwid.diagnostics.cli import main
+from fwid.diagnostics.frames import Frame
+from fwid.diagnostics.logfile import candump_line
+from fwid.diagnostics.summary import BusSummary
+from fwid.diagnostics.synth import values_at
 
 T0 = 1_700_000_000.0
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from rig.processes import Rig, RigError, require_interface
+from fwid.rig.processes import Rig, RigError, require_interface
 
 CHANNEL = os.environ.get("FWID_HIL_CHANNEL", "vcan0")
 

@@ -15,15 +15,15 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from config.vehicle import load_vehicle
-from daemon.health import SystemState
-from daemon.outputs import FAULT_SIGNALS
-from dbc.contract import Contract
-from dbc.crc8 import e2e_crc
-from offline.trace import BusTrace
-from rig.processes import read_candump_log, wait_for_line
-from rig.scripted_vehicle import Fault, ScriptedVehicle
-from rig.tool_shell import ToolShell
+from fwid.config.vehicle import load_vehicle
+from fwid.daemon.health import SystemState
+from fwid.daemon.outputs import FAULT_SIGNALS
+from fwid.dbc.contract import Contract
+from fwid.dbc.crc8 import e2e_crc
+from fwid.offline.trace import BusTrace
+from fwid.rig.processes import read_candump_log, wait_for_line
+from fwid.rig.scripted_vehicle import Fault, ScriptedVehicle
+from fwid.rig.tool_shell import ToolShell
 
 from .conftest import CHANNEL
 

@@ -11,13 +11,13 @@ import time
 import numpy as np
 import pytest
 
-from config.vehicle import load_vehicle
-from daemon.health import SystemState
-from daemon.settings import load_daemon_settings
-from dbc.contract import COUNTER_MODULO, Contract, FrameChecker
-from offline.trace import BusTrace
-from rig.processes import Recorder, read_candump_log, wait_for_line
-from rig.tool_shell import ToolShell
+from fwid.config.vehicle import load_vehicle
+from fwid.daemon.health import SystemState
+from fwid.daemon.settings import load_daemon_settings
+from fwid.dbc.contract import COUNTER_MODULO, Contract, FrameChecker
+from fwid.offline.trace import BusTrace
+from fwid.rig.processes import Recorder, read_candump_log, wait_for_line
+from fwid.rig.tool_shell import ToolShell
 
 from .conftest import CHANNEL
 

@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import pytest
 
-from offline.lockstep import Configs, RunSpec, run_lockstep
-from offline.metrics import compute_metrics
-from offline.trace import BusTrace
-from plant_emulator.manoeuvres import load_manoeuvre
-from rig.demo import run_over_bus
+from fwid.offline.lockstep import Configs, RunSpec, run_lockstep
+from fwid.offline.metrics import compute_metrics
+from fwid.offline.trace import BusTrace
+from fwid.plant_emulator.manoeuvres import load_manoeuvre
+from fwid.rig.demo import run_over_bus
 
 from .conftest import CHANNEL
 

@@ -6,11 +6,11 @@ import statistics
 import subprocess
 import time
 
-from config.vehicle import load_vehicle
-from dbc import DBC_PATH
-from dbc.contract import Contract, FrameChecker, Verdict
-from rig.bus_summary import summarise
-from rig.processes import read_candump_log, wait_for_line
+from fwid.config.vehicle import load_vehicle
+from fwid.dbc import DBC_PATH
+from fwid.dbc.contract import Contract, FrameChecker, Verdict
+from fwid.rig.bus_summary import summarise
+from fwid.rig.processes import read_candump_log, wait_for_line
 
 RUN_SECONDS = 5.0
 

@@ -6,9 +6,9 @@ import functools
 
 import pytest
 
-from daemon.core.tuning import load_tuning
-from offline.lockstep import RunSpec
-from offline.runner import run_one
+from fwid.daemon.core.tuning import load_tuning
+from fwid.offline.lockstep import RunSpec
+from fwid.offline.runner import run_one
 
 
 @functools.cache

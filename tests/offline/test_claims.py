@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import pytest
 
-from offline.lockstep import RunSpec
-from offline.sweep import SweepSpec, run_sweep
-from offline.table import text_table
-from plant_emulator.settings import Mismatch
+from fwid.offline.lockstep import RunSpec
+from fwid.offline.sweep import SweepSpec, run_sweep
+from fwid.offline.table import text_table
+from fwid.plant_emulator.settings import Mismatch
 
 FISHHOOK_KPH = 65.0
 SINGLE_MISMATCHES = {

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from offline.lockstep import Configs, RunSpec, run_lockstep
+from fwid.offline.lockstep import Configs, RunSpec, run_lockstep
 
 
 def _frames(spec):

@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from config.vehicle import load_vehicle
-from offline.lockstep import RunSpec
-from offline.metrics import MODE_NAMES
-from offline.path import course_path
-from plant_emulator.courses import COURSES
+from fwid.config.vehicle import load_vehicle
+from fwid.offline.lockstep import RunSpec
+from fwid.offline.metrics import MODE_NAMES
+from fwid.offline.path import course_path
+from fwid.plant_emulator.courses import COURSES
 
 FISHHOOK = RunSpec("fishhook", "active", 65.0, "left")
 FISHHOOK_PASSIVE = RunSpec("fishhook", "passive", 65.0, "left")

@@ -8,10 +8,10 @@ import re
 
 import pytest
 
-from offline import sweep
-from offline.cli import main
-from offline.runner import Case, run_case
-from offline.suite import run_suite
+from fwid.offline import sweep
+from fwid.offline.cli import main
+from fwid.offline.runner import Case, run_case
+from fwid.offline.suite import run_suite
 
 
 def test_suite_report_writes_markdown_csv_json_and_plots(tmp_path):

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from config.vehicle import VehicleConfig, load_vehicle
-from plant_emulator.settings import PlantSettings, load_plant_settings
+from fwid.config.vehicle import VehicleConfig, load_vehicle
+from fwid.plant_emulator.settings import PlantSettings, load_plant_settings
 
 
 @pytest.fixture(scope="session")
@@ -23,8 +23,8 @@ def steady_turn(vehicle, settings):
     """Run the passive plant at a held speed and fixed handwheel angle into steady state."""
     import math
 
-    from plant_emulator.driver import DriverInputs, SpeedHolder
-    from plant_emulator.plant import Plant
+    from fwid.plant_emulator.driver import DriverInputs, SpeedHolder
+    from fwid.plant_emulator.plant import Plant
 
     def run(speed: float, steer_wheel_deg: float, seconds: float = 8.0) -> Plant:
         plant = Plant(vehicle, settings)

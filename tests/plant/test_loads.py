@@ -6,8 +6,8 @@ import random
 
 import pytest
 
-from config.vehicle import GRAVITY
-from plant_emulator.body import build_load_model
+from fwid.config.vehicle import GRAVITY
+from fwid.plant_emulator.body import build_load_model
 
 
 def test_static_loads_sum_to_weight_and_follow_the_lever_rule(vehicle, settings):

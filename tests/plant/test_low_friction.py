@@ -17,11 +17,11 @@ from dataclasses import replace
 
 import pytest
 
-from config.vehicle import GRAVITY
-from plant_emulator.body import Body
-from plant_emulator.manoeuvres import load_manoeuvre
-from plant_emulator.plant import Plant
-from plant_emulator.settings import Mismatch
+from fwid.config.vehicle import GRAVITY
+from fwid.plant_emulator.body import Body
+from fwid.plant_emulator.manoeuvres import load_manoeuvre
+from fwid.plant_emulator.plant import Plant
+from fwid.plant_emulator.settings import Mismatch
 
 MU = 0.5
 SLACK = 1.001  # G_xa, G_yk exceed 1 by ~1e-4 where the slip crosses -S_Hxa / -S_Hyk

@@ -7,11 +7,11 @@ import math
 
 import pytest
 
-from config.loader import ConfigError
-from config.vehicle import GRAVITY
-from plant_emulator.manoeuvres import load_manoeuvre
-from plant_emulator.plant import Plant
-from plant_emulator.reference import measure_steer_angle_at
+from fwid.config.loader import ConfigError
+from fwid.config.vehicle import GRAVITY
+from fwid.plant_emulator.manoeuvres import load_manoeuvre
+from fwid.plant_emulator.plant import Plant
+from fwid.plant_emulator.reference import measure_steer_angle_at
 
 
 def _run(plant: Plant, limit: float = 30.0) -> list[tuple[float, float, float]]:

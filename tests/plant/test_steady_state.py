@@ -14,9 +14,9 @@ import math
 
 import pytest
 
-from config.vehicle import GRAVITY
-from plant_emulator.driver import DriverInputs
-from plant_emulator.plant import Plant
+from fwid.config.vehicle import GRAVITY
+from fwid.plant_emulator.driver import DriverInputs
+from fwid.plant_emulator.plant import Plant
 
 
 def _side_force(c, alpha: float, fz: float, mu: float) -> float:

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from plant_emulator.tyre import MagicFormulaTyre
+from fwid.plant_emulator.tyre import MagicFormulaTyre
 
 LOADS = (2000.0, 4000.0, 6000.0, 9000.0)
 

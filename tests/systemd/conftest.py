@@ -132,15 +132,15 @@ class DaemonProcess:
 
 @pytest.fixture
 def start_daemon(tmp_path: Path) -> Iterator:
-    """Start ``python -m daemon.cli ARGS`` (Rig.daemon's argv) with extra environment."""
+    """Start ``python -m fwid.daemon.cli ARGS`` (Rig.daemon's argv) with extra environment."""
     started: list[DaemonProcess] = []
 
     def start(args: list[str], env: dict[str, str]) -> DaemonProcess:
         log_path = tmp_path / f"daemon{len(started)}.log"
         with log_path.open("wb") as handle:
             popen = subprocess.Popen(
-                [sys.executable, "-m", "daemon.cli", *args], cwd=REPO, stdin=subprocess.DEVNULL,
-                stdout=handle, stderr=subprocess.STDOUT,
+                [sys.executable, "-m", "fwid.daemon.cli", *args], cwd=REPO,
+                stdin=subprocess.DEVNULL, stdout=handle, stderr=subprocess.STDOUT,
                 env={**os.environ, "PYTHONUNBUFFERED": "1", **env})
         process = DaemonProcess(popen, log_path)
         started.append(process)

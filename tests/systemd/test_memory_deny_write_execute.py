@@ -120,7 +120,7 @@ _DAEMON_WORKLOAD = """
 import ctypes, gc
 import numpy as np
 import can, cantools, osqp, scipy.sparse as sparse
-from dbc import DBC_PATH
+from fwid.dbc import DBC_PATH
 cantools.database.load_file(DBC_PATH)
 a = np.random.default_rng(0).normal(size=(200, 200)); (a @ a.T).sum(); np.linalg.eigh(a @ a.T)
 callback = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_int)(lambda x: x + 1)
@@ -129,10 +129,10 @@ problem = osqp.OSQP()
 problem.setup(sparse.csc_matrix(np.eye(4)), -np.ones(4), sparse.csc_matrix(np.eye(4)),
               np.zeros(4), np.ones(4), verbose=False)
 assert problem.solve().info.status == "solved"
-import daemon.cli, daemon.service, daemon.tick
-from config.vehicle import CONFIG_DIR, load_vehicle
-from daemon.core.controller import StabilityController
-from daemon.core.tuning import load_tuning
+import fwid.daemon.cli, daemon.service, daemon.tick
+from fwid.config.vehicle import CONFIG_DIR, load_vehicle
+from fwid.daemon.core.controller import StabilityController
+from fwid.daemon.core.tuning import load_tuning
 StabilityController(load_vehicle(), load_tuning(CONFIG_DIR / "controller.yaml"))
 gc.collect()
 print("workload ok")
@@ -154,14 +154,14 @@ def test_daemon_workload_runs_without_write_execute_memory():
 
 
 def test_daemon_process_runs_under_the_filter(abstract_notify_listener, tmp_path):
-    """The daemon itself (python -m daemon.cli) starts, loops and stops under the filter."""
+    """The daemon itself (python -m fwid.daemon.cli) starts, loops and stops under the filter."""
     instructions = _mdwe_program()
     array = (_SockFilter * len(instructions))(*[_SockFilter(*i) for i in instructions])
     fprog = _SockFprog(len(instructions), ctypes.cast(array, ctypes.POINTER(_SockFilter)))
     log_path = tmp_path / "daemon.log"
     with log_path.open("wb") as log:
         daemon = subprocess.Popen(
-            [sys.executable, "-m", "daemon.cli", "--channel", "fwidtest0"], cwd=REPO,
+            [sys.executable, "-m", "fwid.daemon.cli", "--channel", "fwidtest0"], cwd=REPO,
             stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
             env={**os.environ, "NOTIFY_SOCKET": abstract_notify_listener.address,
                  "WATCHDOG_USEC": "600000"},

@@ -18,8 +18,8 @@ from pathlib import Path
 
 import pytest
 
-from daemon.sdnotify import Notifier
-from rig.processes import Rig, RigError, require_interface
+from fwid.daemon.sdnotify import Notifier
+from fwid.rig.processes import Rig, RigError, require_interface
 
 WATCHDOG_USEC = 1_000_000
 INTERVAL = WATCHDOG_USEC / 2e6            # the daemon pings at half of WATCHDOG_USEC: 0.5 s

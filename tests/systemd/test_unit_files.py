@@ -16,8 +16,8 @@ import cantools
 import pytest
 import yaml
 
-from daemon.cli import parse_args
-from dbc import DBC_PATH
+from fwid.daemon.cli import parse_args
+from fwid.dbc import DBC_PATH
 
 REPO = Path(__file__).resolve().parents[2]
 SYSTEMD_DIR = REPO / "systemd"
@@ -171,7 +171,7 @@ def test_execstart_is_the_console_script_with_valid_options():
     argv = shlex.split(exec_start)
     assert argv[0] == INSTALLED_EXEC
     scripts = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["scripts"]
-    assert scripts[Path(argv[0]).name] == "daemon.cli:main"
+    assert scripts[Path(argv[0]).name] == "fwid.daemon.cli:main"
     args = parse_args(argv[1:])                          # argparse exits on an unknown option
     assert args.channel == "can0"
     for option in (args.config, args.controller_config, args.vehicle):

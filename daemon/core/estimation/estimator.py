@@ -5,15 +5,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from config.vehicle import GRAVITY, VehicleConfig
-from daemon.core.estimation.lateral import SideslipFrictionEkf
-from daemon.core.estimation.roll import RollEstimator
-from daemon.core.estimation.velocity import LongitudinalVelocityEstimator
-from daemon.core.estimation.vertical_loads import VerticalLoadEstimator
-from daemon.core.estimation.wheel_forces import LongitudinalForceEstimator
-from daemon.core.measurements import Measurements, Quad
-from daemon.core.tuning import EstimationTuning
-from daemon.core.vehicle_model import State, VehicleModel
+from fwid.config.vehicle import GRAVITY, VehicleConfig
+from fwid.daemon.core.estimation.lateral import SideslipFrictionEkf
+from fwid.daemon.core.estimation.roll import RollEstimator
+from fwid.daemon.core.estimation.velocity import LongitudinalVelocityEstimator
+from fwid.daemon.core.estimation.vertical_loads import VerticalLoadEstimator
+from fwid.daemon.core.estimation.wheel_forces import LongitudinalForceEstimator
+from fwid.daemon.core.measurements import Measurements, Quad
+from fwid.daemon.core.tuning import EstimationTuning
+from fwid.daemon.core.vehicle_model import State, VehicleModel
 
 _MIN_SPEED_FOR_SLIP = 1.0   # m/s: below it slip angles are undefined, vy is pulled to zero
 

@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import math
 
-from config.vehicle import GRAVITY
-from daemon.core.tuning import EstimationTuning
-from daemon.core.vehicle_model import Linearisation
+from fwid.config.vehicle import GRAVITY
+from fwid.daemon.core.tuning import EstimationTuning
+from fwid.daemon.core.vehicle_model import Linearisation
 
 _MU_CONFIDENCE_TIME = 2.0   # s over which the mu confidence decays after the last excitation
 

@@ -4,8 +4,8 @@ measured lateral acceleration (eq. 4 in steady state)."""
 
 from __future__ import annotations
 
-from config.vehicle import VehicleConfig
-from daemon.core.measurements import Quad
+from fwid.config.vehicle import VehicleConfig
+from fwid.daemon.core.measurements import Quad
 
 
 def roll_from_displacements(displacement: Quad, vehicle: VehicleConfig) -> float:

@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import math
 
-from config.vehicle import VehicleConfig
-from daemon.core.measurements import Quad
-from daemon.core.tuning import EstimationTuning
-from daemon.core.tyre_model import MagicFormulaTyre
+from fwid.config.vehicle import VehicleConfig
+from fwid.daemon.core.measurements import Quad
+from fwid.daemon.core.tuning import EstimationTuning
+from fwid.daemon.core.tyre_model import MagicFormulaTyre
 
 
 class LongitudinalVelocityEstimator:

@@ -11,10 +11,10 @@ says). Displacements are zero at the static design load.
 
 from __future__ import annotations
 
-from config.vehicle import VehicleConfig
-from daemon.core.estimation.filters import FilteredDerivative
-from daemon.core.measurements import Quad
-from daemon.core.vehicle_model import VehicleModel
+from fwid.config.vehicle import VehicleConfig
+from fwid.daemon.core.estimation.filters import FilteredDerivative
+from fwid.daemon.core.measurements import Quad
+from fwid.daemon.core.vehicle_model import VehicleModel
 
 
 def anti_roll_bar_rate(axle_roll_stiffness: float, spring_rate: float, track: float) -> float:

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from config.vehicle import VehicleConfig
-from daemon.core.estimation.filters import FilteredDerivative
-from daemon.core.measurements import Quad
+from fwid.config.vehicle import VehicleConfig
+from fwid.daemon.core.estimation.filters import FilteredDerivative
+from fwid.daemon.core.measurements import Quad
 
 _ROLLING_SIGN_SPEED = 1.0   # rad/s over which the rolling-resistance moment changes sign
 
