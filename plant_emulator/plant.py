@@ -101,7 +101,7 @@ class Plant:
         self._steps += 1
         self.record.update(
             self.time, h, body.loads, body.load_transfer_ratio, body.body_roll,
-            self.sideslip if body.vx > 5.0 else 0.0, body.lat_accel, body.tilt,
+            self.sideslip, body.lat_accel, body.tilt,
             0.5 * (self.vehicle.body.track_front + self.vehicle.body.track_rear),
             timeout, body.rolled_over,
         )  # fmt: skip
@@ -230,6 +230,7 @@ class Plant:
             "two_wheel_lift_time": r.two_wheel_lift_time,
             "max_lift_height": r.max_lift_height,
             "tip_up": r.tip_up,
+            "spun_out": r.spun_out,
             "rolled_over": r.rolled_over,
             "cones_struck": man.cones_struck if man else 0,
             "max_path_deviation": man.max_path_deviation if man else 0.0,

@@ -5,6 +5,10 @@ at the same time (the vehicle tilts about its outer contact line); it is a *tip-
 NHTSA sense when the inner wheels rise by at least 2 in (50.8 mm) during that lift, and a
 *rollover* when the tilt passes ``settings.rollover_tilt``. Single-wheel lift (one wheel at
 zero load) is counted and timed too. LTR is (right - left)/total of the clamped loads.
+
+Sideslip is recorded at every speed, so a spin shows whole. A *spin-out* is |sideslip| above
+90 deg: the CoG moves more sideways-backwards than forwards, which includes every instant of
+rolling backwards (vx < 0 gives |atan2(vy, vx)| > 90 deg).
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ import math
 from dataclasses import dataclass, field
 
 TIP_UP_HEIGHT = 0.0508  # m, NHTSA fishhook: 2 in simultaneous lift of both wheels of one side
+SPIN_OUT_SIDESLIP = math.pi / 2  # rad: beyond this the vehicle has spun (issue 11)
 LIFT_LOAD = 1.0  # N: a wheel at or below this load is off the ground
 
 
@@ -30,7 +35,7 @@ class RunRecord:
 
     max_abs_ltr: float = 0.0
     max_abs_roll: float = 0.0  # rad, body relative to road
-    max_abs_sideslip: float = 0.0  # rad, at the CoG, while vx > 5 m/s
+    max_abs_sideslip: float = 0.0  # rad, at the CoG, at every speed
     max_abs_lat_accel: float = 0.0  # m/s^2
     wheel_lifts: list[LiftEvent] = field(default_factory=list)
     two_wheel_lifts: list[LiftEvent] = field(default_factory=list)
@@ -49,6 +54,10 @@ class RunRecord:
     @property
     def tip_up(self) -> bool:
         return any(e.max_height >= TIP_UP_HEIGHT for e in self.two_wheel_lifts)
+
+    @property
+    def spun_out(self) -> bool:
+        return self.max_abs_sideslip > SPIN_OUT_SIDESLIP
 
     @property
     def max_lift_height(self) -> float:
