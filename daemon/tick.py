@@ -14,7 +14,13 @@ from collections import Counter
 from dataclasses import dataclass, field
 
 from fwid.config.vehicle import VehicleConfig
-from fwid.daemon.core.controller import Commands, StabilityController, Status, passive_torques
+from fwid.daemon.core.controller import (
+    Commands,
+    CoreFault,
+    StabilityController,
+    Status,
+    passive_torques,
+)
 from fwid.daemon.core.measurements import Measurements, Quad
 from fwid.daemon.health import HealthMonitor, SystemState, Transition
 from fwid.daemon.inputs import INPUT_MESSAGES, snapshot
@@ -70,6 +76,7 @@ class ControlTick:
         self.period = 1.0 / settings.loop.rate_hz
         self.input_ids = tuple(self.contract.messages[m].frame_id for m in INPUT_MESSAGES.values())
         self.last_status: Status | None = None
+        self.last_fault: CoreFault | None = None   # the core's latest fault, None once it runs
         self.last_commanded: Quad = (0.0, 0.0, 0.0, 0.0)
         self.events = RateLimitedLog()
         self._next_diag = 0.0
@@ -127,14 +134,28 @@ class ControlTick:
         return (0.0, 0.0, 0.0, 0.0)
 
     def _run_core(self, measurements: Measurements) -> tuple[Commands | None, Status | None]:
+        """The core's commands, or None (FAILSAFE) if it faulted: raised (``step`` catches its
+        own errors; this catches a core that does not), reported a fault, or returned
+        non-finite torques. Each fault is logged with its traceback, once per 5 s."""
+        now = measurements.time
         try:
             commands, core_status = self.controller.step(measurements)
-        except Exception:  # the core must never take the loop down
-            log.exception("controller core raised; FAILSAFE")
+        except Exception as exc:  # the core must never take the loop down
+            self._core_fault(now, CoreFault.from_exception(exc))
             return None, None
-        if not all(math.isfinite(t) for t in commands.torques):
+        if core_status.fault is not None:
+            self._core_fault(now, core_status.fault)
+        elif not all(math.isfinite(t) for t in commands.torques):
+            self._core_fault(now, CoreFault("NonFiniteTorques", repr(commands.torques), ()))
             return None, core_status
+        else:
+            self.last_fault = None
         return commands, core_status
+
+    def _core_fault(self, now: float, fault: CoreFault) -> None:
+        self.last_fault = fault
+        self.events.error(f"core-{fault.kind}-{fault.where}", now, "core fault: %s; FAILSAFE",
+                          fault.text, detail=fault.traceback() if fault.stack else "")
 
     def _command(self, measurements: Measurements, commands: Commands | None,
                  shutting_down: bool) -> tuple[Quad, str]:

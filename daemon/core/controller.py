@@ -2,7 +2,8 @@
 
 Pure given the object's state: no clock (time is ``measurements.time``), no I/O, no globals;
 identical input sequences give bit-identical outputs. ``step`` never raises: an internal fault
-gives the passive split and ``core_fault``.
+gives the passive split, ``core_fault`` and the fault itself (:class:`CoreFault`: type, text and
+where it was raised) in ``Status.fault``, for the shell to log; the core logs nothing.
 
 Degradation by input validity:
 - wheel speeds, IMU, steering or driver invalid, non-finite inputs, speed below
@@ -34,8 +35,8 @@ from fwid.daemon.core.supervisor import ControlMode, References, Supervisor
 from fwid.daemon.core.tuning import ControllerTuning, OperatingMode
 from fwid.daemon.core.vehicle_model import VehicleModel
 
-__all__ = ["Commands", "ControlMode", "SolverStatus", "StabilityController", "Status",
-           "passive_torques"]
+__all__ = ["Commands", "ControlMode", "CoreFault", "SolverStatus", "StabilityController",
+           "Status", "passive_torques"]
 
 _MAX_DT = 0.1   # s: a longer gap between ticks is integrated as this (estimators stay sane)
 _ZERO: Quad = (0.0, 0.0, 0.0, 0.0)
@@ -45,6 +46,42 @@ _ZERO: Quad = (0.0, 0.0, 0.0, 0.0)
 class Commands:
     torques: Quad   # N m at each wheel, FL FR RL RR
     state: str      # "ACTIVE" | "PASSIVE"
+
+
+@dataclass(frozen=True)
+class CoreFault:
+    """An exception the core caught: its type, its text and where it was raised, one
+    ``File "...", line N, in f`` entry per frame (no source lines: reading them is I/O)."""
+
+    kind: str
+    message: str
+    stack: tuple[str, ...]
+
+    @classmethod
+    def from_exception(cls, exc: BaseException) -> CoreFault:
+        stack = []
+        tb = exc.__traceback__
+        while tb is not None:
+            code = tb.tb_frame.f_code
+            stack.append(f'File "{code.co_filename}", line {tb.tb_lineno}, in {code.co_name}')
+            tb = tb.tb_next
+        return cls(type(exc).__name__, str(exc), tuple(stack))
+
+    @property
+    def text(self) -> str:
+        """One line: ``RuntimeError: injected``."""
+        return f"{self.kind}: {self.message}" if self.message else self.kind
+
+    @property
+    def where(self) -> str:
+        """The innermost frame, where it was raised."""
+        return self.stack[-1] if self.stack else ""
+
+    def traceback(self) -> str:
+        """The traceback as Python prints it, without the source lines."""
+        lines = ["Traceback (most recent call last):", *(f"  {s}" for s in self.stack),
+                 self.text]
+        return "\n".join(lines)
 
 
 @dataclass(frozen=True)
@@ -73,6 +110,7 @@ class Status:
     loads_from_suspension: bool = True
     # Seconds per stage (estimation, prediction, linearisation, qp); zeros without a timer.
     timings: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    fault: CoreFault | None = None   # set with core_fault: what the core caught
 
 
 class StabilityController:
@@ -107,15 +145,16 @@ class StabilityController:
     def step(self, measurements: Measurements) -> tuple[Commands, Status]:
         try:
             return self._step(measurements)
-        except Exception:   # never out of the tick: passive split + core fault
-            torques = _safe_passive(measurements, self.vehicle)
-            self.last_torques = torques
-            self.last_forces = None
-            self.plan = ()
-            return Commands(torques, "PASSIVE"), Status(
-                mode=ControlMode.PASSIVE, ltr_predicted=0.0, yaw_rate_ref=0.0, speed_ref=0.0,
-                solver_status=SolverStatus.ERROR, solver_iterations=0, solver_fallback=True,
-                core_fault=True, inputs_degraded=False)
+        except Exception as exc:   # never out of the tick: passive split + the fault
+            fault = CoreFault.from_exception(exc)
+        torques = _safe_passive(measurements, self.vehicle)
+        self.last_torques = torques
+        self.last_forces = None
+        self.plan = ()
+        return Commands(torques, "PASSIVE"), Status(
+            mode=ControlMode.PASSIVE, ltr_predicted=0.0, yaw_rate_ref=0.0, speed_ref=0.0,
+            solver_status=SolverStatus.ERROR, solver_iterations=0, solver_fallback=True,
+            core_fault=True, inputs_degraded=False, fault=fault)
 
     def _step(self, m: Measurements) -> tuple[Commands, Status]:
         v = m.validity
@@ -233,10 +272,6 @@ def _finite(m: Measurements) -> bool:
 
 
 def _safe_passive(m: Measurements, vehicle: VehicleConfig) -> Quad:
-    try:
-        torques = passive_torques(m, vehicle)
-        if all(math.isfinite(t) for t in torques):
-            return torques
-    except Exception:
-        pass
-    return _ZERO
+    """The passive split, or zero torque where non-finite pedals make it non-finite."""
+    torques = passive_torques(m, vehicle)
+    return torques if all(math.isfinite(t) for t in torques) else _ZERO

@@ -112,6 +112,18 @@ def test_internal_fault_gives_passive_and_core_fault(vehicle, tuning, recording)
     c.mpc.load = broken
     commands, status = c.step(recording[10])
     assert status.core_fault and commands.torques == passive_torques(recording[10], vehicle)
+    fault = status.fault
+    assert fault is not None and fault.text == "RuntimeError: injected"
+    assert fault.where.endswith(", in broken") and "controller.py" in fault.stack[0]
+    assert fault.traceback().splitlines() == [
+        "Traceback (most recent call last):", *(f"  {s}" for s in fault.stack),
+        "RuntimeError: injected"]
+    assert c.step(recording[11])[1] == dataclasses.replace(status)   # same fault, same status
+
+
+def test_a_clean_step_carries_no_fault(vehicle, tuning, recording):
+    status = StabilityController(vehicle, tuning).step(recording[10])[1]
+    assert not status.core_fault and status.fault is None
 
 
 def test_solver_failure_shifts_the_previous_plan_then_falls_back_to_passive(

@@ -1,8 +1,10 @@
 """One control tick without sockets: the core raising or returning NaN leads to FAILSAFE and
-the safe command, never to an exception out of the tick."""
+the safe command, never to an exception out of the tick; the fault is logged once per 5 s,
+with its traceback."""
 
 from __future__ import annotations
 
+import logging
 import math
 
 from fwid.config.vehicle import load_vehicle
@@ -76,3 +78,69 @@ def test_non_finite_torques_are_never_sent():
     assert control.health.state is SystemState.FAILSAFE
     wheels = ("FL", "FR", "RL", "RR")
     assert all(math.isfinite(c[f"TORQUE_CMD_{w}"]) for c in commands for w in wheels)
+
+
+def core_fault_records(caplog) -> list[logging.LogRecord]:
+    return [r for r in caplog.records if r.levelno == logging.ERROR
+            and r.getMessage().startswith("core fault")]
+
+
+def test_an_estimator_crash_is_logged_once_with_its_traceback(caplog):
+    """The issue-18 case: estimator.update raising left only 'ACTIVE -> FAILSAFE (core)'."""
+    control, core = make()
+    run(control, 0.0, 0.7)
+
+    def crash(*_):
+        raise ZeroDivisionError("injected in the estimator")
+
+    core.estimator.update = crash
+    with caplog.at_level(logging.INFO, logger="fwid.daemon"):
+        run(control, 0.7, 1.7)                   # 100 faulty ticks within the 5 s interval
+    assert control.health.state is SystemState.FAILSAFE
+    records = core_fault_records(caplog)
+    assert len(records) == 1
+    text = records[0].getMessage()
+    assert "core fault: ZeroDivisionError: injected in the estimator; FAILSAFE" in text
+    assert "Traceback (most recent call last):" in text and ", in crash" in text
+    assert "controller.py" in text and ", in _step" in text
+    assert any("ACTIVE -> FAILSAFE (core)" in r.getMessage() for r in caplog.records)
+    assert control.last_status is not None and control.last_status.fault is not None
+    assert control.last_status.fault.text == "ZeroDivisionError: injected in the estimator"
+    assert control.last_fault == control.last_status.fault
+
+
+def test_a_repeated_core_fault_is_logged_again_after_the_interval_with_a_count(caplog):
+    control, core = make()
+    run(control, 0.0, 0.7)
+    core.failure = "raise"
+    with caplog.at_level(logging.ERROR, logger="fwid.daemon"):
+        run(control, 0.7, 6.0)
+    records = core_fault_records(caplog)
+    assert len(records) == 2
+    assert "RuntimeError: injected" in records[0].getMessage()
+    assert "(499 more since)" in records[1].getMessage()   # 100 Hz over the 5 s interval
+
+
+def test_a_raising_or_non_finite_core_is_logged_once_each(caplog):
+    control, core = make()
+    run(control, 0.0, 0.7)
+    with caplog.at_level(logging.ERROR, logger="fwid.daemon"):
+        core.failure = "raise"
+        run(control, 0.7, 1.0)
+        core.failure = "nan"
+        run(control, 1.0, 1.3)
+    texts = [r.getMessage() for r in core_fault_records(caplog)]
+    assert len(texts) == 2
+    assert texts[0].startswith("core fault: RuntimeError: injected") and ", in step" in texts[0]
+    assert texts[1].startswith("core fault: NonFiniteTorques: (nan, nan, nan, nan)")
+
+
+def test_a_core_that_runs_clean_again_clears_the_fault():
+    control, core = make()
+    run(control, 0.0, 0.7)
+    core.failure = "raise"
+    run(control, 0.7, 0.8)
+    assert control.last_fault is not None
+    core.failure = None
+    run(control, 0.8, 0.9)
+    assert control.last_fault is None
