@@ -41,7 +41,7 @@ supervisor:
   min_speed: 3.0               # m/s, chosen: below it the commands are the passive split
   # Quadratic understeer coefficient C of eq. (8)-(9): delta = L a_y / vx^2 + C a_y^2.
   # Set against the passive vehicle: its steady-state understeer (the plant's own steady-turn
-  # balance, tests/plant/test_steady_state.py _steady_turn_reference) is delta - L a_y/vx^2
+  # balance, tests/plant_emulator/test_steady_state.py _steady_turn_reference) is delta - L a_y/vx^2
   # = K a_y with K a_y / a_y^2 ~ 0.00017-0.00025 rad s^4/m^2 for a_y 3-7 m/s^2 at 14-18 m/s.
   # The reference must ask for LESS understeer than passive, else yaw tracking makes the car
   # slower to respond than with no controller (the previous 0.0008, ~4x passive, did: ISO
