@@ -43,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     from fwid.daemon.core.controller import StabilityController
     from fwid.daemon.core.tuning import OperatingMode, load_tuning
     from fwid.daemon.service import DaemonService
-    from fwid.daemon.settings import load_daemon_settings
+    from fwid.daemon.settings import check_bus, load_daemon_settings
     from fwid.daemon.tick import ControlTick
 
     try:
@@ -54,13 +54,26 @@ def main(argv: list[str] | None = None) -> int:
             if not 10.0 <= args.rate <= 1000.0:
                 raise ConfigError(f"--rate: {args.rate} Hz is outside 10..1000 Hz")
             settings = replace(settings, loop=replace(settings.loop, rate_hz=args.rate))
+        if args.channel is not None:
+            settings = replace(settings, bus=replace(settings.bus, channel=args.channel))
+        if args.interface is not None:
+            settings = replace(settings, bus=replace(settings.bus, interface=args.interface))
+        bus = settings.bus
+        problem = check_bus(bus.interface, bus.channel)
+        if problem:
+            raise ConfigError(f"--interface/--channel: {problem}")
+        if settings.safety.max_torque > vehicle.motor.peak_torque:
+            raise ConfigError(
+                f"{args.config}: safety.max_torque: {settings.safety.max_torque} N m is above "
+                f"the motor's peak torque ({args.vehicle}: motor.peak_torque "
+                f"{vehicle.motor.peak_torque} N m)")
     except ConfigError as error:
         exit_on_config_error(error)
     if args.mode is not None:
         tuning = replace(tuning, mode=OperatingMode(args.mode))
     control = ControlTick(settings, vehicle, StabilityController(vehicle, tuning))
-    service = DaemonService(control, channel=args.channel or settings.bus.channel,
-                            interface=args.interface or settings.bus.interface)
+    service = DaemonService(control, channel=settings.bus.channel,
+                            interface=settings.bus.interface)
     signal.signal(signal.SIGTERM, lambda *_: service.request_stop())
     signal.signal(signal.SIGINT, lambda *_: service.request_stop())
     return service.run()

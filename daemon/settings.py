@@ -6,7 +6,7 @@ import enum
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from fwid.config.loader import bounds, load_file
+from fwid.config.loader import bounds, clip, load_file
 from fwid.config.vehicle import CONFIG_DIR
 
 
@@ -64,6 +64,35 @@ class BusSettings:
     send_retry_budget: float = field(metadata=bounds(0.0, 0.01))
     reconnect_backoff_min: float = field(metadata=bounds(0.01, 10.0))
     reconnect_backoff_max: float = field(metadata=bounds(0.01, 60.0))
+
+    def validate(self) -> str | None:
+        problem = check_bus(self.interface, self.channel)
+        if problem:
+            return problem
+        if self.reconnect_backoff_min > self.reconnect_backoff_max:
+            return (f"reconnect_backoff_min: {self.reconnect_backoff_min} s is above "
+                    f"reconnect_backoff_max ({self.reconnect_backoff_max} s)")
+        return None
+
+
+IFNAMSIZ = 16   # Linux: a network interface name is at most 15 characters
+
+
+def check_bus(interface: str, channel: str) -> str | None:
+    """Why ``interface``/``channel`` cannot name a bus, or None. An unknown interface or an empty
+    channel would otherwise only show as a daemon retrying to open the bus forever."""
+    from can.interfaces import VALID_INTERFACES  # python-can's own list, plug-ins included
+
+    if interface not in VALID_INTERFACES:
+        return (f"interface: {clip(interface)!r} is not a python-can interface (one of "
+                f"{', '.join(sorted(VALID_INTERFACES))})")
+    if not channel.strip():
+        return "channel: empty"
+    if not channel.isprintable() or any(c.isspace() for c in channel):
+        return f"channel: {clip(channel)!r} contains white space or control characters"
+    if interface == "socketcan" and (len(channel) >= IFNAMSIZ or "/" in channel):
+        return f"channel: {clip(channel)!r} is not a network interface name"
+    return None
 
 
 @dataclass(frozen=True)
