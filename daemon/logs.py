@@ -21,6 +21,10 @@ class RateLimitedLog:
         True if it was logged."""
         return self._emit(logging.WARNING, key, now, message, args)
 
+    def info(self, key: str, now: float, message: str, *args: object) -> bool:
+        """As :meth:`warning`, at INFO."""
+        return self._emit(logging.INFO, key, now, message, args)
+
     def error(self, key: str, now: float, message: str, *args: object,
               detail: str = "") -> bool:
         """As :meth:`warning`, at ERROR; ``detail`` (a traceback) follows on its own lines."""
