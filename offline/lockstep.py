@@ -5,7 +5,8 @@ Frames still pass through the DBC contract in both directions (the plant's
 :class:`~daemon.tick.ControlTick`, the same code the real-time processes run), so quantisation,
 counters and validity are real. The run's bus traffic is kept as python-can messages stamped
 with simulated time: the same shape as a ``candump -L`` recording of a real-time run, so one
-analysis serves both.
+analysis serves both. Beside it, the plant's true motion at every 1 ms step
+(:class:`~offline.truth.TruthTrace`), which a real-time recording does not have.
 """
 
 from __future__ import annotations
@@ -22,8 +23,9 @@ from fwid.daemon.core.controller import StabilityController
 from fwid.daemon.core.tuning import ControllerTuning, OperatingMode, load_tuning
 from fwid.daemon.settings import DaemonSettings, load_daemon_settings
 from fwid.daemon.tick import ControlTick
+from fwid.offline.truth import TruthRecorder, TruthTrace
 from fwid.plant_emulator.endpoint import PlantEndpoint
-from fwid.plant_emulator.manoeuvres import load_manoeuvre
+from fwid.plant_emulator.manoeuvres import Manoeuvre, load_manoeuvre
 from fwid.plant_emulator.plant import Plant
 from fwid.plant_emulator.settings import Mismatch, PlantSettings, load_plant_settings
 
@@ -39,11 +41,14 @@ class RunSpec:
     seed: int = 0
     mismatch: Mismatch = field(default_factory=Mismatch)
     tick_delay: float = 0.001            # s from the sensor frames to the control tick
+    amplitude_factor: float | None = None  # x the 0.3 g angle, instead of the file's
 
     @property
     def label(self) -> str:
         speed = f"{self.entry_speed_kph:g}kph" if self.entry_speed_kph is not None else ""
-        return "_".join(p for p in (self.manoeuvre, speed, self.direction, self.mode) if p)
+        factor = f"{self.amplitude_factor:.4g}A" if self.amplitude_factor is not None else ""
+        return "_".join(p for p in (self.manoeuvre, speed, factor, self.direction, self.mode)
+                        if p)
 
 
 @dataclass
@@ -53,6 +58,7 @@ class RunResult:
     plant_summary: dict[str, float | bool | int | str]
     sim_time: float
     wall_time: float
+    truth: TruthTrace
 
     @property
     def real_time_factor(self) -> float:
@@ -85,9 +91,13 @@ def run_lockstep(spec: RunSpec, configs: Configs,
     tuning = replace(configs.tuning, mode=OperatingMode(spec.mode))
     manoeuvre = load_manoeuvre(spec.manoeuvre, entry_speed_kph=spec.entry_speed_kph,
                                direction=spec.direction)
+    if spec.amplitude_factor is not None:
+        manoeuvre = Manoeuvre(replace(manoeuvre.spec, amplitude_factor=spec.amplitude_factor),
+                              manoeuvre.name)
     plant_settings = replace(configs.plant, mismatch=spec.mismatch)
     plant = Plant(configs.vehicle, plant_settings, manoeuvre, seed=spec.seed)
     endpoint = PlantEndpoint(plant)
+    truth = TruthRecorder(plant)
     control = ControlTick(configs.daemon, configs.vehicle,
                           StabilityController(configs.vehicle, tuning))
     step = plant_settings.integration_step
@@ -98,9 +108,9 @@ def run_lockstep(spec: RunSpec, configs: Configs,
     started = time.perf_counter()
     while not plant.finished() and plant.time < MAX_RUN_TIME:
         target = min(endpoint.next_due(), next_tick)
-        steps = round((target - plant.time) / step)
-        if steps > 0:
-            plant.step(steps * step)
+        for _ in range(round((target - plant.time) / step)):
+            plant.step(step)
+            truth.sample()
         now = plant.time
         for frame_id, data in endpoint.frames_due():
             frames.append(_message(now, frame_id, data))
@@ -116,4 +126,4 @@ def run_lockstep(spec: RunSpec, configs: Configs,
             if progress is not None and control.stats.ticks % 100 == 0:
                 progress(now)
     wall = time.perf_counter() - started
-    return RunResult(spec, frames, plant.summary(), plant.time, wall)
+    return RunResult(spec, frames, plant.summary(), plant.time, wall, truth.trace())

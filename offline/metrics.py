@@ -2,7 +2,9 @@
 
 The same function reads a lockstep run and a real-time recording, so the two can be compared
 figure by figure. The plant's own summary (full-resolution ground truth) supplies what the bus
-carries only quantised or not at all: wheel-lift durations, cones, path deviation.
+carries only quantised or not at all: wheel-lift durations and heights, cones, path deviation.
+FMVSS 126 is scored from the plant's 1 ms truth (``offline/fmvss126.py``), which only a lockstep
+run has: the bus yaw rate clips at +/-100 deg/s.
 """
 
 from __future__ import annotations
@@ -13,13 +15,14 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from fwid.config.vehicle import VehicleConfig
+from fwid.offline import fmvss126
+from fwid.offline.fmvss126 import Fmvss126Score
 from fwid.offline.trace import BusTrace
+from fwid.offline.truth import TruthTrace
 
 RUN_PHASE = 2                    # MANOEUVRE_PHASE value of the manoeuvre proper
 MODE_NAMES = ("PASSIVE", "NORMAL", "LATERAL_STABILITY", "ROLLOVER_PREVENTION")
 STABLE_SIDESLIP_DEG = 10.0       # |beta| beyond this counts as a loss of stability (chosen)
-FMVSS126_RATIOS = ((1.0, 0.35), (1.75, 0.20))   # s after end of steer, max yaw-rate ratio
-FMVSS126_DISPLACEMENT = (1.07, 1.83)             # s after start of steer, min lateral disp. m
 
 
 @dataclass(frozen=True)
@@ -27,6 +30,9 @@ class RunMetrics:
     max_true_ltr: float
     max_predicted_ltr: float
     two_wheel_lift_time: float       # s
+    tip_up: bool                     # NHTSA: both wheels of one side >= 2 in (50.8 mm) up
+    max_lift_height_mm: float        # the highest two-wheel lift, mm
+    outcome: str                     # what physically happened (see ``outcome``)
     max_sideslip_deg: float
     max_rear_slip_deg: float
     yaw_rate_rms_error_dps: float    # measured vs reference, over the manoeuvre
@@ -40,6 +46,7 @@ class RunMetrics:
     failsafe_time: float             # s in SYSTEM_STATE FAILSAFE during the manoeuvre
     verdict: str                     # "pass", "fail" or "n/a"
     rule: str                        # what the verdict checked
+    fmvss126: Fmvss126Score | None = None    # sine with dwell scored from truth
 
     def as_dict(self) -> dict[str, object]:
         return asdict(self)
@@ -58,8 +65,21 @@ def _in(times: np.ndarray, window: tuple[float, float]) -> np.ndarray:
     return (times >= window[0]) & (times <= window[1])
 
 
-def compute_metrics(trace: BusTrace, summary: dict, vehicle: VehicleConfig, kind: str
-                    ) -> RunMetrics:
+def outcome(summary: dict) -> str:
+    """The run's physical events, worst first ('+'-joined), or 'stable'."""
+    events = [name for name, happened in (
+        ("rollover", summary["rolled_over"]),
+        ("spin-out", summary["spun_out"]),
+        ("tip-up", summary["tip_up"]),
+        ("two-wheel lift", summary["two_wheel_lift"] and not summary["tip_up"]),
+        (f"|beta| > {STABLE_SIDESLIP_DEG:g} deg",
+         summary["max_abs_sideslip_deg"] > STABLE_SIDESLIP_DEG and not summary["spun_out"]),
+    ) if happened]
+    return "+".join(events) or "stable"
+
+
+def compute_metrics(trace: BusTrace, summary: dict, vehicle: VehicleConfig, kind: str,
+                    truth: TruthTrace | None = None) -> RunMetrics:
     window = _window(trace)
     motion_t = trace.time("RIG_TRUTH_MOTION")
     vx = trace.signal("RIG_TRUTH_MOTION", "TRUE_VX")
@@ -77,12 +97,16 @@ def compute_metrics(trace: BusTrace, summary: dict, vehicle: VehicleConfig, kind
     torques = np.stack([trace.signal("MOTOR_TORQUE_CMD", f"TORQUE_CMD_{w}")
                         for w in ("FL", "FR", "RL", "RR")])[:, _in(cmd_t, window)]
     vx_start, vx_end = np.interp(window, motion_t, vx)
-    verdict, rule = judge(kind, trace, summary, window)
+    score = fmvss126.score(truth) if kind == "sine_with_dwell" and truth is not None else None
+    verdict, rule = judge(kind, summary, score)
     return RunMetrics(
         max_true_ltr=float(summary["max_abs_ltr"]),
         max_predicted_ltr=float(np.max(np.abs(trace.signal("CTRL_STATUS", "LTR_PREDICTED")
                                                 [in_run]), initial=0.0)),
         two_wheel_lift_time=float(summary["two_wheel_lift_time"]),
+        tip_up=bool(summary["tip_up"]),
+        max_lift_height_mm=1000.0 * float(summary["max_lift_height"]),
+        outcome=outcome(summary),
         max_sideslip_deg=float(summary["max_abs_sideslip_deg"]),
         max_rear_slip_deg=float(np.max(np.abs(rear_slip[_in(motion_t, window)]), initial=0.0)),
         yaw_rate_rms_error_dps=math.degrees(float(np.sqrt(np.mean(tracking[in_run] ** 2))))
@@ -98,15 +122,16 @@ def compute_metrics(trace: BusTrace, summary: dict, vehicle: VehicleConfig, kind
         failsafe_time=float(np.count_nonzero(states == 3)) * status_period,
         verdict=verdict,
         rule=rule,
+        fmvss126=score,
     )
 
 
-def judge(kind: str, trace: BusTrace, summary: dict, window: tuple[float, float]
-          ) -> tuple[str, str]:
+def judge(kind: str, summary: dict, score: Fmvss126Score | None = None) -> tuple[str, str]:
     """Pass/fail by the test's own rule."""
     if kind == "fishhook":
-        # NHTSA counts only tip-ups; a vehicle that spins out never tips up, so without the
-        # sideslip check a spin would pass (and pass/fail would not be monotone in speed).
+        # Stricter than NHTSA's tip-up (reported beside it): any two-wheel lift fails, and so
+        # does a spin (a vehicle that spins out never tips up; without the sideslip check a spin
+        # would pass, and pass/fail would not be monotone in speed).
         ok = not summary["two_wheel_lift"] and \
             summary["max_abs_sideslip_deg"] <= STABLE_SIDESLIP_DEG
         return ("pass" if ok else "fail"), \
@@ -118,36 +143,7 @@ def judge(kind: str, trace: BusTrace, summary: dict, window: tuple[float, float]
         return ("pass" if ok else "fail"), \
             f"no cone struck, |sideslip| <= {STABLE_SIDESLIP_DEG:g} deg, no two-wheel lift"
     if kind == "sine_with_dwell":
-        return _fmvss126(trace, window)
+        if score is None:
+            return "n/a", f"{fmvss126.RULE}: scored from the plant's 1 ms truth (lockstep only)"
+        return score.verdict, fmvss126.RULE
     return "n/a", "no pass/fail rule"
-
-
-def _fmvss126(trace: BusTrace, window: tuple[float, float]) -> tuple[str, str]:
-    """FMVSS 126: yaw rate 1.0 s / 1.75 s after the end of steer at most 35 % / 20 % of its
-    peak after the steering reversal; lateral displacement >= 1.83 m 1.07 s after steer start."""
-    rule = "FMVSS 126 yaw-rate ratios <= 35 %/20 % at 1.0/1.75 s, displacement >= 1.83 m"
-    t = trace.time("STEERING")
-    angle = trace.signal("STEERING", "STEER_WHEEL_ANGLE")
-    steering = np.flatnonzero(_in(t, window) & (np.abs(angle) > math.radians(2.0)))
-    if len(steering) == 0:
-        return "fail", rule
-    start, end = t[steering[0]], t[steering[-1]]
-    imu_t = trace.time("IMU")
-    yaw = trace.signal("IMU", "YAW_RATE")
-    second_lobe = np.sign(angle[steering[-1]])   # the dwell lobe's sign
-    lobe = _in(imu_t, (start, end + 1.0))
-    peak = float(np.max(second_lobe * yaw[lobe], initial=0.0))
-    if peak <= 0.0:
-        return "fail", rule
-    ratios_ok = all(second_lobe * np.interp(end + dt, imu_t, yaw) / peak <= limit
-                    for dt, limit in FMVSS126_RATIOS)
-    motion_t = trace.time("RIG_TRUTH_MOTION")
-    vx = trace.signal("RIG_TRUTH_MOTION", "TRUE_VX")
-    vy = trace.signal("RIG_TRUTH_MOTION", "TRUE_VY")
-    heading = np.concatenate(([0.0], np.cumsum(np.diff(imu_t) * yaw[1:])))
-    psi = np.interp(motion_t, imu_t, heading)
-    lateral_speed = vx * np.sin(psi) + vy * np.cos(psi)
-    y = np.concatenate(([0.0], np.cumsum(np.diff(motion_t) * lateral_speed[1:])))
-    at_start, at_check = np.interp([start, start + FMVSS126_DISPLACEMENT[0]], motion_t, y)
-    displacement_ok = abs(at_check - at_start) >= FMVSS126_DISPLACEMENT[1]
-    return ("pass" if ratios_ok and displacement_ok else "fail"), rule

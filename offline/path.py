@@ -1,7 +1,7 @@
 """The vehicle's x/y path from a trace (the plant does not put its position on the bus).
 
 Heading is the integrated IMU yaw rate, velocity the rig's TRUE_VX/TRUE_VY rotated by it,
-integrated with the trapezoid rule (as metrics._fmvss126 does for the lateral displacement).
+integrated with the trapezoid rule.
 The sensor's noise and bias and the quantisation make this an approximation of the plant's own
 path: good to a few centimetres over a lane change (tests/offline compare it with the plant's
 path deviation).

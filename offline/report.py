@@ -32,10 +32,12 @@ def flat_rows(results: Iterable[CaseResult]) -> list[dict[str, object]]:
                 if key == "mode_time":
                     row.update({f"mode_time_{name}": value.get(name, 0.0)
                                 for name in MODE_NAMES})
+                elif key == "fmvss126":             # sine with dwell runs only
+                    row.update({f"{key}_{name}": v for name, v in (value or {}).items()})
                 else:
                     row[key] = value
             s = r.summaries[mode]
-            for key in ("max_abs_roll_deg", "max_abs_lat_accel", "wheel_lift_time", "tip_up",
+            for key in ("max_abs_roll_deg", "max_abs_lat_accel", "wheel_lift_time",
                         "rolled_over", "aborted", "rejected_commands", "time"):
                 row[f"plant_{key}"] = s.get(key)
             row["real_time_factor"] = r.real_time_factor[mode]

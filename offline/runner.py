@@ -48,10 +48,11 @@ class Case:
     seed: int = 0
     modes: tuple[str, ...] = MODES
     tag: str = ""                           # a name for the case in tables (robustness)
+    amplitude_factor: float | None = None   # x the 0.3 g angle; None: the manoeuvre file's
 
     def spec(self, mode: str) -> RunSpec:
         return RunSpec(self.manoeuvre, mode, self.speed_kph, self.direction, self.seed,
-                       self.mismatch)
+                       self.mismatch, amplitude_factor=self.amplitude_factor)
 
     @property
     def entry_speed_kph(self) -> float:
@@ -66,6 +67,8 @@ class Case:
     @property
     def label(self) -> str:
         parts = [self.manoeuvre, f"{self.entry_speed_kph:g}kph", self.direction]
+        if self.amplitude_factor is not None:
+            parts.insert(2, f"{self.amplitude_factor:.4g}A")
         if self.mismatch != Mismatch():
             parts.append(self.tag or mismatch_label(self.mismatch))
         return "_".join(re.sub(r"[^\w.+-]+", "", p.replace(",", "_")) for p in parts)
@@ -100,7 +103,8 @@ def run_one(spec: RunSpec, progress: Callable[[float], None] | None = None
     result = run_lockstep(spec, cfg, progress)
     trace = BusTrace(result.frames)
     kind = load_manoeuvre(spec.manoeuvre).spec.kind
-    return result, trace, compute_metrics(trace, result.plant_summary, cfg.vehicle, kind)
+    return result, trace, compute_metrics(trace, result.plant_summary, cfg.vehicle, kind,
+                                          result.truth)
 
 
 def verdict_title(case: Case, metrics: dict[str, RunMetrics]) -> str:
@@ -108,6 +112,8 @@ def verdict_title(case: Case, metrics: dict[str, RunMetrics]) -> str:
                          for m, r in metrics.items())
     rule = next(iter(metrics.values())).rule
     where = f"{case.manoeuvre} {case.entry_speed_kph:g} km/h {case.direction}"
+    if case.amplitude_factor is not None:
+        where += f" {case.amplitude_factor:.4g}A"
     if case.mismatch != Mismatch():
         where += f" [{case.tag or mismatch_label(case.mismatch)}]"
     return f"{where}: {verdicts} ({rule})"
