@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import logging
 import signal
 import sys
 from dataclasses import replace
 from pathlib import Path
 
 from fwid.config.loader import ConfigError, exit_on_config_error
+from fwid.config.startup import add_log_level_option, setup_logging
 from fwid.config.vehicle import CONFIG_DIR, load_vehicle
 
 
@@ -30,15 +30,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--mode", choices=["active", "passive"],
                         help="override the controller tuning's mode (passive = the driver's "
                              "request split equally, the baseline)")
-    parser.add_argument("--log-level", default="INFO",
-                        choices=["DEBUG", "INFO", "WARNING", "ERROR"])
+    add_log_level_option(parser)
     return parser.parse_args(argv)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    logging.basicConfig(stream=sys.stderr, level=args.log_level,
-                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    setup_logging(args.log_level)
     # Imports after argument parsing keep --help fast.
     from fwid.daemon.core.controller import StabilityController
     from fwid.daemon.core.tuning import OperatingMode, load_tuning
