@@ -1,0 +1,164 @@
+"""The regression grid: passive and controlled at every point, over a pool of processes,
+resumable.
+
+Points (issue 11): fishhook left and right x road mu {1.0, 0.8, 0.5, 0.3} x entry 30 to 100 km/h
+every 2.5 km/h; ISO 3888-2 x mu {1.0, 0.5} x 30 to 80 km/h every 2.5 km/h; the FMVSS 126 series
+(``offline/fmvss126.py``) both directions at mu 1.0, 80 km/h. Road mu is the plant's
+(``Mismatch.friction_scale``); the controller is not told (as in ``offline/sweep.py``).
+
+Each finished point is one JSON line appended to the results file at once (both modes, the
+figures the envelope and the regression lists need, the commit it ran on); a rerun reads the
+file and runs only the points not in it, so an interrupted grid resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import multiprocessing
+import subprocess
+import time
+from collections.abc import Iterable
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+from fwid.offline import fmvss126
+from fwid.offline.progress import ProgressBar
+from fwid.offline.runner import Case, configs, run_case
+from fwid.plant_emulator.settings import Mismatch
+
+FISHHOOK_MU = (1.0, 0.8, 0.5, 0.3)
+ISO_MU = (1.0, 0.5)
+DIRECTIONS = ("left", "right")
+SPEED_STEP = 2.5                       # km/h
+FISHHOOK_SPEEDS = (30.0, 100.0)
+ISO_SPEEDS = (30.0, 80.0)
+FMVSS_SPEED = 80.0
+FMVSS_MU = 1.0
+SOURCE = Path(__file__).resolve().parent.parent
+
+
+@dataclass(frozen=True)
+class GridPoint:
+    manoeuvre: str
+    direction: str
+    mu: float
+    speed_kph: float
+    amplitude_factor: float | None = None      # FMVSS 126 series runs (x A)
+
+    @property
+    def key(self) -> str:
+        factor = "-" if self.amplitude_factor is None else f"{self.amplitude_factor:.6g}"
+        return f"{self.manoeuvre}|{self.direction}|mu{self.mu:g}|{self.speed_kph:g}|{factor}"
+
+    @property
+    def case(self) -> Case:
+        return Case(self.manoeuvre, self.speed_kph, self.direction,
+                    Mismatch(friction_scale=self.mu), amplitude_factor=self.amplitude_factor)
+
+    @property
+    def command(self) -> str:
+        """The command that reproduces the point, both modes."""
+        text = (f"fwid-offline run {self.manoeuvre} --speed-kph {self.speed_kph:g} "
+                f"--direction {self.direction} --mu-scale {self.mu:g}")
+        if self.amplitude_factor is not None:
+            text += f" --amplitude-factor {self.amplitude_factor:.6g}"
+        return text + " --mode both"
+
+
+def speeds(low: float, high: float, step: float = SPEED_STEP) -> list[float]:
+    return [low + k * step for k in range(math.floor((high - low) / step + 1e-9) + 1)]
+
+
+def fmvss126_points(mu: float = FMVSS_MU) -> list[GridPoint]:
+    """The whole series, both initial directions, A measured on the plant at road ``mu``."""
+    from fwid.plant_emulator.reference import reference_steer_angle
+
+    cfg = configs()
+    plant = replace(cfg.plant, mismatch=Mismatch(friction_scale=mu))
+    factors = fmvss126.series_factors(reference_steer_angle(cfg.vehicle, plant))
+    return [GridPoint("sine_with_dwell", d, mu, FMVSS_SPEED, f)
+            for d in DIRECTIONS for f in factors]
+
+
+def grid_points() -> list[GridPoint]:
+    points = [GridPoint("fishhook", d, mu, v) for d in DIRECTIONS for mu in FISHHOOK_MU
+              for v in speeds(*FISHHOOK_SPEEDS)]
+    points += [GridPoint("iso3888_2", "left", mu, v) for mu in ISO_MU
+               for v in speeds(*ISO_SPEEDS)]
+    return points + fmvss126_points()
+
+
+def source_commit() -> str:
+    """The commit the code runs from, '+dirty' when its files differ from it."""
+    def git(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run(["git", "-C", str(SOURCE), *args], capture_output=True, text=True)
+
+    head = git("rev-parse", "--short", "HEAD")
+    if head.returncode != 0:
+        return "unknown"
+    dirty = git("diff", "--quiet", "HEAD", "--", "config", "daemon", "dbc", "offline",
+                "plant_emulator").returncode != 0
+    return head.stdout.strip() + ("+dirty" if dirty else "")
+
+
+def run_point(point: GridPoint) -> dict:
+    """Both modes at one point: the figures a grid line keeps."""
+    result = run_case(point.case)
+    modes = {}
+    for mode, m in result.metrics.items():
+        modes[mode] = {
+            "verdict": m.verdict, "outcome": m.outcome, "max_true_ltr": m.max_true_ltr,
+            "two_wheel_lift_time": m.two_wheel_lift_time, "tip_up": m.tip_up,
+            "max_lift_height_mm": m.max_lift_height_mm, "max_sideslip_deg": m.max_sideslip_deg,
+            "cones_struck": m.cones_struck, "speed_loss_kph": m.speed_loss_kph,
+            "fmvss126": m.fmvss126.as_dict() if m.fmvss126 is not None else None,
+            "wall_time": result.wall_time[mode],
+            "real_time_factor": result.real_time_factor[mode],
+        }
+    return {"key": point.key, "point": asdict(point), "modes": modes}
+
+
+def load_results(path: Path) -> dict[str, dict]:
+    """Key -> line of every finished point (a torn last line of a killed run is skipped)."""
+    if not path.exists():
+        return {}
+    done = {}
+    for line in path.read_text(encoding="utf-8").splitlines():
+        try:
+            record = json.loads(line)
+        except ValueError:
+            continue
+        done[record["key"]] = record
+    return done
+
+
+def run_grid(points: Iterable[GridPoint], results: Path, processes: int, label: str = "grid"
+             ) -> tuple[dict[str, dict], dict]:
+    """Run the points not yet in ``results``; returns every point's line and this invocation's
+    figures (points run, wall time, commit)."""
+    points = list(points)
+    done = load_results(results)
+    todo = [p for p in points if p.key not in done]
+    commit = source_commit()
+    finished = len(points) - len(todo)
+    bar = ProgressBar(len(points), label, unit="points")
+    bar(finished, f"{finished} done before, resuming" if finished else "")
+    results.parent.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    with results.open("a", encoding="utf-8") as out, \
+            multiprocessing.get_context("fork").Pool(processes) as pool:
+        for record in pool.imap_unordered(run_point, todo):
+            record["commit"] = commit
+            out.write(json.dumps(record) + "\n")
+            out.flush()
+            done[record["key"]] = record
+            finished += 1
+            verdicts = " ".join(f"{m}:{r['verdict']}" for m, r in record["modes"].items())
+            bar(finished, f"{record['key']} {verdicts}")
+    bar.finish()
+    wall = time.perf_counter() - started
+    return ({p.key: done[p.key] for p in points},
+            {"points_run": len(todo), "wall_time_s": wall, "processes": processes,
+             "commit": commit})
+
