@@ -11,6 +11,7 @@ import ctypes.util
 import gc
 import logging
 import os
+import resource
 
 from fwid.daemon.settings import LoopSettings
 
@@ -31,8 +32,9 @@ def apply(settings: LoopSettings) -> None:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(settings.realtime_priority))
             log.info("SCHED_FIFO priority %d", settings.realtime_priority)
         except OSError as exc:
-            log.warning("SCHED_FIFO priority %d not permitted (%s); raise LimitRTPRIO",
-                        settings.realtime_priority, exc.strerror)
+            log.warning("SCHED_FIFO priority %d not permitted (%s); %s",
+                        settings.realtime_priority, exc.strerror,
+                        _rt_refusal_hint(settings.realtime_priority))
     if settings.lock_memory:
         libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
         if libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) != 0:
@@ -45,6 +47,16 @@ def apply(settings: LoopSettings) -> None:
         gc.freeze()
         gc.disable()
         log.info("garbage collector frozen; collecting only when a tick has slack")
+
+
+def _rt_refusal_hint(priority: int) -> str:
+    soft, _hard = resource.getrlimit(resource.RLIMIT_RTPRIO)
+    if soft == resource.RLIM_INFINITY or soft >= priority:
+        # The rlimit allows it, so the kernel's real-time group scheduling refused it: the
+        # process's cgroup has no real-time budget (cpu.rt_runtime_us 0, systemd/README.md).
+        return (f"RLIMIT_RTPRIO {soft} allows it: a kernel with CONFIG_RT_GROUP_SCHED gives "
+                "the service's cgroup no real-time budget (systemd/README.md)")
+    return f"RLIMIT_RTPRIO is {soft}: raise LimitRTPRIO"
 
 
 def collect_if_slack(settings: LoopSettings, slack: float, period: float) -> None:

@@ -41,6 +41,16 @@ class Notifier:
         except OSError:
             return False
 
+    def ready(self, now: float, status: str) -> None:
+        """READY=1 with the status and, when the watchdog is on, the first ping: one datagram,
+        so the watchdog systemd arms at READY=1 starts from a ping."""
+        fields = ["READY=1", f"STATUS={status}"]
+        ping = self.watchdog_interval is not None
+        if ping:
+            fields.append("WATCHDOG=1")
+        if self.send(*fields) and ping:
+            self._last_watchdog = now
+
     def watchdog(self, now: float) -> None:
         """Ping at half of WATCHDOG_USEC; call from the loop only while it is healthy."""
         if self.watchdog_interval is not None and now - self._last_watchdog >= \

@@ -13,12 +13,13 @@ import contextlib
 import errno
 import math
 import time
+import traceback
 
 import can
 
 from fwid.daemon import realtime
 from fwid.daemon.health import SystemState, Transition
-from fwid.daemon.logs import log
+from fwid.daemon.logs import RateLimitedLog, log
 from fwid.daemon.sdnotify import Notifier
 from fwid.daemon.settings import Schedule
 from fwid.daemon.tick import ControlTick, Frame
@@ -37,12 +38,20 @@ class DaemonService:
         self.period = control.period
         self.stop_requested = False
         self.ready_sent = False
+        self.inputs_valid_seen = False
         self._bus: can.BusABC | None = None
         self._next_reconnect = 0.0
         self._backoff = self.settings.bus.reconnect_backoff_min
+        self._opened_at: float | None = None
+        self._bus_log = RateLimitedLog()
         self._sync_id = control.contract.messages[self.settings.loop.sync_message].frame_id
 
     # -- bus -----------------------------------------------------------------------------------
+    # Reconnecting: every failure in a row (an open refused, or a bus lost again before it was
+    # up for reconnect_backoff_max) doubles the wait, from reconnect_backoff_min up to
+    # reconnect_backoff_max; only a bus that stayed up that long resets it. With can0 down the
+    # socket opens fine and fails at once (ENETDOWN): that is a failure in a row too. The log
+    # lines of one such episode are rate-limited (one per kind per 5 s, with a count).
     def _ensure_bus(self, now: float) -> bool:
         if self._bus is not None:
             return True
@@ -51,24 +60,33 @@ class DaemonService:
         try:
             self._bus = open_bus(self.channel, self.interface, self.control.input_ids)
         except (OSError, can.CanError) as exc:
-            self._next_reconnect = now + self._backoff
-            self.control.events.warning("bus-open", now, "cannot open %s: %s; retry in %.1f s",
-                                        self.channel, exc, self._backoff)
-            self._backoff = min(self._backoff * 2, self.settings.bus.reconnect_backoff_max)
+            self._retry_later(now, "bus-open-failed", "cannot open %s: %s; retry in %.1f s",
+                              exc)
             return False
+        self._opened_at = now
         if self.stats.ticks:
             self.stats.reconnects += 1
-        log.info("bus %s open (%s)", self.channel, self.interface)
-        self._backoff = self.settings.bus.reconnect_backoff_min
+        self._bus_log.info("bus-open", now, "bus %s open (%s)", self.channel, self.interface)
         return True
 
+    def _retry_later(self, now: float, key: str, message: str, reason: object) -> None:
+        delay = self._backoff
+        self._next_reconnect = now + delay
+        self._backoff = min(2 * delay, self.settings.bus.reconnect_backoff_max)
+        self._bus_log.warning(key, now, message, self.channel, reason, delay)
+
     def _drop_bus(self, now: float, reason: object) -> None:
-        log.warning("bus %s lost: %s; reconnecting", self.channel, reason)
         if self._bus is not None:
             with contextlib.suppress(OSError, can.CanError):
                 self._bus.shutdown()
         self._bus = None
-        self._next_reconnect = now + self._backoff
+        if self._opened_at is not None and \
+                now - self._opened_at >= self.settings.bus.reconnect_backoff_max:
+            # It was up long enough: a new episode, retried at once and logged afresh.
+            self._backoff = self.settings.bus.reconnect_backoff_min
+            self._bus_log = RateLimitedLog()
+        self._opened_at = None
+        self._retry_later(now, "bus-lost", "bus %s lost: %s; reopening in %.1f s", reason)
         self.control.bus_lost()
 
     def _await_tick(self, deadline: float) -> float:
@@ -146,8 +164,11 @@ class DaemonService:
                 next_deadline = self._timed_tick(self._await_tick(next_deadline))
             except Exception:  # a bug in the shell must not leave the motors uncommanded
                 self.stats.loop_errors += 1
-                log.exception("loop error %d; the loop goes on", self.stats.loop_errors)
-                next_deadline = time.monotonic() + self.period
+                now = time.monotonic()
+                self.control.events.error("loop-error", now, "loop error %d; the loop goes on",
+                                          self.stats.loop_errors,
+                                          detail=traceback.format_exc().rstrip())
+                next_deadline = now + self.period
         self._shutdown(next_deadline)
         return 0
 
@@ -178,13 +199,27 @@ class DaemonService:
 
     def _after_tick(self, now: float, transition: Transition | None) -> None:
         state = self.control.health.state
-        if transition is not None:
-            self.notifier.send(f"STATUS=mode {state.name}: {transition.reason}")
-        if not self.ready_sent and state in (SystemState.ACTIVE, SystemState.DEGRADED):
-            self.notifier.send("READY=1", f"STATUS=mode {state.name}")
+        if not self.ready_sent:
+            # READY=1 means "the loop runs" (systemd's start job ends, the watchdog is armed):
+            # whether the inputs are valid is the status text and the status frame's business.
+            self.notifier.ready(now, self._status_text(transition))
             self.ready_sent = True
-            log.info("inputs valid: ready")
+            log.info("loop running: ready (mode %s)", state.name)
+        elif transition is not None:
+            self.notifier.send(f"STATUS={self._status_text(transition)}")
+        if transition is not None and not self.inputs_valid_seen and \
+                state in (SystemState.ACTIVE, SystemState.DEGRADED):
+            self.inputs_valid_seen = True
+            log.info("inputs valid: mode %s", state.name)
         self.notifier.watchdog(now)
+
+    def _status_text(self, transition: Transition | None) -> str:
+        state = self.control.health.state
+        if transition is not None:
+            return f"mode {state.name}: {transition.reason}"
+        if state is SystemState.INIT:
+            return "mode INIT: waiting for valid inputs"
+        return f"mode {state.name}"
 
     def _shutdown(self, deadline: float) -> None:
         log.info("stopping: ramping to the safe command")

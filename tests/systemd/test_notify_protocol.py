@@ -1,14 +1,16 @@
 """The sd_notify protocol of the real daemon process, against a real AF_UNIX datagram socket.
 
-``--channel fwidtest0`` names a CAN interface that does not exist: the daemon runs its loop in
-FAILSAFE and keeps retrying to open the bus, so this needs no CAN at all. The READY=1 test needs
-valid inputs, i.e. the plant on a real vcan0, and is a HIL test.
+``--channel fwidtest0`` names a CAN interface that does not exist: the daemon runs its loop
+without inputs and keeps retrying to open the bus, so this needs no CAN at all. READY=1 means
+"the loop runs" and comes without inputs too; the test that the status then turns ACTIVE needs
+the plant on a real vcan0 and is a HIL test.
 """
 
 from __future__ import annotations
 
 import itertools
 import os
+import re
 import signal
 import socket
 import statistics
@@ -53,8 +55,9 @@ def _terminate_and_check(daemon, listener) -> None:
 
 
 def test_notify_without_valid_inputs(notify_listener, start_daemon):
-    """STATUS= and WATCHDOG=1 at half WATCHDOG_USEC, never READY=1; SIGSTOP stops the pings,
-    SIGCONT resumes them; SIGTERM gives STOPPING=1 and exit 0 within 1 s."""
+    """STATUS=, then READY=1 with the first WATCHDOG=1 although no input is valid, pings at
+    half WATCHDOG_USEC; SIGSTOP stops the pings, SIGCONT resumes them; SIGTERM gives
+    STOPPING=1 and exit 0 within 1 s."""
     listener = notify_listener
     daemon = start_daemon(["--channel", "fwidtest0"],
                           {"NOTIFY_SOCKET": listener.address,
@@ -64,6 +67,12 @@ def test_notify_without_valid_inputs(notify_listener, start_daemon):
     # The first message is the status, before the loop's first ping.
     assert first.status() == "mode INIT: waiting for valid inputs", first
     assert first.pid == daemon.popen.pid      # from the main process (NotifyAccess=main)
+    # READY=1 after the loop's first tick: the start job ends, the watchdog is armed, and the
+    # status says the inputs are not valid.
+    ready = listener.receive(START_TIMEOUT)
+    assert ready is not None and ready.has("READY=1") and ready.has("WATCHDOG=1"), ready
+    assert ready.status() == "mode INIT: waiting for valid inputs", ready
+    assert ready.at - first.at < 1.0, (first, ready)
 
     running = listener.collect(4.0)
     pings = _pings(running)
@@ -90,7 +99,7 @@ def test_notify_without_valid_inputs(notify_listener, start_daemon):
     assert len(later) >= 2
 
     _terminate_and_check(daemon, listener)
-    assert not [d for d in listener.received if d.has("READY=1")], listener.received
+    assert sum(d.has("READY=1") for d in listener.received) == 1, listener.received
     assert listener.received[-1].status() == "stopping"
 
 
@@ -133,10 +142,29 @@ def test_refused_ping_is_retried_on_the_next_tick():
         os.rmdir(directory)
 
 
+def test_missing_bus_backs_off_with_rate_limited_logs(abstract_notify_listener, start_daemon):
+    """The bus missing for 12 s: reopen attempts back off 0.1, 0.2, ... up to 2 s (about 10,
+    not 100 at 0.1 s), and each kind of line comes at most once per 5 s."""
+    listener = abstract_notify_listener
+    daemon = start_daemon(["--channel", "fwidtest0"], {"NOTIFY_SOCKET": listener.address})
+    assert listener.wait_for("READY=1", START_TIMEOUT) is not None, daemon.output()
+    time.sleep(12.0)
+    _terminate_and_check(daemon, listener)
+    lines = [line for line in daemon.output().splitlines() if "cannot open fwidtest0" in line]
+    suppressed = sum(int(n) for n in re.findall(r"\((\d+) more since\)", "\n".join(lines)))
+    attempts = len(lines) + suppressed
+    print(f"12 s without the bus: {attempts} open attempts, {len(lines)} log lines")
+    assert 2 <= len(lines) <= 4, lines                  # one per 5 s
+    assert 6 <= attempts <= 13, lines                   # 0.1+0.2+0.4+0.8+1.6 = 3.1 s, then 2 s
+    assert "retry in 2.0 s" in lines[-1], lines
+
+
 @pytest.mark.hil
-def test_ready_once_inputs_are_valid(abstract_notify_listener, start_daemon, tmp_path):
-    """HIL: with the plant on vcan0, READY=1 (with STATUS=mode ACTIVE) arrives once, after
-    the inputs became valid, and the pings go on. Fails, never skips, without vcan0."""
+def test_ready_once_and_status_active_once_inputs_are_valid(abstract_notify_listener,
+                                                            start_daemon, tmp_path):
+    """HIL: with the plant on vcan0, READY=1 comes once (at the first tick, with the INIT
+    status), then STATUS=mode ACTIVE once the inputs are valid, and the pings go on. Fails,
+    never skips, without vcan0."""
     try:
         require_interface(HIL_CHANNEL)
     except RigError as error:
@@ -153,10 +181,15 @@ def test_ready_once_inputs_are_valid(abstract_notify_listener, start_daemon, tmp
         assert ready is not None, daemon.output() + plant.output()
         print(f"READY=1 {ready.at - started:.2f} s after start: {ready.fields}")
         assert ready.pid == daemon.popen.pid
-        assert "ACTIVE" in (ready.status() or ""), ready
-        before = listener.received[:-1]
-        assert before and before[0].status() == "mode INIT: waiting for valid inputs", before
-        assert "inputs valid: ready" in daemon.output()
+        active = None
+        end = time.monotonic() + 30.0
+        while active is None and time.monotonic() < end:
+            datagram = listener.receive(end - time.monotonic())
+            if datagram is not None and "ACTIVE" in (datagram.status() or ""):
+                active = datagram
+        assert active is not None, daemon.output() + plant.output()
+        print(f"STATUS {active.status()!r} {active.at - ready.at:.2f} s after READY=1")
+        assert "inputs valid" in daemon.output()
 
         after = listener.collect(6 * INTERVAL)
         assert len(_pings(after)) >= 4, after

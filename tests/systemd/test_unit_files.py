@@ -143,15 +143,12 @@ def test_unit_directives_the_daemon_relies_on():
     assert service["Restart"] == "on-failure"
     assert service["WatchdogSec"] == "2s"
     assert service["TimeoutStopSec"] == "3s"
-    # READY=1 may never come while the vehicle is off: no start timeout, and then no default
-    # dependencies, or multi-user.target (After= what it wants) would wait for the vehicle.
-    unit = [(key, value) for section, key, value in lines if section == "Unit"]
-    assert service["TimeoutStartSec"] == "infinity"
-    assert ("DefaultDependencies", "no") in unit
-    for key, target in (("Requires", "sysinit.target"), ("After", "sysinit.target"),
-                        ("After", "basic.target"), ("Conflicts", "shutdown.target"),
-                        ("Before", "shutdown.target")):
-        assert any(k == key and target in v.split() for k, v in unit), (key, target)
+    # READY=1 comes at the loop's first tick: a finite start timeout catches a hang before it,
+    # the watchdog one after it; boot waits for the loop to run (default dependencies).
+    unit = {key: value for section, key, value in lines if section == "Unit"}
+    assert service["TimeoutStartSec"].endswith("s")
+    assert 5 <= int(service["TimeoutStartSec"][:-1]) <= 60
+    assert unit.get("DefaultDependencies", "yes") == "yes"
     for forbidden in ("RestrictRealtime", "PrivateNetwork", "CPUSchedulingPolicy",
                       "CPUSchedulingPriority"):
         assert forbidden not in service, f"{forbidden}= must not be set (systemd/README.md)"
@@ -215,3 +212,23 @@ def test_vcan0_netdev():
     assert netdev[("NetDev", "Name")] == network[("Match", "Name")] == "vcan0"
     settings = yaml.safe_load((REPO / "config" / "daemon.yaml").read_text())
     assert settings["bus"]["channel"] == "vcan0"
+
+
+def test_on_failure_example_verifies(tmp_path):
+    """The OnFailure= example: the drop-in next to a copy of the unit, the failure unit beside
+    it; verify (warnings as errors) loads all three."""
+    copy = _copy(tmp_path / "verify", UNIT.read_text())
+    dropin = copy.parent / f"{UNIT.name}.d"
+    dropin.mkdir()
+    (dropin / "on-failure.conf").write_text(
+        (SYSTEMD_DIR / f"{UNIT.name}.d" / "on-failure.conf").read_text())
+    failed = SYSTEMD_DIR / "fwid-daemon-failed.service"
+    (copy.parent / failed.name).write_text(failed.read_text())
+    result = _analyze("verify", "--man=no", "--recursive-errors=yes", str(copy),
+                      str(copy.parent / failed.name))
+    print(result.stderr, end="")
+    assert result.returncode == 0
+    assert not [line for line in result.stderr.splitlines() if "fwid-daemon" in line]
+    (on_failure,) = _values(dropin / "on-failure.conf", "OnFailure")
+    assert on_failure == failed.name
+    assert "RestartMode" not in (dropin / "on-failure.conf").read_text()   # 252 rejects it
