@@ -5,6 +5,7 @@ from __future__ import annotations
 import errno
 import socket
 import time
+from collections.abc import Callable
 
 import can
 
@@ -30,17 +31,22 @@ def open_bus(channel: str, interface: str = "socketcan",
     return bus
 
 
-def send_frame(bus: can.BusABC, frame_id: int, payload: bytes, retry_budget: float) -> bool:
+RETRY_PAUSE = 0.0002   # s between two attempts at a send refused with ENOBUFS
+
+
+def send_frame(bus: can.BusABC, frame_id: int, payload: bytes, retry_budget: float,
+               clock: Callable[[], float] = time.monotonic,
+               sleep: Callable[[float], None] = time.sleep) -> bool:
     """Send one classic frame; retry ENOBUFS (python-can raises it at once) for at most
-    ``retry_budget`` seconds, then give up. Returns whether the frame went out."""
+    ``retry_budget`` seconds of ``clock``, then give up. Returns whether the frame went out."""
     message = can.Message(arbitration_id=frame_id, data=payload, is_extended_id=False)
-    give_up_at = time.monotonic() + retry_budget
+    give_up_at = clock() + retry_budget
     while True:
         try:
             bus.send(message, timeout=0)
             return True
         except can.CanOperationError as exc:
             no_buffer = exc.error_code == errno.ENOBUFS or "No buffer space" in str(exc)
-            if not no_buffer or time.monotonic() >= give_up_at:
+            if not no_buffer or clock() >= give_up_at:
                 raise
-            time.sleep(0.0002)
+            sleep(RETRY_PAUSE)
