@@ -6,6 +6,12 @@ every 2.5 km/h; ISO 3888-2 x mu {1.0, 0.5} x 30 to 80 km/h every 2.5 km/h; the F
 (``offline/fmvss126.py``) both directions at mu 1.0, 80 km/h. Road mu is the plant's
 (``Mismatch.friction_scale``); the controller is not told (as in ``offline/sweep.py``).
 
+The handwheel program is the vehicle's, measured once on the dry road (mu 1.0) as NHTSA
+characterises a vehicle: the fishhook's amplitude is 6.5 x the 0.3 g angle of the slowly
+increasing steer on mu 1.0 at every friction (on mu 0.3 the vehicle cannot reach 0.3 g at all,
+so the angle cannot be measured there). ``offline/sweep.py`` measures it on the road under test
+instead (5 % larger at mu 0.5), so its mu 0.5 figures are not this grid's.
+
 Each finished point is one JSON line appended to the results file at once (both modes, the
 figures the envelope and the regression lists need, the commit it ran on); a rerun reads the
 file and runs only the points not in it, so an interrupted grid resumes where it stopped.
@@ -23,8 +29,10 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 from fwid.offline import fmvss126
+from fwid.offline.lockstep import amplitude_label
 from fwid.offline.progress import ProgressBar
 from fwid.offline.runner import Case, configs, run_case
+from fwid.plant_emulator.manoeuvres import load_manoeuvre
 from fwid.plant_emulator.settings import Mismatch
 
 FISHHOOK_MU = (1.0, 0.8, 0.5, 0.3)
@@ -45,16 +53,18 @@ class GridPoint:
     mu: float
     speed_kph: float
     amplitude_factor: float | None = None      # FMVSS 126 series runs (x A)
+    amplitude_deg: float | None = None         # fishhook: 6.5 x the dry road's A
 
     @property
     def key(self) -> str:
-        factor = "-" if self.amplitude_factor is None else f"{self.amplitude_factor:.6g}"
-        return f"{self.manoeuvre}|{self.direction}|mu{self.mu:g}|{self.speed_kph:g}|{factor}"
+        return (f"{self.manoeuvre}|{self.direction}|mu{self.mu:g}|{self.speed_kph:g}|"
+                f"{amplitude_label(self.amplitude_factor, self.amplitude_deg)}")
 
     @property
     def case(self) -> Case:
         return Case(self.manoeuvre, self.speed_kph, self.direction,
-                    Mismatch(friction_scale=self.mu), amplitude_factor=self.amplitude_factor)
+                    Mismatch(friction_scale=self.mu), amplitude_factor=self.amplitude_factor,
+                    amplitude_deg=self.amplitude_deg)
 
     @property
     def command(self) -> str:
@@ -62,7 +72,9 @@ class GridPoint:
         text = (f"fwid-offline run {self.manoeuvre} --speed-kph {self.speed_kph:g} "
                 f"--direction {self.direction} --mu-scale {self.mu:g}")
         if self.amplitude_factor is not None:
-            text += f" --amplitude-factor {self.amplitude_factor:.6g}"
+            text += f" --amplitude-factor {self.amplitude_factor!r}"
+        if self.amplitude_deg is not None:
+            text += f" --amplitude-deg {self.amplitude_deg!r}"
         return text + " --mode both"
 
 
@@ -70,20 +82,26 @@ def speeds(low: float, high: float, step: float = SPEED_STEP) -> list[float]:
     return [low + k * step for k in range(math.floor((high - low) / step + 1e-9) + 1)]
 
 
-def fmvss126_points(mu: float = FMVSS_MU) -> list[GridPoint]:
-    """The whole series, both initial directions, A measured on the plant at road ``mu``."""
+def reference_angle(mu: float = FMVSS_MU) -> float:
+    """The 0.3 g handwheel angle A (rad) of the slowly increasing steer on road ``mu``."""
     from fwid.plant_emulator.reference import reference_steer_angle
 
     cfg = configs()
-    plant = replace(cfg.plant, mismatch=Mismatch(friction_scale=mu))
-    factors = fmvss126.series_factors(reference_steer_angle(cfg.vehicle, plant))
+    return reference_steer_angle(cfg.vehicle,
+                                 replace(cfg.plant, mismatch=Mismatch(friction_scale=mu)))
+
+
+def fmvss126_points(mu: float = FMVSS_MU) -> list[GridPoint]:
+    """The whole series, both initial directions, A measured on the plant at road ``mu``."""
     return [GridPoint("sine_with_dwell", d, mu, FMVSS_SPEED, f)
-            for d in DIRECTIONS for f in factors]
+            for d in DIRECTIONS for f in fmvss126.series_factors(reference_angle(mu))]
 
 
 def grid_points() -> list[GridPoint]:
-    points = [GridPoint("fishhook", d, mu, v) for d in DIRECTIONS for mu in FISHHOOK_MU
-              for v in speeds(*FISHHOOK_SPEEDS)]
+    factor = load_manoeuvre("fishhook").spec.amplitude_factor
+    amplitude = round(math.degrees(factor * reference_angle()), 3)
+    points = [GridPoint("fishhook", d, mu, v, amplitude_deg=amplitude) for d in DIRECTIONS
+              for mu in FISHHOOK_MU for v in speeds(*FISHHOOK_SPEEDS)]
     points += [GridPoint("iso3888_2", "left", mu, v) for mu in ISO_MU
                for v in speeds(*ISO_SPEEDS)]
     return points + fmvss126_points()

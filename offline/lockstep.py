@@ -42,13 +42,25 @@ class RunSpec:
     mismatch: Mismatch = field(default_factory=Mismatch)
     tick_delay: float = 0.001            # s from the sensor frames to the control tick
     amplitude_factor: float | None = None  # x the 0.3 g angle, instead of the file's
+    amplitude_deg: float | None = None     # handwheel amplitude instead of the file's factor
+
+    def __post_init__(self) -> None:
+        if self.amplitude_factor is not None and self.amplitude_deg is not None:
+            raise ValueError("give at most one of amplitude_factor and amplitude_deg")
 
     @property
     def label(self) -> str:
         speed = f"{self.entry_speed_kph:g}kph" if self.entry_speed_kph is not None else ""
-        factor = f"{self.amplitude_factor:.4g}A" if self.amplitude_factor is not None else ""
-        return "_".join(p for p in (self.manoeuvre, speed, factor, self.direction, self.mode)
+        amplitude = amplitude_label(self.amplitude_factor, self.amplitude_deg)
+        return "_".join(p for p in (self.manoeuvre, speed, amplitude, self.direction, self.mode)
                         if p)
+
+
+def amplitude_label(factor: float | None, degrees: float | None) -> str:
+    """'6.5A', '133.9deg' or '' (the manoeuvre file's amplitude)."""
+    if factor is not None:
+        return f"{factor:.4g}A"
+    return f"{degrees:.4g}deg" if degrees is not None else ""
 
 
 @dataclass
@@ -91,9 +103,9 @@ def run_lockstep(spec: RunSpec, configs: Configs,
     tuning = replace(configs.tuning, mode=OperatingMode(spec.mode))
     manoeuvre = load_manoeuvre(spec.manoeuvre, entry_speed_kph=spec.entry_speed_kph,
                                direction=spec.direction)
-    if spec.amplitude_factor is not None:
-        manoeuvre = Manoeuvre(replace(manoeuvre.spec, amplitude_factor=spec.amplitude_factor),
-                              manoeuvre.name)
+    if spec.amplitude_factor is not None or spec.amplitude_deg is not None:
+        manoeuvre = Manoeuvre(replace(manoeuvre.spec, amplitude_factor=spec.amplitude_factor,
+                                      amplitude_deg=spec.amplitude_deg), manoeuvre.name)
     plant_settings = replace(configs.plant, mismatch=spec.mismatch)
     plant = Plant(configs.vehicle, plant_settings, manoeuvre, seed=spec.seed)
     endpoint = PlantEndpoint(plant)

@@ -13,7 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
-from fwid.offline.lockstep import Configs, RunResult, RunSpec, run_lockstep
+from fwid.offline.lockstep import Configs, RunResult, RunSpec, amplitude_label, run_lockstep
 from fwid.offline.metrics import RunMetrics, compute_metrics
 from fwid.offline.trace import BusTrace
 from fwid.plant_emulator.manoeuvres import load_manoeuvre
@@ -49,10 +49,12 @@ class Case:
     modes: tuple[str, ...] = MODES
     tag: str = ""                           # a name for the case in tables (robustness)
     amplitude_factor: float | None = None   # x the 0.3 g angle; None: the manoeuvre file's
+    amplitude_deg: float | None = None      # handwheel amplitude instead of the file's factor
 
     def spec(self, mode: str) -> RunSpec:
         return RunSpec(self.manoeuvre, mode, self.speed_kph, self.direction, self.seed,
-                       self.mismatch, amplitude_factor=self.amplitude_factor)
+                       self.mismatch, amplitude_factor=self.amplitude_factor,
+                       amplitude_deg=self.amplitude_deg)
 
     @property
     def entry_speed_kph(self) -> float:
@@ -66,12 +68,11 @@ class Case:
 
     @property
     def label(self) -> str:
-        parts = [self.manoeuvre, f"{self.entry_speed_kph:g}kph", self.direction]
-        if self.amplitude_factor is not None:
-            parts.insert(2, f"{self.amplitude_factor:.4g}A")
+        parts = [self.manoeuvre, f"{self.entry_speed_kph:g}kph",
+                 amplitude_label(self.amplitude_factor, self.amplitude_deg), self.direction]
         if self.mismatch != Mismatch():
             parts.append(self.tag or mismatch_label(self.mismatch))
-        return "_".join(re.sub(r"[^\w.+-]+", "", p.replace(",", "_")) for p in parts)
+        return "_".join(re.sub(r"[^\w.+-]+", "", p.replace(",", "_")) for p in parts if p)
 
 
 @dataclass
@@ -112,8 +113,8 @@ def verdict_title(case: Case, metrics: dict[str, RunMetrics]) -> str:
                          for m, r in metrics.items())
     rule = next(iter(metrics.values())).rule
     where = f"{case.manoeuvre} {case.entry_speed_kph:g} km/h {case.direction}"
-    if case.amplitude_factor is not None:
-        where += f" {case.amplitude_factor:.4g}A"
+    if case.amplitude_factor is not None or case.amplitude_deg is not None:
+        where += f" {amplitude_label(case.amplitude_factor, case.amplitude_deg)}"
     if case.mismatch != Mismatch():
         where += f" [{case.tag or mismatch_label(case.mismatch)}]"
     return f"{where}: {verdicts} ({rule})"
