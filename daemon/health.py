@@ -11,22 +11,13 @@ Leaving INIT, DEGRADED or FAILSAFE needs the inputs valid for ``recovery_hold`` 
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass, fields
 
 from fwid.daemon.core.measurements import InputValidity
+from fwid.dbc.enums import SystemState
 
 CRITICAL_GROUPS = ("wheel_speeds", "imu", "steering", "driver")
 NON_CRITICAL_GROUPS = ("suspension", "motor_torques")
-
-
-class SystemState(enum.IntEnum):
-    """Values are the DBC's CTRL_STATUS.SYSTEM_STATE."""
-
-    INIT = 0
-    ACTIVE = 1
-    DEGRADED = 2
-    FAILSAFE = 3
 
 
 @dataclass(frozen=True)

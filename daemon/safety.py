@@ -16,7 +16,7 @@ class SafetyLimiter:
         self.max_torque = max_torque
         self.max_torque_rate = max_torque_rate
         self.last: Quad = (0.0, 0.0, 0.0, 0.0)
-        self.limited_count = 0
+        self.limited_count = 0   # commands clipped; CTRL_DIAG.TORQUE_LIMITED shows new ones
 
     def limit(self, requested: Quad, dt: float) -> Quad:
         """Clip ``requested`` to the absolute and rate limits; a non-finite request holds the

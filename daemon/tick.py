@@ -25,11 +25,12 @@ from fwid.daemon.core.measurements import Measurements, Quad
 from fwid.daemon.health import HealthMonitor, SystemState, Transition
 from fwid.daemon.inputs import INPUT_MESSAGES, snapshot
 from fwid.daemon.logs import RateLimitedLog, log
-from fwid.daemon.outputs import StatusReport, diagnostics, status, torque_command
+from fwid.daemon.outputs import OutputSignals, StatusReport
 from fwid.daemon.safety import SafetyLimiter
 from fwid.daemon.settings import DaemonSettings, SafeCommand
 from fwid.daemon.signal_store import SignalStore
 from fwid.dbc.contract import Contract, FrameChecker, FrameEncoder, Verdict
+from fwid.dbc.enums import CommandState, SolverStatus
 from fwid.dbc.error_frames import error_classes
 
 GROUP_FAULTS = {
@@ -81,6 +82,8 @@ class ControlTick:
         self.events = RateLimitedLog()
         self._next_diag = 0.0
         self._error_frames_reported = 0
+        self._limited_reported = 0
+        self.outputs = OutputSignals(self.contract)
 
     # -- input ---------------------------------------------------------------------------------
     def receive(self, frame_id: int, data: bytes, now: float) -> None:
@@ -115,9 +118,10 @@ class ControlTick:
             self.last_status = core_status
         torques, cmd_state = self._command(measurements, commands, shutting_down)
         frames = [
-            self.encoder.encode("MOTOR_TORQUE_CMD", torque_command(torques, cmd_state)),
-            self.encoder.encode("CTRL_STATUS", status(self._report(now, measurements,
-                                                                   core_fault, bus_up))),
+            self.encoder.encode("MOTOR_TORQUE_CMD",
+                                self.outputs.torque_command(torques, cmd_state)),
+            self.encoder.encode("CTRL_STATUS", self.outputs.status(
+                self._report(now, measurements, core_fault, bus_up))),
         ]
         if now >= self._next_diag:
             frames.append(self.encoder.encode("CTRL_DIAG", self._diagnostics()))
@@ -158,17 +162,17 @@ class ControlTick:
                           fault.text, detail=fault.traceback() if fault.stack else "")
 
     def _command(self, measurements: Measurements, commands: Commands | None,
-                 shutting_down: bool) -> tuple[Quad, str]:
+                 shutting_down: bool) -> tuple[Quad, CommandState]:
         state = self.health.state
         if shutting_down or state is SystemState.FAILSAFE:
-            requested, cmd_state = self.safe_command(measurements), "SAFE_RAMP"
+            requested, cmd_state = self.safe_command(measurements), CommandState.SAFE_RAMP
         elif state is SystemState.INIT or commands is None:
-            requested, cmd_state = self.safe_command(measurements), "PASSIVE"
+            requested, cmd_state = self.safe_command(measurements), CommandState.PASSIVE
         else:
             requested, cmd_state = commands.torques, commands.state
         torques = self.limiter.limit(requested, self.period)
-        if cmd_state == "SAFE_RAMP" and not any(torques):
-            cmd_state = "ZERO_TORQUE"
+        if cmd_state is CommandState.SAFE_RAMP and not any(torques):
+            cmd_state = CommandState.ZERO_TORQUE
         self.last_commanded = torques
         return torques, cmd_state
 
@@ -205,11 +209,13 @@ class ControlTick:
 
     def _diagnostics(self) -> dict[str, float]:
         core = self.last_status
-        signals = diagnostics(
+        limited = self.limiter.limited_count > self._limited_reported
+        self._limited_reported = self.limiter.limited_count
+        signals = self.outputs.diagnostics(
             self.stats.period_tick_time_max, self.stats.period_lateness_max,
             core.solver_iterations if core is not None else 0,
-            int(core.solver_status) if core is not None else 5,
-            self.stats.overruns)
+            core.solver_status if core is not None else SolverStatus.NOT_RUN,
+            limited, self.stats.overruns)
         self.stats.period_tick_time_max = 0.0
         self.stats.period_lateness_max = 0.0
         return signals

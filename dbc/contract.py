@@ -57,6 +57,12 @@ class SignalSpec:
     minimum: float
     maximum: float
     choices: Mapping[int, str] | None
+    length: int = 0               # bits
+
+    @property
+    def modulo(self) -> int:
+        """Where a counter in this field wraps: 2 ** length."""
+        return 1 << self.length
 
 
 @dataclass(frozen=True)
@@ -73,6 +79,9 @@ class MessageSpec:
     @property
     def data_signals(self) -> tuple[SignalSpec, ...]:
         return tuple(s for s in self.signals if s.name not in E2E_SIGNALS)
+
+    def signal(self, name: str) -> SignalSpec:
+        return next(s for s in self.signals if s.name == name)
 
 
 @dataclass(frozen=True)
@@ -112,6 +121,7 @@ def _message_spec(message: cantools.database.Message) -> MessageSpec:
             minimum=float(s.minimum),
             maximum=float(s.maximum),
             choices={int(k): str(v) for k, v in s.choices.items()} if s.choices else None,
+            length=s.length,
         )
         for s in message.signals
     )

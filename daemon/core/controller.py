@@ -34,9 +34,10 @@ from fwid.daemon.core.mpc import ModelPredictiveController, MpcProblem, SolverSt
 from fwid.daemon.core.supervisor import ControlMode, References, Supervisor
 from fwid.daemon.core.tuning import ControllerTuning, OperatingMode
 from fwid.daemon.core.vehicle_model import VehicleModel
+from fwid.dbc.enums import CommandState
 
-__all__ = ["Commands", "ControlMode", "CoreFault", "SolverStatus", "StabilityController",
-           "Status", "passive_torques"]
+__all__ = ["CommandState", "Commands", "ControlMode", "CoreFault", "SolverStatus",
+           "StabilityController", "Status", "passive_torques"]
 
 _MAX_DT = 0.1   # s: a longer gap between ticks is integrated as this (estimators stay sane)
 _ZERO: Quad = (0.0, 0.0, 0.0, 0.0)
@@ -44,8 +45,8 @@ _ZERO: Quad = (0.0, 0.0, 0.0, 0.0)
 
 @dataclass(frozen=True)
 class Commands:
-    torques: Quad   # N m at each wheel, FL FR RL RR
-    state: str      # "ACTIVE" | "PASSIVE"
+    torques: Quad          # N m at each wheel, FL FR RL RR
+    state: CommandState    # ACTIVE or PASSIVE
 
 
 @dataclass(frozen=True)
@@ -151,7 +152,7 @@ class StabilityController:
         self.last_torques = torques
         self.last_forces = None
         self.plan = ()
-        return Commands(torques, "PASSIVE"), Status(
+        return Commands(torques, CommandState.PASSIVE), Status(
             mode=ControlMode.PASSIVE, ltr_predicted=0.0, yaw_rate_ref=0.0, speed_ref=0.0,
             solver_status=SolverStatus.ERROR, solver_iterations=0, solver_fallback=True,
             core_fault=True, inputs_degraded=False, fault=fault)
@@ -224,7 +225,7 @@ class StabilityController:
                                     accel / self.vehicle.tyre.effective_radius, self.vehicle)
         self.last_forces = forces
         self.last_torques = torques
-        return Commands(torques, "ACTIVE"), self._status(
+        return Commands(torques, CommandState.ACTIVE), self._status(
             refs.mode, est, refs, prediction.ltr, solution.status, solution.iterations,
             fallback, timings)
 
@@ -238,7 +239,7 @@ class StabilityController:
         self.last_torques = torques
         self.last_forces = (torques[0] / r, torques[1] / r, torques[2] / r, torques[3] / r)
         fallback = solver is not SolverStatus.NOT_RUN
-        return Commands(torques, "PASSIVE"), self._status(
+        return Commands(torques, CommandState.PASSIVE), self._status(
             mode, est, refs, ltr, solver, iterations, fallback, timings, inputs_degraded)
 
     def _status(self, mode: ControlMode, est: VehicleEstimate | None, refs: References | None,

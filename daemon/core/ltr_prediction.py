@@ -25,6 +25,7 @@ from fwid.daemon.core.tuning import PredictionTuning
 from fwid.daemon.core.vehicle_model import State, VehicleModel
 
 _MIN_SPEED = 1.0   # m/s: the rollout stops when the predicted vehicle has (almost) stopped
+_FIT_DEGREE = 2    # the steering extrapolation is quadratic: (c0, c1, c2)
 
 
 class SteeringExtrapolator:
@@ -47,14 +48,15 @@ class SteeringExtrapolator:
         n = len(self.samples)
         if n < 3 or t_now - self.samples[0][0] <= 0.0:
             return latest, 0.0, 0.0
-        # Normal equations of the fit in tau = t - t_now, solved by Cramer's rule.
-        s = [0.0] * 5
-        b = [0.0] * 3
+        # Normal equations of the fit in tau = t - t_now, solved by Cramer's rule:
+        # s[k] = sum tau^k (k <= 4), b[k] = sum tau^k y (k <= 2).
+        s = [0.0] * (2 * _FIT_DEGREE + 1)
+        b = [0.0] * (_FIT_DEGREE + 1)
         for t, y in self.samples:
             tau = t - t_now
             p = 1.0
-            for k in range(5):
-                if k < 3:
+            for k in range(len(s)):
+                if k < len(b):
                     b[k] += p * y
                 s[k] += p
                 p *= tau

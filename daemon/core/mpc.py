@@ -14,7 +14,6 @@ values of q, l, u and A change per tick.
 
 from __future__ import annotations
 
-import enum
 import math
 from dataclasses import dataclass
 from operator import mul
@@ -27,26 +26,15 @@ from fwid.config.vehicle import GRAVITY
 from fwid.daemon.core.measurements import Quad
 from fwid.daemon.core.tuning import MpcTuning
 from fwid.daemon.core.vehicle_model import Linearisation, State, VehicleModel
+from fwid.dbc.enums import SolverStatus
 
 NX, NU = 5, 4
 KN = 1000.0   # the QP works in kN
 # Entries of A = df/dx and B = df/du that can be non-zero (see vehicle_model.linearise).
 _A_MASK = [(k, col) for k in (0, 1, 2) for col in (0, 1, 2)] + [(3, 4)] + [
-    (4, col) for col in range(5)]
+    (4, col) for col in range(NX)]
 _AD_MASK = sorted(set(_A_MASK) | {(k, k) for k in range(NX)})
 _B_MASK = [(k, col) for k in (0, 1, 2, 4) for col in range(NU)]
-
-
-class SolverStatus(enum.IntEnum):
-    """CTRL_DIAG SOLVER_STATUS values of the DBC."""
-
-    SOLVED = 0
-    SOLVED_INACCURATE = 1
-    MAX_ITER = 2
-    INFEASIBLE = 3
-    NON_FINITE = 4
-    NOT_RUN = 5
-    ERROR = 6
 
 
 _OSQP_STATUS = {

@@ -9,25 +9,22 @@ LTR_max. Eq. (17) inverts the same steady roll moment balance, geometric part in
 
 from __future__ import annotations
 
-import enum
 import math
 from dataclasses import dataclass
 
 from fwid.config.vehicle import GRAVITY, VehicleConfig
 from fwid.daemon.core.tuning import SupervisorTuning
 from fwid.daemon.core.vehicle_model import VehicleModel
+from fwid.dbc.enums import ControlMode
 
 _MIN_YAW_RATE = 0.02   # rad/s: below it eq. (18)'s a_y / |yaw rate| is not used
 _MAX_REF_GAP = 0.1     # s: a previous yaw-rate reference older than this is not rate-limited from
+_FRICTION_SHARE = 0.85  # eq. (13), (17): references ask at most this share of mu g laterally
 
 
-class ControlMode(enum.IntEnum):
-    """CTRL_STATUS CTRL_MODE values of the DBC."""
-
-    PASSIVE = 0
-    NORMAL = 1
-    LATERAL_STABILITY = 2
-    ROLLOVER_PREVENTION = 3
+def usable_lateral_accel(mu: float) -> float:
+    """The lateral acceleration eq. (13) and (17) never exceed: 0.85 mu g."""
+    return _FRICTION_SHARE * mu * GRAVITY
 
 
 def desired_yaw_rate(vx: float, delta: float, wheelbase: float, understeer_quad: float,
@@ -61,7 +58,7 @@ def slip_weight(rear_slip: float, beta_act: float, beta_lim: float) -> float:
 
 def stable_yaw_rate(ay: float, vx: float, delta: float, k_gamma_s: float, mu: float) -> float:
     """Eq. (13)."""
-    return math.copysign(k_gamma_s * min(abs(ay), 0.85 * mu * GRAVITY) / vx, delta)
+    return math.copysign(k_gamma_s * min(abs(ay), usable_lateral_accel(mu)) / vx, delta)
 
 
 def permitted_lateral_accel(ltr_desired: float, steady_roll: float, ay: float, mu: float,
@@ -71,7 +68,7 @@ def permitted_lateral_accel(ltr_desired: float, steady_roll: float, ay: float, m
     m, ms, h, t = model.mass, model.roll_mass, model.h, model.track
     value = (m * GRAVITY * t * ltr_desired - 2.0 * ms * GRAVITY * h * math.sin(steady_roll)) / (
         2.0 * (ms * h * math.cos(steady_roll) + m * model.geometric_height))
-    return min(abs(value), abs(ay), 0.85 * mu * GRAVITY)
+    return min(abs(value), abs(ay), usable_lateral_accel(mu))
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,7 @@ from typing import Literal, overload
 from fwid.config.vehicle import TyreCoefficients
 
 _PEAK_UTILISATION = 0.999   # |Fx| / Dx above which the slip is held at (almost) the peak slip
-_MIN_LOAD = 10.0            # N: a lifted wheel is evaluated at this load (no division by zero)
+LIFTED_WHEEL_LOAD = 10.0    # N: a lifted wheel is evaluated at this load (no division by zero)
 
 
 class MagicFormulaTyre:
@@ -64,8 +64,8 @@ class MagicFormulaTyre:
         Beyond the peak the slip is held at the peak slip (derivative 0).
         """
         c = self.c
-        if fz < _MIN_LOAD:
-            fz = _MIN_LOAD
+        if fz < LIFTED_WHEEL_LOAD:
+            fz = LIFTED_WHEEL_LOAD
         dfz = (fz - self.fz0) / self.fz0
         shx = c.phx1 + c.phx2 * dfz
         dx = (c.pdx1 + c.pdx2 * dfz) * mu * fz
@@ -106,8 +106,8 @@ class MagicFormulaTyre:
         """Combined-slip lateral force (eq. 7); with ``partials`` also d/d alpha, d/d kappa,
         d/d mu: (fy, dfy_dalpha, dfy_dkappa, dfy_dmu)."""
         c = self.c
-        if fz < _MIN_LOAD:
-            fz = _MIN_LOAD
+        if fz < LIFTED_WHEEL_LOAD:
+            fz = LIFTED_WHEEL_LOAD
         dfz = (fz - self.fz0) / self.fz0
         # Pure slip, eq. (6) (Pacejka 4.E19-4.E30, camber 0).
         shy = c.phy1 + c.phy2 * dfz

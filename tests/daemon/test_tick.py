@@ -14,6 +14,7 @@ from fwid.daemon.health import SystemState
 from fwid.daemon.settings import load_daemon_settings
 from fwid.daemon.tick import ControlTick
 from fwid.dbc.contract import Contract, FrameChecker, FrameEncoder
+from fwid.dbc.enums import CommandState, SolverStatus
 from fwid.rig.scripted_vehicle import steady_values
 
 CONTRACT = Contract()
@@ -30,7 +31,9 @@ class BrokenCore(StabilityController):
         if self.failure == "raise":
             raise RuntimeError("injected")
         if self.failure == "nan":
-            return Commands((math.nan,) * 4, "ACTIVE"), status
+            return Commands((math.nan,) * 4, CommandState.ACTIVE), status
+        if self.failure == "huge":
+            return Commands((5000.0,) * 4, CommandState.ACTIVE), status
         return commands, status
 
 
@@ -64,7 +67,7 @@ def test_core_exception_gives_failsafe_and_the_safe_command():
     core.failure = "raise"
     commands = run(control, 0.7, 1.0)
     assert control.health.state is SystemState.FAILSAFE
-    assert commands[-1]["CMD_STATE"] == 3                      # SAFE_RAMP
+    assert commands[-1]["CMD_STATE"] == CommandState.SAFE_RAMP
     pedal = steady_values(VEHICLE.tyre.effective_radius)["DRIVER"]["ACCEL_PEDAL"]
     split = pedal * VEHICLE.driveline.max_drive_force / 4 * VEHICLE.tyre.effective_radius
     assert abs(commands[-1]["TORQUE_CMD_FL"] - split) <= 1.0    # the driver's split, 1 N m LSB
@@ -144,3 +147,42 @@ def test_a_core_that_runs_clean_again_clears_the_fault():
     core.failure = None
     run(control, 0.8, 0.9)
     assert control.last_fault is None
+
+
+def diag_after(control: ControlTick, now: float) -> dict[str, float]:
+    """Feed one tick's inputs at ``now`` and return the CTRL_DIAG it sends (one is due)."""
+    control._next_diag = now   # make a diagnostics frame due this tick
+    encoder, checker = FrameEncoder(CONTRACT), FrameChecker(CONTRACT)
+    for name, values in steady_values(VEHICLE.tyre.effective_radius).items():
+        control.receive(*encoder.encode(name, values), now)
+    frames, _ = control.tick(now + 0.001)
+    diag_id = CONTRACT.messages["CTRL_DIAG"].frame_id
+    return next(checker.check(*f).signals for f in frames if f[0] == diag_id)
+
+
+def test_ctrl_diag_flags_a_period_in_which_the_limiter_clipped():
+    control, core = make()
+    run(control, 0.0, 0.7)
+    assert diag_after(control, 0.7)["TORQUE_LIMITED"] == 0.0
+    core.failure = "huge"                        # beyond the 1000 N m and 200 N m/tick limits
+    assert diag_after(control, 0.71)["TORQUE_LIMITED"] == 1.0
+    core.failure = None
+    run(control, 0.72, 1.5)                      # back at the driver's split, ramped down
+    assert diag_after(control, 1.5)["TORQUE_LIMITED"] == 0.0
+
+
+def test_overrun_counters_wrap_at_their_dbc_field_width():
+    control, _ = make()
+    run(control, 0.0, 0.7)
+    control.stats.overruns = 1030
+    diag = diag_after(control, 0.7)
+    assert diag["OVERRUN_TOTAL"] == 1030 % 1024
+    frames, _ = control.tick(0.72)
+    status = FrameChecker(CONTRACT).check(*frames[1]).signals
+    assert status["OVERRUN_COUNT"] == 1030 % 16
+
+
+def test_ctrl_diag_without_any_core_status_says_not_run():
+    control, core = make()
+    core.failure = "raise"                       # the tick never gets a status from the core
+    assert diag_after(control, 0.0)["SOLVER_STATUS"] == SolverStatus.NOT_RUN

@@ -1,13 +1,19 @@
-"""The DBC file itself: strict parsing, a second parser, cycle times, units, bus load."""
+"""The DBC file itself: strict parsing, a second parser, cycle times, units, bus load, and the
+enumerations and field widths the code takes from it."""
 
 from __future__ import annotations
 
+import math
+
 import canmatrix.formats
 import cantools
+import pytest
 
-from fwid.dbc import DBC_PATH
+from fwid.dbc import DBC_PATH, enums
 from fwid.dbc.busload import bus_load, worst_case_frame_bits
-from fwid.dbc.contract import Contract
+from fwid.dbc.codegen import ENUMS, ENUMS_PATH, generate
+from fwid.dbc.contract import COUNTER_MODULO, Contract
+from fwid.dbc.units import si_factor
 
 CONTRACT = Contract()
 BITRATE = 500_000
@@ -79,3 +85,30 @@ def test_bus_load_within_budget():
     print(f"bus load at 500 kbit/s: production {production_load:.1%}, with rig {total_load:.1%}")
     assert production_load <= 0.30
     assert total_load <= 0.40
+
+
+def test_the_generated_enums_match_the_value_tables():
+    """dbc/enums.py is what `python -m fwid.dbc.codegen` writes from the DBC (run it after
+    changing a value table)."""
+    assert ENUMS_PATH.read_text(encoding="utf-8") == generate()
+    for name, (message, signal) in ENUMS.items():
+        choices = CONTRACT.messages[message].signal(signal).choices
+        assert {m.value: m.name for m in getattr(enums, name)} == choices, name
+
+
+def test_counter_widths_come_from_the_signal_definitions():
+    assert CONTRACT.messages["CTRL_STATUS"].signal("OVERRUN_COUNT").modulo == 16
+    assert CONTRACT.messages["CTRL_DIAG"].signal("OVERRUN_TOTAL").modulo == 1024
+    for spec in CONTRACT.messages.values():
+        assert spec.signal("ALIVE_COUNTER").modulo == COUNTER_MODULO, spec.name
+
+
+def test_units_convert_to_si():
+    assert si_factor("deg") == si_factor("deg/s") == pytest.approx(math.pi / 180)
+    assert si_factor("mm") == 1e-3 and si_factor("ms") == 1e-3 and si_factor("%") == 1e-2
+    assert si_factor("km/h") == pytest.approx(1 / 3.6)
+    for unit in ("m/s", "Nm", "rad/s", "m/s^2", "m", "", None):
+        assert si_factor(unit) == 1.0, unit
+    used = {s.unit for m in CONTRACT.messages.values() for s in m.signals}
+    assert used <= {"", "Nm", "rad/s", "mm", "deg/s", "m/s^2", "deg", "%", "km/h", "ms", "m/s",
+                    "m"}, used   # a new unit needs its factor in dbc/units.py

@@ -40,7 +40,7 @@ class LongitudinalVelocityEstimator:
         cd, sd = math.cos(delta), math.sin(delta)
         out = []
         for i in range(4):
-            kappa = self.tyre.slip_from_force(fx[i], max(fz[i], 100.0), mu)
+            kappa = self.tyre.slip_from_force(fx[i], fz[i], mu)   # floors a lifted wheel
             v_wheel = wheel_speeds[i] * self.radius / (1.0 + kappa)   # along the wheel plane
             vy_i = vy + self.pos_x[i] * yaw_rate
             vx_i = (v_wheel - vy_i * sd) / cd if i < 2 else v_wheel

@@ -9,7 +9,13 @@ import math
 import pytest
 
 from fwid.daemon.core.allocation import passive_torques
-from fwid.daemon.core.controller import Commands, ControlMode, SolverStatus, StabilityController
+from fwid.daemon.core.controller import (
+    Commands,
+    CommandState,
+    ControlMode,
+    SolverStatus,
+    StabilityController,
+)
 from fwid.daemon.core.measurements import InputValidity, Measurements
 from fwid.daemon.core.mpc import MpcSolution
 from fwid.daemon.core.tuning import OperatingMode
@@ -44,10 +50,9 @@ def eval_mode(line: str) -> str:
 def test_step_returns_the_interface_types(vehicle, tuning, recording):
     commands, status = StabilityController(vehicle, tuning).step(recording[0])
     assert isinstance(commands, Commands) and len(commands.torques) == 4
-    assert commands.state in ("ACTIVE", "PASSIVE")
+    assert commands.state in (CommandState.ACTIVE, CommandState.PASSIVE)
     assert isinstance(status.mode, ControlMode) and isinstance(status.solver_status,
                                                                 SolverStatus)
-    assert int(ControlMode.ROLLOVER_PREVENTION) == 3 and int(SolverStatus.ERROR) == 6
 
 
 def test_passive_mode_gives_the_equal_split(vehicle, tuning, recording):
@@ -55,7 +60,7 @@ def test_passive_mode_gives_the_equal_split(vehicle, tuning, recording):
     for m in recording[:50]:
         commands, status = c.step(m)
         assert commands.torques == passive_torques(m, vehicle)
-        assert commands.state == "PASSIVE" and status.mode is ControlMode.PASSIVE
+        assert commands.state is CommandState.PASSIVE and status.mode is ControlMode.PASSIVE
         assert math.isfinite(status.ltr_predicted)
 
 
@@ -84,7 +89,7 @@ def test_suspension_invalid_uses_model_loads_and_stays_active(vehicle, tuning, r
     for m in recording[:40]:
         commands, status = c.step(dataclasses.replace(m, validity=InputValidity(
             suspension=False)))
-    assert not status.loads_from_suspension and commands.state == "ACTIVE"
+    assert not status.loads_from_suspension and commands.state is CommandState.ACTIVE
     assert status.mode is not ControlMode.PASSIVE
 
 
@@ -93,14 +98,14 @@ def test_motor_feedback_invalid_uses_commanded_torques(vehicle, tuning, recordin
     for m in recording[:30]:
         commands, _ = c.step(dataclasses.replace(m, validity=InputValidity(
             motor_torques=False), motor_torques=(float("nan"),) * 4))
-    assert commands.state == "ACTIVE" and all(math.isfinite(t) for t in commands.torques)
+    assert commands.state is CommandState.ACTIVE and all(math.isfinite(t) for t in commands.torques)
 
 
 def test_non_finite_input_never_raises(vehicle, tuning, recording):
     c = StabilityController(vehicle, tuning)
     m = dataclasses.replace(recording[5], yaw_rate=float("nan"))
     commands, status = c.step(m)
-    assert commands.state == "PASSIVE" and status.inputs_degraded
+    assert commands.state is CommandState.PASSIVE and status.inputs_degraded
 
 
 def test_internal_fault_gives_passive_and_core_fault(vehicle, tuning, recording):
@@ -141,11 +146,11 @@ def test_solver_failure_shifts_the_previous_plan_then_falls_back_to_passive(
         assert status.solver_fallback and status.solver_status is SolverStatus.MAX_ITER
         age = round((m.time - recording[9].time) / step)
         if age <= tuning.mpc.plan_max_age:
-            assert commands.state == "ACTIVE"
+            assert commands.state is CommandState.ACTIVE
             seen_shift = seen_shift or age >= 1
             assert c.last_forces == plan[min(age, len(plan) - 1)]
         else:
-            assert commands.state == "PASSIVE"
+            assert commands.state is CommandState.PASSIVE
             assert commands.torques == passive_torques(m, vehicle)
     assert seen_shift
 
