@@ -26,8 +26,8 @@ from fwid.config.vehicle import load_vehicle
 from fwid.daemon.core.controller import StabilityController
 from fwid.daemon.core.measurements import WHEELS, Measurements
 from fwid.daemon.core.tuning import ControllerTuning, load_tuning
-from fwid.plant_emulator.manoeuvres import load_manoeuvre
 from fwid.plant_emulator.plant import Plant
+from fwid.plant_emulator.reference import load_scaled_manoeuvre
 from fwid.plant_emulator.settings import load_plant_settings
 
 
@@ -50,7 +50,9 @@ def to_measurements(time_s: float, s: dict[str, dict[str, float]]) -> Measuremen
 
 def closed_loop(tuning: ControllerTuning, speed_kph: float, dt: float = 0.01):
     vehicle = load_vehicle()
-    plant = Plant(vehicle, load_plant_settings(), load_manoeuvre("fishhook", speed_kph), seed=1)
+    settings = load_plant_settings()
+    manoeuvre = load_scaled_manoeuvre("fishhook", vehicle, settings, entry_speed_kph=speed_kph)
+    plant = Plant(vehicle, settings, manoeuvre, seed=1)
     controller = StabilityController(vehicle, tuning)
     recording, iterations = [], []
     while not plant.finished():

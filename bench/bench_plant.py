@@ -12,6 +12,7 @@ import statistics
 import time
 
 from fwid.config.vehicle import load_vehicle
+from fwid.dbc.enums import CommandState
 from fwid.plant_emulator.manoeuvres import load_manoeuvre
 from fwid.plant_emulator.plant import Plant
 from fwid.plant_emulator.settings import load_plant_settings
@@ -23,7 +24,7 @@ def bench(name: str, speed: float, seconds: float) -> None:
     step_times = []
     start = time.perf_counter()
     while plant.time < seconds - 1e-9:
-        plant.apply_motor_commands(plant.driver_request_torques(), "PASSIVE")
+        plant.apply_motor_commands(plant.driver_request_torques(), CommandState.PASSIVE)
         for _ in range(10):
             t0 = time.perf_counter()
             plant.step(0.001)

@@ -13,15 +13,16 @@ from __future__ import annotations
 import math
 
 from fwid.config.vehicle import load_vehicle
+from fwid.dbc.enums import CommandState
 from fwid.plant_emulator.manoeuvres import load_manoeuvre
 from fwid.plant_emulator.plant import Plant
-from fwid.plant_emulator.reference import reference_steer_angle
+from fwid.plant_emulator.reference import load_scaled_manoeuvre, reference_steer_angle
 from fwid.plant_emulator.settings import load_plant_settings
 
 
 def run_passive(plant: Plant, limit: float = 60.0) -> dict:
     while not plant.finished() and plant.time < limit:
-        plant.apply_motor_commands(plant.driver_request_torques(), "PASSIVE")
+        plant.apply_motor_commands(plant.driver_request_torques(), CommandState.PASSIVE)
         plant.step(0.01)
     return plant.summary()
 
@@ -36,7 +37,8 @@ def main() -> None:
           f"{'height mm':>9} {'tip-up':>6} {'max roll deg':>12}")  # fmt: skip
     for speed in (50, 55, 60, 65, 70):
         for direction in ("left", "right"):
-            man = load_manoeuvre("fishhook", entry_speed_kph=speed, direction=direction)
+            man = load_scaled_manoeuvre("fishhook", vehicle, settings, entry_speed_kph=speed,
+                                        direction=direction)
             s = run_passive(Plant(vehicle, settings, man))
             print(f"{speed:>5} {direction:>5} {s['max_abs_ltr']:>9.3f} "
                   f"{'yes' if s['two_wheel_lift'] else 'no':>12} {s['two_wheel_lift_time']:>7.2f} "

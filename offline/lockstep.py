@@ -27,6 +27,7 @@ from fwid.offline.truth import TruthRecorder, TruthTrace
 from fwid.plant_emulator.endpoint import PlantEndpoint
 from fwid.plant_emulator.manoeuvres import Manoeuvre, load_manoeuvre
 from fwid.plant_emulator.plant import Plant
+from fwid.plant_emulator.reference import reference_steer_angle
 from fwid.plant_emulator.settings import Mismatch, PlantSettings, load_plant_settings
 
 MAX_RUN_TIME = 120.0   # s of simulated time: a manoeuvre that never finishes is cut here
@@ -107,6 +108,8 @@ def run_lockstep(spec: RunSpec, configs: Configs,
         manoeuvre = Manoeuvre(replace(manoeuvre.spec, amplitude_factor=spec.amplitude_factor,
                                       amplitude_deg=spec.amplitude_deg), manoeuvre.name)
     plant_settings = replace(configs.plant, mismatch=spec.mismatch)
+    if manoeuvre.needs_reference_angle:
+        manoeuvre.reference_angle = reference_steer_angle(configs.vehicle, plant_settings)
     plant = Plant(configs.vehicle, plant_settings, manoeuvre, seed=spec.seed)
     endpoint = PlantEndpoint(plant)
     truth = TruthRecorder(plant)

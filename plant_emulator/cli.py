@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from fwid.config.loader import ConfigError, exit_on_config_error
+from fwid.config.startup import add_log_level_option, setup_logging
 from fwid.config.vehicle import CONFIG_DIR, load_vehicle
 
 COMMAND_ID = 0x100   # MOTOR_TORQUE_CMD: the only frame the plant's kernel filter lets through
@@ -38,27 +39,26 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                              "to this file at exit")
     parser.add_argument("--realtime-priority", type=int, default=0, metavar="N",
                         help="SCHED_FIFO priority 1-99 for the plant loop (0: default scheduler)")
-    parser.add_argument("--log-level", default="INFO",
-                        choices=["DEBUG", "INFO", "WARNING", "ERROR"])
+    add_log_level_option(parser)
     return parser.parse_args(argv)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    logging.basicConfig(stream=sys.stderr, level=args.log_level,
-                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    setup_logging(args.log_level)
     from fwid.dbc.canbus import open_bus
     from fwid.plant_emulator.endpoint import PlantEndpoint
-    from fwid.plant_emulator.manoeuvres import load_manoeuvre
     from fwid.plant_emulator.node import PlantNode
     from fwid.plant_emulator.plant import Plant
+    from fwid.plant_emulator.reference import load_scaled_manoeuvre
     from fwid.plant_emulator.settings import load_plant_settings
 
     try:
         vehicle = load_vehicle(args.vehicle)
         settings = load_plant_settings(args.config)
-        manoeuvre = load_manoeuvre(args.manoeuvre, entry_speed_kph=args.speed_kph,
-                                   direction=args.direction)
+        manoeuvre = load_scaled_manoeuvre(args.manoeuvre, vehicle, settings,
+                                          entry_speed_kph=args.speed_kph,
+                                          direction=args.direction)
     except ConfigError as error:
         exit_on_config_error(error)
     try:

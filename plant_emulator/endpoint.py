@@ -7,11 +7,11 @@ from __future__ import annotations
 from collections import Counter
 
 from fwid.dbc.contract import Contract, FrameChecker, FrameEncoder, Verdict
+from fwid.dbc.enums import CommandState
 from fwid.plant_emulator.plant import Plant
 
 WHEELS = ("FL", "FR", "RL", "RR")
 COMMAND = "MOTOR_TORQUE_CMD"
-CMD_STATE_NAMES = {0: "ZERO_TORQUE", 1: "PASSIVE", 2: "ACTIVE", 3: "SAFE_RAMP"}
 
 Frame = tuple[int, bytes]
 
@@ -53,7 +53,7 @@ class PlantEndpoint:
         self.verdicts[frame.verdict] += 1
         if frame.verdict.usable:
             torques = tuple(frame.signals[f"TORQUE_CMD_{w}"] for w in WHEELS)
-            state = CMD_STATE_NAMES.get(int(frame.signals["CMD_STATE"]), "ACTIVE")
+            state = CommandState(int(frame.signals["CMD_STATE"]))   # range-checked above
             self.plant.apply_motor_commands(torques, state)
         else:
             self.plant.note_rejected_command(frame.verdict.value)

@@ -4,7 +4,8 @@ Every manoeuvre starts straight at its entry speed (SETTLE: the driver holds spe
 pedals for ``settle_time``), then RUN applies the manoeuvre's steering program and throttle
 rule (``hold`` speed, ``release`` = coast, ``full`` accelerator, ``brake``), then DONE.
 Angles scaled by ``amplitude_factor`` multiply the handwheel angle that gives 0.3 g in this
-vehicle's slowly-increasing-steer test (``reference.py``: measured by running it, cached).
+vehicle's slowly-increasing-steer test, passed in as ``reference_angle`` (``reference.py``
+measures it by running that test on the plant, and ``load_scaled_manoeuvre`` passes it).
 Steering robots (fishhook, sine with dwell, step, SIS) command the handwheel exactly;
 path-following manoeuvres use a pure-pursuit driver with a rate-limited, lagging arm.
 """
@@ -16,7 +17,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from fwid.config.loader import ConfigError, bounds, load_file
-from fwid.config.vehicle import VehicleConfig
+from fwid.config.vehicle import GRAVITY, VehicleConfig
+from fwid.dbc.enums import ManoeuvrePhase
 from fwid.plant_emulator.body import Body
 from fwid.plant_emulator.courses import COURSES, Course
 from fwid.plant_emulator.driver import (
@@ -29,9 +31,8 @@ from fwid.plant_emulator.settings import CONFIG_DIR, PlantSettings
 
 MANOEUVRE_DIR = CONFIG_DIR / "manoeuvres"
 KINDS = ("straight_line", "slowly_increasing_steer", "fishhook", "step_steer",
-         "sine_with_dwell", "lane_change", "constant_radius")  # fmt: skip
+         "sine_with_dwell", "lane_change", "constant_radius")
 THROTTLE_RULES = ("hold", "release", "full", "brake")
-IDLE, SETTLE, RUN, DONE, ABORTED = range(5)
 KPH = 1.0 / 3.6
 
 
@@ -76,7 +77,7 @@ class ManoeuvreSpec:
             "sine_with_dwell": ("amplitude_factor", "frequency_hz", "dwell_time"),
             "lane_change": ("course",),
             "constant_radius": ("radius", "speed_ramp"),
-        }  # fmt: skip
+        }
         if self.kind not in KINDS:
             return f"kind: expected one of {list(KINDS)}"
         if self.direction not in ("left", "right"):
@@ -96,9 +97,12 @@ class ManoeuvreSpec:
 
 
 def load_manoeuvre(
-    name_or_path: str | Path, entry_speed_kph: float | None = None, direction: str | None = None
+    name_or_path: str | Path, entry_speed_kph: float | None = None, direction: str | None = None,
+    reference_angle: float | None = None,
 ) -> Manoeuvre:
-    """A fresh manoeuvre from ``config/manoeuvres/<name>.yaml`` or a path, with overrides."""
+    """A fresh manoeuvre from ``config/manoeuvres/<name>.yaml`` or a path, with overrides.
+    ``reference_angle`` (rad, the 0.3 g handwheel angle) is needed where the file scales its
+    amplitude by ``amplitude_factor`` (see :attr:`Manoeuvre.needs_reference_angle`)."""
     path = Path(name_or_path)
     if path.suffix != ".yaml":
         path = MANOEUVRE_DIR / f"{name_or_path}.yaml"
@@ -111,23 +115,24 @@ def load_manoeuvre(
         if direction not in ("left", "right"):
             raise ConfigError(f"{path}: direction: expected left or right, got {direction!r}")
         spec = replace(spec, direction=direction)
-    return Manoeuvre(spec, name=path.stem)
+    return Manoeuvre(spec, name=path.stem, reference_angle=reference_angle)
 
 
 class Manoeuvre:
     """One run of a manoeuvre: a state machine that returns the driver's inputs."""
 
-    def __init__(self, spec: ManoeuvreSpec, name: str) -> None:
+    def __init__(self, spec: ManoeuvreSpec, name: str,
+                 reference_angle: float | None = None) -> None:
         self.spec = spec
         self.name = name
         self.sign = 1.0 if spec.direction == "left" else -1.0
         self.initial_speed = spec.entry_speed_kph * KPH
         self.controller_enable = spec.controller_enable
-        self.phase = IDLE
+        self.phase: ManoeuvrePhase = ManoeuvrePhase.IDLE
         self.cones_struck = 0
         self.path_deviation = 0.0
         self.max_path_deviation = 0.0
-        self.reference_angle: float | None = None  # rad, 0.3 g handwheel angle when used
+        self.reference_angle = reference_angle  # rad, the 0.3 g handwheel angle, if given
         self.amplitude = 0.0  # rad, the program's handwheel amplitude
         self.course: Course | None = None
         self._vehicle: VehicleConfig | None = None
@@ -138,17 +143,22 @@ class Manoeuvre:
         self._angle = 0.0
 
     # --- setup ------------------------------------------------------------------------------
+    @property
+    def needs_reference_angle(self) -> bool:
+        """The amplitude is a factor of the 0.3 g handwheel angle."""
+        return self.spec.amplitude_factor is not None
+
     def bind(self, vehicle: VehicleConfig, settings: PlantSettings) -> None:
-        """Resolve vehicle-dependent quantities (0.3 g angle, course, footprint)."""
+        """Resolve vehicle-dependent quantities (amplitude, course, footprint)."""
         spec = self.spec
         self._vehicle = vehicle
         self._settings = settings
         self.speed = SpeedHolder(vehicle)
         self.arm = HandwheelActuator(math.radians(spec.arm_rate_dps), spec.arm_time_constant)
         if spec.amplitude_factor is not None:
-            from fwid.plant_emulator.reference import reference_steer_angle  # runs the SIS test
-
-            self.reference_angle = reference_steer_angle(vehicle, settings)
+            if self.reference_angle is None:
+                raise ValueError(f"{self.name}: amplitude_factor needs the 0.3 g reference "
+                                 "angle (plant_emulator.reference.load_scaled_manoeuvre)")
             self.amplitude = spec.amplitude_factor * self.reference_angle
         elif spec.amplitude_deg is not None:
             self.amplitude = math.radians(spec.amplitude_deg)
@@ -160,17 +170,17 @@ class Manoeuvre:
         self.target_speed = self.initial_speed
 
     def abort(self) -> None:
-        if self.phase not in (DONE, ABORTED):
-            self.phase = ABORTED
+        if self.phase not in (ManoeuvrePhase.DONE, ManoeuvrePhase.ABORTED):
+            self.phase = ManoeuvrePhase.ABORTED
 
     # --- the driver -------------------------------------------------------------------------
     def drive(self, time: float, dt: float, body: Body) -> DriverInputs:
         """Inputs for the next ``dt`` seconds given the true vehicle state."""
         spec = self.spec
-        if self.phase == IDLE:
-            self.phase = SETTLE
-        if self.phase == SETTLE and self._settled(time, body):
-            self.phase = RUN
+        if self.phase == ManoeuvrePhase.IDLE:
+            self.phase = ManoeuvrePhase.SETTLE
+        if self.phase == ManoeuvrePhase.SETTLE and self._settled(time, body):
+            self.phase = ManoeuvrePhase.RUN
             self._run_start = time
             self._stage_start = time
         x_course = body.x - self.settle_distance
@@ -180,13 +190,13 @@ class Manoeuvre:
             self.cones_struck = self.course.check_cones(
                 x_course, body.y, body.yaw, b.cg_to_front_axle + g.front_overhang,
                 b.cg_to_rear_axle + g.rear_overhang, 0.5 * b.width,
-            )  # fmt: skip
+            )
             self.path_deviation = body.y - self.course.reference_y(x_course)
             if 0.0 <= x_course <= self.course.end:
                 self.max_path_deviation = max(self.max_path_deviation, abs(self.path_deviation))
-        if self.phase in (DONE, ABORTED):
+        if self.phase in (ManoeuvrePhase.DONE, ManoeuvrePhase.ABORTED):
             return DriverInputs(self.arm.angle, 0.0, 0.0, 0.0)
-        run_time = time - self._run_start if self.phase == RUN else 0.0
+        run_time = time - self._run_start if self.phase == ManoeuvrePhase.RUN else 0.0
         angle, robot = self._steering(run_time, dt, body, x_course)
         if robot:
             rate = (angle - self._angle) / dt
@@ -196,8 +206,8 @@ class Manoeuvre:
             self.arm.track(angle, dt)
             self._angle = self.arm.angle
         accel, brake = self._pedals(run_time, dt, body)
-        if self.phase == RUN and run_time >= spec.run_time:
-            self.phase = DONE
+        if self.phase == ManoeuvrePhase.RUN and run_time >= spec.run_time:
+            self.phase = ManoeuvrePhase.DONE
         return DriverInputs(self.arm.angle, self.arm.rate, accel, brake)
 
     def _settled(self, time: float, body: Body) -> bool:
@@ -207,17 +217,17 @@ class Manoeuvre:
 
     def _pedals(self, run_time: float, dt: float, body: Body) -> tuple[float, float]:
         spec = self.spec
-        rule = spec.throttle if self.phase == RUN else "hold"
+        rule = spec.throttle if self.phase == ManoeuvrePhase.RUN else "hold"
         if rule == "hold":
             target = self.initial_speed
-            if spec.kind == "constant_radius" and self.phase == RUN:
+            if spec.kind == "constant_radius" and self.phase == ManoeuvrePhase.RUN:
                 target += spec.speed_ramp * run_time
             return self.speed.pedals(target, body.vx, dt)
         if rule == "full":
             return spec.pedal, 0.0
         if rule == "brake":
             if body.vx < 0.05:
-                self.phase = DONE
+                self.phase = ManoeuvrePhase.DONE
             return 0.0, spec.pedal
         return 0.0, 0.0  # release: coast
 
@@ -231,17 +241,17 @@ class Manoeuvre:
             return self._follow_course(body, x_course), False
         if kind == "constant_radius":
             return self._follow_circle(body), False
-        if self.phase != RUN:
+        if self.phase != ManoeuvrePhase.RUN:
             if kind == "straight_line" or spec.settle_time > 0.0:
                 return self._follow_line(body), False
             return 0.0, True
         if kind == "straight_line":
             return self._follow_line(body), False
         if kind == "slowly_increasing_steer":
-            if abs(body.lat_accel) >= spec.end_lat_accel_g * 9.80665 or run_time * math.radians(
+            if abs(body.lat_accel) >= spec.end_lat_accel_g * GRAVITY or run_time * math.radians(
                 spec.steer_rate_dps
             ) >= math.radians(spec.max_amplitude_deg):
-                self.phase = DONE
+                self.phase = ManoeuvrePhase.DONE
             return s * math.radians(spec.steer_rate_dps) * run_time, True
         if kind == "step_steer":
             return s * min(self.amplitude, math.radians(spec.steer_rate_dps) * run_time), True
@@ -268,7 +278,7 @@ class Manoeuvre:
         """NHTSA fishhook (roll-rate feedback), unsigned: + is the first steer direction."""
         spec = self.spec
         a, rate = self.amplitude, math.radians(spec.steer_rate_dps)
-        roll_rate = self.sign * (body.roll_rate + body.tilt_rate)  # a left turn rolls right (+)
+        roll_rate = self.sign * body.roll_rate  # a left turn rolls right (+)
         if self._stage == 0:  # steer to +A, wait for the first roll-rate peak to pass
             angle = min(a, rate * t)
             self._roll_rate_peak = max(self._roll_rate_peak, roll_rate)
@@ -288,7 +298,7 @@ class Manoeuvre:
 
     def _finish_after(self, t: float, program_end: float) -> None:
         if t >= program_end + self.spec.after_time:
-            self.phase = DONE
+            self.phase = ManoeuvrePhase.DONE
 
     # --- path following ---------------------------------------------------------------------
     def _preview(self, body: Body) -> float:
@@ -300,16 +310,16 @@ class Manoeuvre:
     def _follow_line(self, body: Body) -> float:
         preview = self._preview(body)
         steer = pure_pursuit_steer(self._vehicle.body.wheelbase, body.x, body.y, body.yaw,
-                                   body.x + preview, 0.0)  # fmt: skip
+                                   body.x + preview, 0.0)
         return self._handwheel(steer)
 
     def _follow_course(self, body: Body, x_course: float) -> float:
         preview = self._preview(body)
         target = self.course.reference_y(x_course + preview)
         steer = pure_pursuit_steer(self._vehicle.body.wheelbase, body.x, body.y, body.yaw,
-                                   body.x + preview, target)  # fmt: skip
-        if self.phase == RUN and x_course > self.course.end:
-            self.phase = DONE
+                                   body.x + preview, target)
+        if self.phase == ManoeuvrePhase.RUN and x_course > self.course.end:
+            self.phase = ManoeuvrePhase.DONE
         return self._handwheel(steer)
 
     def _follow_circle(self, body: Body) -> float:
@@ -319,10 +329,10 @@ class Manoeuvre:
         heading = math.atan2(body.y - cy, body.x - cx)
         ahead = heading + s * self._preview(body) / radius
         self.path_deviation = math.hypot(body.x - cx, body.y - cy) - radius
-        if self.phase == RUN:
+        if self.phase == ManoeuvrePhase.RUN:
             self.max_path_deviation = max(self.max_path_deviation, abs(self.path_deviation))
         steer = pure_pursuit_steer(
             self._vehicle.body.wheelbase, body.x, body.y, body.yaw,
             cx + radius * math.cos(ahead), cy + radius * math.sin(ahead),
-        )  # fmt: skip
+        )
         return self._handwheel(steer)

@@ -16,6 +16,7 @@ from collections import Counter
 from typing import TYPE_CHECKING
 
 from fwid.config.vehicle import VehicleConfig
+from fwid.dbc.enums import CommandState, ManoeuvrePhase
 from fwid.plant_emulator.body import Body
 from fwid.plant_emulator.driver import DriverInputs, equal_split_torques, requested_force
 from fwid.plant_emulator.motors import Motors
@@ -25,9 +26,6 @@ from fwid.plant_emulator.settings import PlantSettings
 
 if TYPE_CHECKING:
     from fwid.plant_emulator.manoeuvres import Manoeuvre
-
-PHASE_IDLE, PHASE_SETTLE, PHASE_RUN, PHASE_DONE, PHASE_ABORTED = range(5)
-COMMAND_STATES = ("ZERO_TORQUE", "PASSIVE", "ACTIVE", "SAFE_RAMP")
 
 
 class Plant:
@@ -59,7 +57,7 @@ class Plant:
         self._targets = [0.0, 0.0, 0.0, 0.0]
         self._fallback = [0.0, 0.0, 0.0, 0.0]
         self._last_command: float | None = None
-        self.command_state = "PASSIVE"
+        self.command_state = CommandState.PASSIVE
         if manoeuvre is not None:
             manoeuvre.bind(vehicle, settings)
             self.body.reset(manoeuvre.initial_speed)
@@ -115,13 +113,13 @@ class Plant:
 
     # --- commands ---------------------------------------------------------------------------
     def apply_motor_commands(
-        self, torques: tuple[float, float, float, float], state: str = "ACTIVE"
+        self, torques: tuple[float, float, float, float],
+        state: CommandState = CommandState.ACTIVE,
     ) -> None:
         """A valid MOTOR_TORQUE_CMD arrived now: wheel torques FL FR RL RR (N m)."""
-        if state not in COMMAND_STATES:
-            raise ValueError(f"unknown command state {state!r}")
-        self.command_state = state
-        self._targets = [0.0] * 4 if state == "ZERO_TORQUE" else [float(t) for t in torques]
+        self.command_state = CommandState(state)   # ValueError for anything else
+        self._targets = ([0.0] * 4 if self.command_state is CommandState.ZERO_TORQUE
+                         else [float(t) for t in torques])
         self._last_command = self.time
         self._fallback = list(self.motors.torque)  # a later timeout ramps from here
 
@@ -205,14 +203,15 @@ class Plant:
                 "CMD_TIMEOUT_ACTIVE": float(self.command_timeout_active),
                 "CONES_STRUCK": float(man.cones_struck if man else 0),
                 "PATH_DEVIATION": man.path_deviation if man else 0.0,
-                "MANOEUVRE_PHASE": float(man.phase if man else PHASE_IDLE),
+                "MANOEUVRE_PHASE": float(man.phase if man else ManoeuvrePhase.IDLE),
                 "TRUE_MU": body.mu,
             },
         }
 
     def finished(self) -> bool:
         """The manoeuvre is over (done or aborted); never for a plant without one."""
-        return self.manoeuvre is not None and self.manoeuvre.phase in (PHASE_DONE, PHASE_ABORTED)
+        return self.manoeuvre is not None and self.manoeuvre.phase in (
+            ManoeuvrePhase.DONE, ManoeuvrePhase.ABORTED)
 
     def summary(self) -> dict[str, float | bool | int | str]:
         """The run's figures: what a manoeuvre table prints."""
@@ -234,7 +233,7 @@ class Plant:
             "rolled_over": r.rolled_over,
             "cones_struck": man.cones_struck if man else 0,
             "max_path_deviation": man.max_path_deviation if man else 0.0,
-            "aborted": bool(man and man.phase == PHASE_ABORTED),
+            "aborted": bool(man and man.phase is ManoeuvrePhase.ABORTED),
             "rejected_commands": sum(self.rejected.values()),
             "timeout_time": r.timeout_time,
         }

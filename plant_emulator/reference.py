@@ -4,30 +4,101 @@ NHTSA's slowly increasing steer (``config/manoeuvres/slowly_increasing_steer.yam
 13.5 deg/s, speed held) is run to the left and to the right on the passive plant; in each run
 the handwheel angle at which the true lateral acceleration first reaches 0.3 g is found by
 linear interpolation between 10 ms samples, and the two magnitudes are averaged (NHTSA averages
-three runs each way; the plant is deterministic, so one each is the same average). The result
-depends on the vehicle and the plant settings, so it is cached per their content, in memory and
-in ``$XDG_CACHE_HOME/fwid-plant/`` (default ``~/.cache``).
+three runs each way; the plant is deterministic, so one each is the same average).
+
+The result depends on the vehicle and the plant settings, so a :class:`ReferenceAngleCache`
+keeps it by their content: in memory, and in a JSON file when it has a ``path``. The process's
+default cache (:func:`default_cache`) writes ``$XDG_CACHE_HOME/fwid-plant/reference_angles.json``
+(``FWID_REFERENCE_CACHE`` names another file; empty: memory only); the test suite swaps in a
+memory-only one (:func:`set_default_cache`).
+
+Manoeuvres take the angle as an argument (``load_manoeuvre(..., reference_angle=...)``);
+:func:`load_scaled_manoeuvre` measures it where a manoeuvre needs it, so the manoeuvre module
+never runs a plant.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import math
+import logging
 import os
 from dataclasses import replace
 from pathlib import Path
 
 from fwid.config.vehicle import GRAVITY, VehicleConfig
+from fwid.dbc.enums import CommandState, ManoeuvrePhase
+from fwid.plant_emulator.manoeuvres import MANOEUVRE_DIR, Manoeuvre, load_manoeuvre
+from fwid.plant_emulator.plant import Plant
 from fwid.plant_emulator.settings import PlantSettings, Sensors
 
 TARGET_G = 0.3
-_memory: dict[str, float] = {}
+SIS = "slowly_increasing_steer"
+CACHE_VARIABLE = "FWID_REFERENCE_CACHE"
 
 
-def _cache_file() -> Path:
+class ReferenceAngleCache:
+    """Measured angles by key; persisted to ``path`` (JSON) unless it is None."""
+
+    def __init__(self, path: Path | None = None) -> None:
+        self.path = path
+        self._memory: dict[str, float] = {}
+
+    def __repr__(self) -> str:
+        return f"ReferenceAngleCache(path={self.path!r})"
+
+    def get(self, key: str) -> float | None:
+        if key not in self._memory and self.path is not None:
+            stored = _read(self.path)
+            if key in stored:
+                self._memory[key] = float(stored[key]["angle"])
+        return self._memory.get(key)
+
+    def put(self, key: str, left: float, right: float) -> float:
+        angle = 0.5 * (left + right)
+        self._memory[key] = angle
+        if self.path is not None:
+            stored = _read(self.path)
+            stored[key] = {"angle": angle, "left": left, "right": right}
+            try:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                self.path.write_text(json.dumps(stored, indent=1), encoding="utf-8")
+            except OSError as exc:   # a read-only cache costs a re-run in the next process
+                logging.getLogger("fwid.plant").warning(
+                    "reference angle not cached in %s: %s", self.path, exc.strerror)
+        return angle
+
+
+def _read(path: Path) -> dict[str, dict[str, float]]:
+    try:
+        stored = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return stored if isinstance(stored, dict) else {}
+
+
+def default_cache_path() -> Path | None:
+    """``$FWID_REFERENCE_CACHE`` if set (empty: None), else the XDG cache file."""
+    if CACHE_VARIABLE in os.environ:
+        return Path(os.environ[CACHE_VARIABLE]) if os.environ[CACHE_VARIABLE] else None
     base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
     return base / "fwid-plant" / "reference_angles.json"
+
+
+_default: ReferenceAngleCache | None = None
+
+
+def default_cache() -> ReferenceAngleCache:
+    """The process's cache, created at first use at :func:`default_cache_path`."""
+    global _default
+    if _default is None:
+        _default = ReferenceAngleCache(default_cache_path())
+    return _default
+
+
+def set_default_cache(cache: ReferenceAngleCache) -> None:
+    global _default
+    _default = cache
 
 
 def _key(vehicle: VehicleConfig, settings: PlantSettings, manoeuvre_text: str) -> str:
@@ -40,17 +111,14 @@ def measure_steer_angle_at(
     vehicle: VehicleConfig, settings: PlantSettings, direction: str, target_g: float = TARGET_G
 ) -> float:
     """Handwheel angle magnitude (rad) where |a_y| first reaches ``target_g`` in a SIS run."""
-    from fwid.plant_emulator.manoeuvres import load_manoeuvre
-    from fwid.plant_emulator.plant import Plant
-
-    plant = Plant(vehicle, settings, load_manoeuvre("slowly_increasing_steer",
-                                                    direction=direction))  # fmt: skip
+    manoeuvre = load_manoeuvre(SIS, direction=direction)
+    plant = Plant(vehicle, settings, manoeuvre)
     target = target_g * GRAVITY
     previous = None
     while not plant.finished():
-        plant.apply_motor_commands(plant.driver_request_torques(), "PASSIVE")
+        plant.apply_motor_commands(plant.driver_request_torques(), CommandState.PASSIVE)
         plant.step(0.01)
-        if plant.manoeuvre.phase != 2:  # RUN
+        if manoeuvre.phase is not ManoeuvrePhase.RUN:
             continue
         sample = (abs(plant.driver.steer_wheel_angle), abs(plant.body.lat_accel))
         if sample[1] >= target and previous is not None:
@@ -60,31 +128,29 @@ def measure_steer_angle_at(
     raise RuntimeError(f"slowly increasing steer ({direction}) never reached {target_g} g")
 
 
-def reference_steer_angle(vehicle: VehicleConfig, settings: PlantSettings) -> float:
-    """The 0.3 g handwheel angle (rad), mean of left and right runs; cached."""
-    from fwid.plant_emulator.manoeuvres import MANOEUVRE_DIR
-
-    text = (MANOEUVRE_DIR / "slowly_increasing_steer.yaml").read_text(encoding="utf-8")
+def reference_steer_angle(vehicle: VehicleConfig, settings: PlantSettings,
+                          cache: ReferenceAngleCache | None = None) -> float:
+    """The 0.3 g handwheel angle (rad), mean of left and right runs; from ``cache`` (default:
+    :func:`default_cache`) when it has it."""
+    cache = cache if cache is not None else default_cache()
+    text = (MANOEUVRE_DIR / f"{SIS}.yaml").read_text(encoding="utf-8")
     key = _key(vehicle, settings, text)
-    if key in _memory:
-        return _memory[key]
-    path = _cache_file()
-    try:
-        stored = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        stored = {}
-    if key not in stored:
+    angle = cache.get(key)
+    if angle is None:
         left = measure_steer_angle_at(vehicle, settings, "left")
         right = measure_steer_angle_at(vehicle, settings, "right")
-        stored[key] = {"angle": 0.5 * (left + right), "left": left, "right": right}
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(json.dumps(stored, indent=1), encoding="utf-8")
-        except OSError:
-            pass  # a read-only home only costs a re-run next time
-    _memory[key] = float(stored[key]["angle"])
-    return _memory[key]
+        angle = cache.put(key, left, right)
+    return angle
 
 
-def describe(angle: float) -> str:
-    return f"{math.degrees(angle):.1f} deg"
+def load_scaled_manoeuvre(
+    name_or_path: str | Path, vehicle: VehicleConfig, settings: PlantSettings, *,
+    entry_speed_kph: float | None = None, direction: str | None = None,
+    cache: ReferenceAngleCache | None = None,
+) -> Manoeuvre:
+    """:func:`load_manoeuvre` with the reference angle this vehicle and plant need, measured
+    (or taken from ``cache``) only if the manoeuvre scales its amplitude by it."""
+    manoeuvre = load_manoeuvre(name_or_path, entry_speed_kph, direction)
+    if manoeuvre.needs_reference_angle:
+        manoeuvre.reference_angle = reference_steer_angle(vehicle, settings, cache)
+    return manoeuvre

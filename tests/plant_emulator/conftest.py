@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from fwid.config.vehicle import VehicleConfig, load_vehicle
+from fwid.dbc.enums import CommandState
 from fwid.plant_emulator.settings import PlantSettings, load_plant_settings
 
 
@@ -33,7 +34,7 @@ def steady_turn(vehicle, settings):
         for _ in range(round(seconds / 0.01)):
             accel, brake = holder.pedals(speed, plant.body.vx, 0.01)
             plant.set_driver_inputs(DriverInputs(math.radians(steer_wheel_deg), 0.0, accel, brake))
-            plant.apply_motor_commands(plant.driver_request_torques(), "PASSIVE")
+            plant.apply_motor_commands(plant.driver_request_torques(), CommandState.PASSIVE)
             plant.step(0.01)
         return plant
 

@@ -18,9 +18,10 @@ from dataclasses import replace
 import pytest
 
 from fwid.config.vehicle import GRAVITY
+from fwid.dbc.enums import CommandState
 from fwid.plant_emulator.body import Body
-from fwid.plant_emulator.manoeuvres import load_manoeuvre
 from fwid.plant_emulator.plant import Plant
+from fwid.plant_emulator.reference import load_scaled_manoeuvre
 from fwid.plant_emulator.settings import Mismatch
 
 MU = 0.5
@@ -97,11 +98,12 @@ def test_standstill_oscillation_still_damped(vehicle, low_mu):
 @pytest.fixture(scope="module")
 def fishhook_mu_half(vehicle, low_mu):
     """Passive fishhook at 65 km/h on mu 0.5, checked at every millisecond."""
-    plant = Plant(vehicle, low_mu, load_manoeuvre("fishhook", entry_speed_kph=65.0))
+    plant = Plant(vehicle, low_mu, load_scaled_manoeuvre("fishhook", vehicle, low_mu,
+                                                         entry_speed_kph=65.0))
     c, body = vehicle.tyre, plant.body
     worst = {"cg_accel": 0.0, "imu_accel": 0.0, "force_ratio": 0.0, "tyre_use": 0.0}
     while not plant.finished() and plant.time < 30.0:
-        plant.apply_motor_commands(plant.driver_request_torques(), "PASSIVE")
+        plant.apply_motor_commands(plant.driver_request_torques(), CommandState.PASSIVE)
         for _ in range(10):
             plant.step(0.001)
             worst["tyre_use"] = max(worst["tyre_use"], _friction_use(body, c))

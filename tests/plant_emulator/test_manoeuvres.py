@@ -9,15 +9,16 @@ import pytest
 
 from fwid.config.loader import ConfigError
 from fwid.config.vehicle import GRAVITY
+from fwid.dbc.enums import CommandState, ManoeuvrePhase
 from fwid.plant_emulator.manoeuvres import load_manoeuvre
 from fwid.plant_emulator.plant import Plant
-from fwid.plant_emulator.reference import measure_steer_angle_at
+from fwid.plant_emulator.reference import load_scaled_manoeuvre, measure_steer_angle_at
 
 
 def _run(plant: Plant, limit: float = 30.0) -> list[tuple[float, float, float]]:
     trace = []
     while not plant.finished() and plant.time < limit:
-        plant.apply_motor_commands(plant.driver_request_torques(), "PASSIVE")
+        plant.apply_motor_commands(plant.driver_request_torques(), CommandState.PASSIVE)
         plant.step(0.01)
         trace.append((plant.time, plant.driver.steer_wheel_angle, plant.body.lat_accel))
     return trace
@@ -27,8 +28,8 @@ def test_fishhook_amplitude_is_six_and_a_half_times_the_measured_angle(vehicle, 
     # The reference: run the slowly increasing steer both ways here, read 0.3 g off each trace.
     angles = []
     for direction in ("left", "right"):
-        plant = Plant(vehicle, settings, load_manoeuvre("slowly_increasing_steer",
-                                                        direction=direction))  # fmt: skip
+        sis = load_manoeuvre("slowly_increasing_steer", direction=direction)
+        plant = Plant(vehicle, settings, sis)
         trace = _run(plant)
         above = next(i for i, (_, _, ay) in enumerate(trace) if abs(ay) >= 0.3 * GRAVITY)
         (_, a0, y0), (_, a1, y1) = trace[above - 1], trace[above]
@@ -37,7 +38,8 @@ def test_fishhook_amplitude_is_six_and_a_half_times_the_measured_angle(vehicle, 
         assert angles[-1] == pytest.approx(measure_steer_angle_at(vehicle, settings, direction))
     reference = sum(angles) / 2
     assert math.radians(5) < reference < math.radians(90)
-    fishhook = load_manoeuvre("fishhook", entry_speed_kph=60, direction="right")
+    fishhook = load_scaled_manoeuvre("fishhook", vehicle, settings, entry_speed_kph=60,
+                                     direction="right")
     plant = Plant(vehicle, settings, fishhook)
     assert fishhook.amplitude == pytest.approx(6.5 * reference, rel=1e-9)
     trace = _run(plant)
@@ -46,7 +48,7 @@ def test_fishhook_amplitude_is_six_and_a_half_times_the_measured_angle(vehicle, 
     assert min(steer) == pytest.approx(-fishhook.amplitude, rel=1e-6)
     assert max(steer) == pytest.approx(fishhook.amplitude, rel=1e-6)
     assert steer.index(min(steer)) < steer.index(max(steer))
-    assert abs(steer[-1]) < 1e-9 and fishhook.phase == 3  # DONE
+    assert abs(steer[-1]) < 1e-9 and fishhook.phase is ManoeuvrePhase.DONE
     rates = [abs(b - a) / 0.01 for a, b in itertools.pairwise(steer)]
     assert max(rates) == pytest.approx(math.radians(720), rel=1e-6)
 

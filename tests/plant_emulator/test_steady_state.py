@@ -15,6 +15,7 @@ import math
 import pytest
 
 from fwid.config.vehicle import GRAVITY
+from fwid.dbc.enums import CommandState
 from fwid.plant_emulator.driver import DriverInputs
 from fwid.plant_emulator.plant import Plant
 
@@ -166,7 +167,7 @@ def _straight(vehicle, settings, speed, torque, seconds):
     plant.body.reset(speed)
     samples = []
     for _ in range(round(seconds / 0.01)):
-        plant.apply_motor_commands((torque,) * 4, "ACTIVE")
+        plant.apply_motor_commands((torque,) * 4, CommandState.ACTIVE)
         plant.step(0.01)
         samples.append((plant.time, plant.body.vx))
     return samples

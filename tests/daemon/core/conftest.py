@@ -72,8 +72,8 @@ RunFn = Callable[..., list]
 def plant_run(vehicle: VehicleConfig) -> RunFn:
     """run(manoeuvre, controller=None, dt=0.01, duration=None, speed_kph=None, direction=None,
     validity=InputValidity()) -> list[(Sample, Commands | None, Status | None)]"""
-    from fwid.plant_emulator.manoeuvres import load_manoeuvre
     from fwid.plant_emulator.plant import Plant
+    from fwid.plant_emulator.reference import load_scaled_manoeuvre
     from fwid.plant_emulator.settings import load_plant_settings
 
     settings = load_plant_settings()
@@ -81,7 +81,8 @@ def plant_run(vehicle: VehicleConfig) -> RunFn:
     def run(manoeuvre: str, controller=None, dt: float = 0.01, duration: float | None = None,
             speed_kph: float | None = None, direction: str | None = None,
             validity: InputValidity = ALL_VALID, seed: int = 1) -> list:
-        man = load_manoeuvre(manoeuvre, entry_speed_kph=speed_kph, direction=direction)
+        man = load_scaled_manoeuvre(manoeuvre, vehicle, settings, entry_speed_kph=speed_kph,
+                                    direction=direction)
         plant = Plant(vehicle, settings, man, seed=seed)
         out = []
         steps = 0

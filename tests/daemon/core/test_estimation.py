@@ -24,8 +24,8 @@ from fwid.daemon.core.tuning import load_tuning
 
 def run_estimator(to_measurements, manoeuvre: str, friction_scale: float = 1.0,
                   suspension: bool = True):
-    from fwid.plant_emulator.manoeuvres import load_manoeuvre
     from fwid.plant_emulator.plant import Plant
+    from fwid.plant_emulator.reference import load_scaled_manoeuvre
     from fwid.plant_emulator.settings import load_plant_settings
 
     vehicle = load_vehicle()
@@ -33,7 +33,7 @@ def run_estimator(to_measurements, manoeuvre: str, friction_scale: float = 1.0,
     settings = dataclasses.replace(settings, mismatch=dataclasses.replace(
         settings.mismatch, friction_scale=friction_scale))
     controller = StabilityController(vehicle, load_tuning())
-    plant = Plant(vehicle, settings, load_manoeuvre(manoeuvre), seed=3)
+    plant = Plant(vehicle, settings, load_scaled_manoeuvre(manoeuvre, vehicle, settings), seed=3)
     validity = InputValidity(suspension=suspension)
     errors: dict[str, list[float]] = {k: [] for k in ("vx", "vy", "roll", "fz", "ltr", "mu")}
     spin = 0.0
