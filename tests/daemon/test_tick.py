@@ -15,7 +15,8 @@ from fwid.daemon.settings import load_daemon_settings
 from fwid.daemon.tick import ControlTick
 from fwid.dbc.contract import Contract, FrameChecker, FrameEncoder
 from fwid.dbc.enums import CommandState, SolverStatus
-from fwid.rig.scripted_vehicle import steady_values
+
+from ..support.scripted_vehicle import steady_values
 
 CONTRACT = Contract()
 VEHICLE = load_vehicle()

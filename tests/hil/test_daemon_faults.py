@@ -22,9 +22,9 @@ from fwid.dbc.contract import Contract
 from fwid.dbc.crc8 import e2e_crc
 from fwid.offline.trace import BusTrace
 from fwid.rig.processes import read_candump_log, wait_for_line
-from fwid.rig.scripted_vehicle import Fault, ScriptedVehicle
 from fwid.rig.tool_shell import ToolShell
 
+from ..support.scripted_vehicle import Fault, ScriptedVehicle
 from .conftest import CHANNEL
 
 CONTRACT = Contract()

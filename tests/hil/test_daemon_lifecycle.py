@@ -15,6 +15,7 @@ from fwid.config.vehicle import load_vehicle
 from fwid.daemon.health import SystemState
 from fwid.daemon.settings import load_daemon_settings
 from fwid.dbc.contract import COUNTER_MODULO, Contract, FrameChecker
+from fwid.dbc.enums import CommandState
 from fwid.offline.trace import BusTrace
 from fwid.rig.processes import Recorder, read_candump_log, wait_for_line
 from fwid.rig.tool_shell import ToolShell
@@ -92,7 +93,7 @@ def test_plant_killed_gives_failsafe_within_timeout_and_ramps_to_zero(running):
     assert np.abs(np.diff(ramp, axis=1)).max() <= step_limit + 1.0
     ticks_to_zero = int(np.argmax(np.all(ramp == 0.0, axis=0)))
     assert 0 < ticks_to_zero <= np.ceil(ramp[:, 0].max() / step_limit) + 1
-    assert trace.signal("MOTOR_TORQUE_CMD", "CMD_STATE")[after][-1] == 0   # ZERO_TORQUE
+    assert trace.signal("MOTOR_TORQUE_CMD", "CMD_STATE")[after][-1] == CommandState.ZERO_TORQUE
 
 
 def test_sigterm_exits_within_a_second_with_the_safe_command_last(running):
@@ -103,7 +104,7 @@ def test_sigterm_exits_within_a_second_with_the_safe_command_last(running):
     time.sleep(0.3)
     plant.stop()
     trace = trace_of(recorder)
-    assert trace.signal("MOTOR_TORQUE_CMD", "CMD_STATE")[-1] == 3      # SAFE_RAMP
+    assert trace.signal("MOTOR_TORQUE_CMD", "CMD_STATE")[-1] == CommandState.SAFE_RAMP
     driver_t = absolute(trace, "DRIVER")
     last_cmd_t = absolute(trace, "MOTOR_TORQUE_CMD")[-1]
     vehicle = load_vehicle()

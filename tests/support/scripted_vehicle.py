@@ -1,6 +1,7 @@
-"""A scripted vehicle for fault-injection HIL tests: sends the daemon's six input messages at
-their cycle time from a thread, steady straight-line driving, and corrupts one message on
-request (bad CRC, frozen counter, wrong DLC, out-of-range value, or silence)."""
+"""A scripted vehicle for the fault-injection tests (test support, not shipped): sends the
+daemon's six input messages at their cycle time from its own process, steady straight-line
+driving, and corrupts one message on request (bad CRC, frozen counter, wrong DLC, out-of-range
+value, or silence)."""
 
 from __future__ import annotations
 
