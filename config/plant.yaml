@@ -4,7 +4,8 @@
 
 # Semi-implicit (symplectic) Euler at 1 ms; the relaxation-length slip states are integrated
 # implicitly (unconditionally stable). Stiffest explicit mode: wheel spin against the relaxed
-# longitudinal tyre spring, ~30-45 Hz, omega*h <= 0.3 at 1 ms (stability limit 2).
+# longitudinal tyre spring, ~30-45 Hz, omega*h <= 0.3 at 1 ms (stability limit 2); wheel hop
+# on the tyre's vertical stiffness, ~11 Hz, omega*h ~ 0.07 (plant_emulator/suspension.py).
 integration_step: 0.001
 driver_step: 0.01              # s, the driver model acts at 100 Hz (human-like, and cheap)
 # No valid MOTOR_TORQUE_CMD for this long: the inverters fall back to the driver's request
@@ -12,7 +13,8 @@ driver_step: 0.01              # s, the driver model acts at 100 Hz (human-like,
 command_timeout: 0.100
 fallback_ramp_rate: 5000.0     # N m/s per motor, chosen: 1000 N m in 0.2 s
 brake_fade_speed: 0.5          # m/s: regenerative braking fades to zero at standstill, chosen
-rollover_tilt: 0.70            # rad of side tilt counted as rolled over (~static stability angle)
+rollover_tilt: 0.70            # rad of body roll relative to the road counted as rolled over
+                               # (40 deg: the CoG is then close to over the outer wheels, 50 deg)
 
 low_speed_tyre:
   fade_speed: 1.0              # m/s, damping fades out by cosine up to this speed, chosen

@@ -68,6 +68,7 @@ class SuspensionParameters:
     heave_damping_front: float = field(metadata=bounds(100.0, 50_000.0))
     heave_damping_rear: float = field(metadata=bounds(100.0, 50_000.0))
     tyre_vertical_stiffness: float = field(metadata=bounds(50_000.0, 1_000_000.0))
+    tyre_vertical_damping: float = field(metadata=bounds(0.0, 5_000.0))
     unsprung_mass_front: float = field(metadata=bounds(10.0, 300.0))
     unsprung_mass_rear: float = field(metadata=bounds(10.0, 300.0))
     pitch_inertia: float = field(metadata=bounds(100.0, 50_000.0))
@@ -171,6 +172,32 @@ class VehicleConfig:
     motor: MotorParameters
     driveline: DrivelineParameters
     road_friction: float = field(metadata=bounds(0.05, 1.5))
+
+    @property
+    def cg_height(self) -> float:
+        """CoG height of the whole vehicle above ground: the sprung mass's CoG
+        (``body.cg_height``) and the unsprung masses at wheel-centre height (the effective
+        radius). Longitudinal load transfer and the static stability factor use this one."""
+        s, b = self.suspension, self.body
+        unsprung = 2.0 * (s.unsprung_mass_front + s.unsprung_mass_rear)
+        return ((b.mass - unsprung) * b.cg_height
+                + unsprung * self.tyre.effective_radius) / b.mass
+
+    def validate(self) -> str | None:
+        """Springs, bars and dampers must be able to make up Table 1's K and C per axle."""
+        s, b = self.suspension, self.body
+        for axle, share, spring, damper, track in (
+            ("front", s.roll_stiffness_share_front, s.spring_rate_front, s.heave_damping_front,
+             b.track_front),
+            ("rear", 1.0 - s.roll_stiffness_share_front, s.spring_rate_rear, s.heave_damping_rear,
+             b.track_rear),
+        ):
+            arm = 0.5 * track * track  # roll moment per unit wheel rate in pure roll
+            if spring * arm > share * s.roll_stiffness:
+                return f"suspension.spring_rate_{axle}: springs alone exceed the axle's K"
+            if damper * arm > share * s.roll_damping:
+                return f"suspension.heave_damping_{axle}: dampers alone exceed the axle's C"
+        return None
 
     def static_wheel_loads(self) -> tuple[float, float, float, float]:
         """Static vertical loads FL, FR, RL, RR in N (flat road, at rest)."""

@@ -24,11 +24,20 @@ suspension:
   roll_stiffness_share_front: 0.55
   # Chosen: wheel rates for ~1.3 Hz front / 1.35 Hz rear ride frequency of the sprung corner mass;
   # the anti-roll bars make up the rest of each axle's roll stiffness.
+  # How K and C are made up (the plant's corner suspensions, plant_emulator/suspension.py): per
+  # axle, K_axle = share * K = (k_spring + 2 k_bar) t^2 / 2 and C_axle = share * C =
+  # (c_damper + 2 c_bar) t^2 / 2, with k_bar, c_bar acting on the difference of the two corners'
+  # travels (the bar, and the damping of its bushings and links, which the corner dampers alone
+  # do not reach: they give 79 % of C). K and C are the body's roll stiffness and damping
+  # relative to its wheels; the tyres (tyre_vertical_stiffness) add compliance in series.
   spring_rate_front: 38000.0    # N/m at the wheel
   spring_rate_rear: 34000.0     # N/m at the wheel
   heave_damping_front: 3500.0   # N s/m at the wheel, chosen: ~0.3 of critical in heave
   heave_damping_rear: 3200.0    # N s/m at the wheel, chosen
   tyre_vertical_stiffness: 280000.0   # N/m, chosen: typical 255/55R19 at 2.5 bar
+  # Chosen: the tyre's own vertical damping, ~0.03 of critical on the unsprung mass (tyres
+  # damp little; Pacejka 2006 ch. 9 rigid-ring figures are 100-500 N s/m).
+  tyre_vertical_damping: 300.0        # N s/m
   # Chosen: wheel, tyre, brake and upright (~45 kg) plus an in-wheel motor (~31 kg, Protean,
   # REFERENCES.md): in-wheel motors make the unsprung masses large.
   unsprung_mass_front: 76.0     # kg per corner

@@ -1,13 +1,15 @@
-"""Rigid-body dynamics: planar motion, sprung-mass roll, two-wheel-lift tilt, four wheel spins.
+"""Vehicle dynamics: planar motion, the corner suspensions (``suspension.py``), four wheel spins.
 
-Equations (SI, ISO 8855 axes, roll positive = right side down), for total mass m, sprung mass
-m_s with its CoG h above the roll axis (Segel 1956 roll model):
+Equations (SI, ISO 8855 axes, roll positive = right side down), for total mass m:
 
     m (vx' - vy r)              = sum Fx_body - F_drag
     m a_ra - m_s h cos(phi) phi'' = sum Fy_body   (a_ra = vy' + vx r, roll-axis lateral acc.)
-    I_x phi''  = m_s h a_ra cos(phi) + m_s g h sin(phi) - K phi - C phi'   (I_x about the roll axis)
     I_z r'     = sum (x_i Fy_i - y_i Fx_i)                 (two-track yaw, PAPER-NOTES eq. 3)
     I_w w_i'   = T_i - Fx_i R_e - f_r Fz_i R_e             (wheel spin, eq. 20 read forward)
+
+with roll, heave, pitch and the four unsprung masses on compliant tyres in ``suspension.py``;
+the tyre loads Fz_i are the tyres' vertical forces (a wheel off the ground has none).
+Tyres: MF 5.2 (``tyre.py``), the left ones mounted as mirror images of the right ones.
 
 Tyre slips follow first-order relaxation (Pacejka 2006 sec. 7.2.1), which keeps them defined at
 standstill: ``sigma_x kappa' + |Vcx| kappa = w R_e - Vcx``, ``sigma_y t' + |Vcx| t = Vcy``
@@ -16,56 +18,20 @@ limited to what friction leaves (ellipse of the MF peaks D_x, D_y at that load a
 Method: semi-implicit (symplectic) Euler — forces from the state at the start of the step,
 velocities updated first, positions with the new velocities — with the two slip equations
 solved by implicit Euler (unconditionally stable as |Vcx| h / sigma grows). One
-force evaluation per step keeps the plant fast; at h = 1 ms the stiffest explicit mode (wheel
-spin against the relaxed tyre spring, 30-45 Hz) has omega*h <= 0.3, well inside stability.
-Wheel loads are quasi-static (``loads.py``) from the previous step's accelerations and forces.
-Aligning moments and camber are neglected; both front wheels steer by the same angle.
+force evaluation per step keeps the plant fast; at h = 1 ms the stiffest explicit modes (wheel
+spin against the relaxed tyre spring, 30-45 Hz; wheel hop, 11 Hz) have omega*h <= 0.3, well
+inside stability. Aligning moments and camber are neglected; both front wheels steer by the
+same angle.
 """
 
 from __future__ import annotations
 
 import math
 
-from fwid.config.vehicle import GRAVITY, VehicleConfig
-from fwid.plant_emulator.loads import LoadModel, load_transfer_ratio
+from fwid.config.vehicle import VehicleConfig
 from fwid.plant_emulator.settings import PlantSettings
+from fwid.plant_emulator.suspension import Suspension, load_transfer_ratio
 from fwid.plant_emulator.tyre import MagicFormulaTyre
-
-
-def build_load_model(vehicle: VehicleConfig, settings: PlantSettings) -> LoadModel:
-    """The load model of the plant's (possibly mismatched) vehicle."""
-    b, s, mm = vehicle.body, vehicle.suspension, settings.mismatch
-    mass = b.mass * mm.mass_scale
-    unsprung_front = 2.0 * s.unsprung_mass_front
-    unsprung_rear = 2.0 * s.unsprung_mass_rear
-    cg_height = b.cg_height + mm.cg_height_offset
-    roll_inertia_cg = (
-        b.roll_inertia * mm.mass_scale
-        - (mass - unsprung_front - unsprung_rear)
-        * (b.cg_above_roll_axis + mm.cg_height_offset) ** 2
-    )
-    half_track = 0.5 * b.track
-    return LoadModel(
-        mass=mass,
-        sprung_mass=mass - unsprung_front - unsprung_rear,
-        unsprung_mass_front=unsprung_front,
-        unsprung_mass_rear=unsprung_rear,
-        cg_height=cg_height,
-        cg_to_front_axle=b.cg_to_front_axle,
-        cg_to_rear_axle=b.cg_to_rear_axle,
-        track_front=b.track_front,
-        track_rear=b.track_rear,
-        roll_centre_height_front=b.roll_centre_height_front,
-        roll_centre_height_rear=b.roll_centre_height_rear,
-        unsprung_cg_height=vehicle.tyre.effective_radius,
-        roll_stiffness_front=s.roll_stiffness * s.roll_stiffness_share_front,
-        roll_stiffness_rear=s.roll_stiffness * (1.0 - s.roll_stiffness_share_front),
-        # Chosen: dampers split like the stiffness (Table 1 gives only the total).
-        roll_damping_front=s.roll_damping * s.roll_stiffness_share_front,
-        roll_damping_rear=s.roll_damping * (1.0 - s.roll_stiffness_share_front),
-        tilt_inertia=max(roll_inertia_cg, 0.2 * b.roll_inertia)
-        + mass * (half_track**2 + cg_height**2),
-    )
 
 
 class Body:
@@ -73,15 +39,11 @@ class Body:
 
     def __init__(self, vehicle: VehicleConfig, settings: PlantSettings) -> None:
         b, mm = vehicle.body, settings.mismatch
-        self.loads_model = build_load_model(vehicle, settings)
-        lm = self.loads_model
-        self.mass = lm.mass
-        self.sprung_mass = lm.sprung_mass
-        self.roll_lever = b.cg_above_roll_axis + mm.cg_height_offset  # h
-        self.roll_inertia = b.roll_inertia * mm.mass_scale
+        self.suspension = Suspension(vehicle, settings)
+        self.mass = self.suspension.mass
+        self.sprung_mass = self.suspension.sprung_mass
+        self.roll_lever = self.suspension.roll_lever  # h
         self.yaw_inertia = b.yaw_inertia * mm.mass_scale
-        self.roll_stiffness = vehicle.suspension.roll_stiffness
-        self.roll_damping = vehicle.suspension.roll_damping
         self.wheel_inertia = vehicle.motor.wheel_spin_inertia
         self.radius = vehicle.tyre.effective_radius
         self.rolling_resistance = vehicle.tyre.rolling_resistance
@@ -100,6 +62,7 @@ class Body:
         lf, lr = b.cg_to_front_axle, b.cg_to_rear_axle
         self.wheel_x = (lf, lf, -lr, -lr)
         self.wheel_y = (tf, -tf, tr, -tr)
+        self.left = (True, False, True, False)  # mirror-image tyres (tyre.py)
         self.rollover_tilt = settings.rollover_tilt
         self.reset(0.0)
 
@@ -107,45 +70,54 @@ class Body:
         """Straight, level, steady state at ``speed`` (m/s) at the origin, heading +x."""
         self.x = self.y = self.yaw = 0.0
         self.vx, self.vy, self.yaw_rate = speed, 0.0, 0.0
-        self.roll = self.roll_rate = 0.0
-        self.tilt = self.tilt_rate = 0.0
         self.omega = [speed / self.radius] * 4
         self.kappa = [0.0] * 4
         self.tan_alpha = [0.0] * 4
         self.fx_ground = 0.0  # sum of tyre forces along body x, previous step
         self.lat_accel = 0.0  # a_ra, previous step
         self.long_accel = 0.0
-        self.roll_accel = 0.0
         self.wheel_fx = [0.0] * 4  # wheel-frame tyre forces
         self.wheel_fy = [0.0] * 4
-        self.loads, _ = self.loads_model.wheel_loads(0.0, 0.0, 0.0, 0.0, 0.0)
+        self.suspension.reset()
+
+    @property
+    def loads(self) -> list[float]:
+        """Tyre vertical loads FL FR RL RR (N), as used in the last step."""
+        return self.suspension.loads
+
+    @property
+    def roll(self) -> float:
+        """Roll of the body relative to the road (rad): suspension plus tyre compliance."""
+        return self.suspension.roll
+
+    @property
+    def roll_rate(self) -> float:
+        return self.suspension.roll_rate
 
     @property
     def body_roll(self) -> float:
-        """Roll of the body relative to the road: suspension roll plus two-wheel-lift tilt."""
-        return self.roll + self.tilt
+        """Roll of the body relative to the road (the truth frame's TRUE_ROLL)."""
+        return self.suspension.roll
 
     @property
     def load_transfer_ratio(self) -> float:
-        return load_transfer_ratio(self.loads)
+        return load_transfer_ratio(self.suspension.loads)
 
     @property
     def rolled_over(self) -> bool:
-        return abs(self.tilt) >= self.rollover_tilt
+        return abs(self.suspension.roll) >= self.rollover_tilt
 
     def step(self, h: float, steer: float, torques: list[float]) -> None:
         """Advance ``h`` seconds with road-wheel angle ``steer`` (rad) and motor torques (N m)."""
-        loads, excess = self.loads_model.wheel_loads(
-            self.roll, self.roll_rate, self.lat_accel, self.fx_ground, self.tilt
-        )
-        self.loads = loads
+        loads = self.suspension.update_loads()
         vx, vy, r = self.vx, self.vy, self.yaw_rate
         cos_d, sin_d = math.cos(steer), math.sin(steer)
         tyre, mu, radius = self.tyre, self.mu, self.radius
         fade = self.fade_speed
-        sum_fx = sum_fy = yaw_moment = 0.0
+        sum_fx = yaw_moment = 0.0
+        fy_body = [0.0] * 4
         omega = self.omega
-        wheel_x, wheel_y = self.wheel_x, self.wheel_y
+        wheel_x, wheel_y, left = self.wheel_x, self.wheel_y, self.left
         for i in range(4):
             fz = loads[i]
             vxw = vx - r * wheel_y[i]
@@ -155,7 +127,10 @@ class Body:
                 vcy = -vxw * sin_d + vyw * cos_d
             else:
                 vcx, vcy = vxw, vyw
-            fx, fy = tyre.forces(self.kappa[i], self.tan_alpha[i], fz, mu)
+            if left[i]:
+                fx, fy = tyre.mirrored_forces(self.kappa[i], self.tan_alpha[i], fz, mu)
+            else:
+                fx, fy = tyre.forces(self.kappa[i], self.tan_alpha[i], fz, mu)
             speed = abs(vcx)
             if speed < fade and fz > 0.0:  # low-speed damping of the relaxed slips
                 weight = 0.5 * (1.0 + math.cos(math.pi * speed / fade)) * fz
@@ -171,36 +146,16 @@ class Body:
             if i < 2:
                 fx, fy = fx * cos_d - fy * sin_d, fx * sin_d + fy * cos_d
             sum_fx += fx
-            sum_fy += fy
+            fy_body[i] = fy
             yaw_moment += wheel_x[i] * fy - wheel_y[i] * fx
         drag = self.drag_coefficient * vx * abs(vx)
-        m, ms, lever = self.mass, self.sprung_mass, self.roll_lever
-        cos_p = math.cos(self.roll)
-        coupling = ms * lever * cos_p
-        roll_accel = (
-            coupling * sum_fy / m
-            + ms * GRAVITY * lever * math.sin(self.roll)
-            - self.roll_stiffness * self.roll
-            - self.roll_damping * self.roll_rate
-        ) / (self.roll_inertia - coupling * coupling / m)
-        lat_accel = (sum_fy + coupling * roll_accel) / m
-        long_accel = (sum_fx - drag) / m
+        lat_accel, long_accel = self.suspension.step(h, fy_body, sum_fx, drag)
         self.fx_ground, self.lat_accel, self.long_accel = sum_fx, lat_accel, long_accel
-        self.roll_accel = roll_accel
         # Velocities first (symplectic Euler) ...
         self.vx = vx + h * (long_accel + vy * r)
         self.vy = vy + h * (lat_accel - vx * r)
         self.yaw_rate = r + h * yaw_moment / self.yaw_inertia
-        self.roll_rate += h * roll_accel
-        if excess != 0.0 or self.tilt != 0.0:
-            self.tilt_rate += h * excess / self.loads_model.tilt_inertia
         # ... then positions with the new velocities.
-        self.roll += h * self.roll_rate
-        if self.tilt != 0.0 or self.tilt_rate != 0.0:
-            tilt = self.tilt + h * self.tilt_rate
-            if self.tilt != 0.0 and tilt * self.tilt <= 0.0:  # lands on all four wheels
-                tilt, self.tilt_rate = 0.0, 0.0
-            self.tilt = tilt
         self.yaw += h * self.yaw_rate
         cos_y, sin_y = math.cos(self.yaw), math.sin(self.yaw)
         self.x += h * (self.vx * cos_y - self.vy * sin_y)

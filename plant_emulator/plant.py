@@ -21,7 +21,7 @@ from fwid.plant_emulator.body import Body
 from fwid.plant_emulator.driver import DriverInputs, equal_split_torques, requested_force
 from fwid.plant_emulator.motors import Motors
 from fwid.plant_emulator.record import RunRecord
-from fwid.plant_emulator.sensors import WHEELS, Sensors, SuspensionKinematics, imu_specific_force
+from fwid.plant_emulator.sensors import WHEELS, Sensors, imu_specific_force
 from fwid.plant_emulator.settings import PlantSettings
 
 if TYPE_CHECKING:
@@ -43,7 +43,6 @@ class Plant:
         self.body = Body(vehicle, settings)
         self.motors = Motors(vehicle.motor, settings.integration_step,
                              settings.mismatch.motor_lag_scale)  # fmt: skip
-        self.kinematics = SuspensionKinematics(vehicle, settings)
         self.sensors = Sensors(settings, seed)
         self.record = RunRecord()
         self.rejected: Counter[str] = Counter()
@@ -99,9 +98,8 @@ class Plant:
         self._steps += 1
         self.record.update(
             self.time, h, body.loads, body.load_transfer_ratio, body.body_roll,
-            self.sideslip, body.lat_accel, body.tilt,
-            0.5 * (self.vehicle.body.track_front + self.vehicle.body.track_rear),
-            timeout, body.rolled_over,
+            self.sideslip, body.lat_accel, body.suspension.lift_heights, timeout,
+            body.rolled_over,
         )  # fmt: skip
 
     def _update_driver(self) -> None:
@@ -154,12 +152,12 @@ class Plant:
     def sensor_signals(self) -> dict[str, dict[str, float]]:
         """Message name -> DBC signal name -> measured value (SI, with bias and noise)."""
         body, m = self.body, self.sensors.measure
-        disp = self.kinematics.displacements(body.roll, body.fx_ground)
-        pitch = self.kinematics.pitch(body.fx_ground)
-        roll = body.body_roll
-        # The IMU at the sprung CoG sees the roll axis acceleration minus h*phi'' (body.py).
-        lat = body.lat_accel - body.roll_lever * body.roll_accel * math.cos(body.roll)
-        long_f, lat_f = imu_specific_force(body.long_accel, lat, roll, pitch)
+        susp = body.suspension
+        disp = susp.travel
+        # The IMU at the sprung CoG sees the roll axis acceleration minus h*phi'' (sensors.py).
+        lat = body.lat_accel - body.roll_lever * susp.roll_accel * math.cos(susp.roll)
+        long_f, lat_f = imu_specific_force(body.long_accel, lat, susp.heave_accel, susp.roll,
+                                           susp.pitch)  # fmt: skip
         d = self.driver
         return {
             "WHEEL_SPEEDS": {f"WHEEL_SPEED_{w}": m(f"WHEEL_SPEED_{w}", body.omega[i])
@@ -172,7 +170,7 @@ class Plant:
                 "YAW_RATE": m("YAW_RATE", body.yaw_rate),
                 "LAT_ACCEL": m("LAT_ACCEL", lat_f),
                 "LONG_ACCEL": m("LONG_ACCEL", long_f),
-                "ROLL_RATE": m("ROLL_RATE", body.roll_rate + body.tilt_rate),
+                "ROLL_RATE": m("ROLL_RATE", body.roll_rate),
             },
             "STEERING": {
                 "STEER_WHEEL_ANGLE": m("STEER_WHEEL_ANGLE", d.steer_wheel_angle),

@@ -2,8 +2,9 @@
 
 Rollover criterion reported here: a *two-wheel lift* is both wheels of one side at zero load
 at the same time (the vehicle tilts about its outer contact line); it is a *tip-up* in the
-NHTSA sense when the inner wheels rise by at least 2 in (50.8 mm) during that lift, and a
-*rollover* when the tilt passes ``settings.rollover_tilt``. Single-wheel lift (one wheel at
+NHTSA sense when the inner wheels rise by at least 2 in (50.8 mm) during that lift (each
+tyre's height above the road is a plant state), and a *rollover* when the body's roll passes
+``settings.rollover_tilt``. Single-wheel lift (one wheel at
 zero load) is counted and timed too. LTR is (right - left)/total of the clamped loads.
 
 Sideslip is recorded at every speed, so a spin shows whole. A *spin-out* is |sideslip| above
@@ -26,7 +27,7 @@ class LiftEvent:
     wheel: str  # "FL".."RR", or "LEFT"/"RIGHT" for a two-wheel lift
     start: float  # s
     duration: float = 0.0  # s, updated while the lift lasts
-    max_height: float = 0.0  # m (two-wheel lifts: inner-wheel height from the tilt)
+    max_height: float = 0.0  # m (two-wheel lifts: the lower of the two lifted tyres' heights)
 
 
 @dataclass
@@ -72,8 +73,7 @@ class RunRecord:
         roll: float,
         sideslip: float,
         lat_accel: float,
-        tilt: float,
-        track: float,
+        lift_heights: tuple[float, float, float, float],
         timeout: bool,
         rolled_over: bool,
     ) -> None:
@@ -87,9 +87,10 @@ class RunRecord:
         lifted = [load <= LIFT_LOAD for load in loads]
         for name, up in zip(("FL", "FR", "RL", "RR"), lifted, strict=True):
             self._track(name, up, time, step, 0.0, self.wheel_lifts)
-        height = track * math.sin(abs(tilt))
-        self._track("LEFT", lifted[0] and lifted[2], time, step, height, self.two_wheel_lifts)
-        self._track("RIGHT", lifted[1] and lifted[3], time, step, height, self.two_wheel_lifts)
+        left = min(lift_heights[0], lift_heights[2])  # both wheels of a side at least this high
+        right = min(lift_heights[1], lift_heights[3])
+        self._track("LEFT", lifted[0] and lifted[2], time, step, left, self.two_wheel_lifts)
+        self._track("RIGHT", lifted[1] and lifted[3], time, step, right, self.two_wheel_lifts)
 
     def _track(
         self, key: str, up: bool, time: float, step: float, height: float, log: list[LiftEvent]

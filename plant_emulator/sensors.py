@@ -1,11 +1,19 @@
 """What the vehicle's sensors report: true values plus configured bias and white noise.
 
 Quantisation is the DBC codec's job. Noise comes from one seeded generator, so a run is
-repeatable for a seed and a call sequence. IMU at the CoG, body-fixed: a specific-force sensor
-tilted by roll reads ``a_y cos(phi) + g sin(phi)`` laterally (roll positive = right side
-down) and ``a_x cos(theta) - g sin(theta)`` longitudinally (pitch positive = nose down).
-Suspension displacement (positive = compression) is the spring travel the body's roll and
-pitch put at each corner; the geometric and unsprung load paths do not move the springs.
+repeatable for a seed and a call sequence.
+
+IMU: mounted at the sprung mass's CoG, fixed to the body (it rolls and pitches with it). Its
+gyro reads the body's yaw and roll rates; its accelerometers read specific force along the
+body's axes: laterally ``a_y cos(phi) + (a_z + g) sin(phi)``, longitudinally
+``a_x cos(theta) - (a_z + g) sin(theta)`` (roll positive = right side down, pitch positive =
+nose down), where a_y is that point's lateral acceleration (the roll axis's ``a_ra`` less
+``h phi''``: not the whole car's sum of tyre forces over mass), a_x the vehicle's longitudinal
+and a_z the body's heave acceleration.
+
+Suspension displacement (positive = compression) is each corner's spring travel, a state of
+the corner suspension (``suspension.py``): body roll, heave and pitch against the wheel's own
+motion on its tyre. The geometric, unsprung and link load paths do not move the springs.
 """
 
 from __future__ import annotations
@@ -13,40 +21,10 @@ from __future__ import annotations
 import math
 import random
 
-from fwid.config.vehicle import GRAVITY, VehicleConfig
+from fwid.config.vehicle import GRAVITY
 from fwid.plant_emulator.settings import PlantSettings
 
 WHEELS = ("FL", "FR", "RL", "RR")
-
-
-class SuspensionKinematics:
-    """Corner spring travel from roll and the spring-borne part of the pitch transfer."""
-
-    def __init__(self, vehicle: VehicleConfig, settings: PlantSettings) -> None:
-        b, s = vehicle.body, vehicle.suspension
-        self.half_track = (0.5 * b.track_front, 0.5 * b.track_front, 0.5 * b.track_rear,
-                           0.5 * b.track_rear)  # fmt: skip
-        self.side = (-1.0, 1.0, -1.0, 1.0)  # positive roll compresses the right side
-        self.spring = (s.spring_rate_front, s.spring_rate_front, s.spring_rate_rear,
-                       s.spring_rate_rear)  # fmt: skip
-        self.axle = (1.0, 1.0, -1.0, -1.0)
-        self.cg_height = b.cg_height + settings.mismatch.cg_height_offset
-        self.spring_share = 1.0 - s.anti_squat_dive
-        self.wheelbase = b.wheelbase
-
-    def displacements(self, roll: float, fx_ground: float) -> list[float]:
-        """Compression of FL, FR, RL, RR (m) for suspension roll and ground force sum."""
-        per_wheel = -fx_ground * self.cg_height / self.wheelbase / 2.0 * self.spring_share
-        return [
-            self.side[i] * self.half_track[i] * math.sin(roll)
-            + self.axle[i] * per_wheel / self.spring[i]
-            for i in range(4)
-        ]
-
-    def pitch(self, fx_ground: float) -> float:
-        """Quasi-static pitch angle, rad, positive nose down."""
-        d = self.displacements(0.0, fx_ground)
-        return (d[0] - d[2]) / self.wheelbase
 
 
 class Sensors:
@@ -65,10 +43,11 @@ class Sensors:
 
 
 def imu_specific_force(
-    long_accel: float, lat_accel: float, roll: float, pitch: float
+    long_accel: float, lat_accel: float, vertical_accel: float, roll: float, pitch: float
 ) -> tuple[float, float]:
     """Body-fixed accelerometer readings (longitudinal, lateral), m/s^2."""
+    up = vertical_accel + GRAVITY
     return (
-        long_accel * math.cos(pitch) - GRAVITY * math.sin(pitch),
-        lat_accel * math.cos(roll) + GRAVITY * math.sin(roll),
+        long_accel * math.cos(pitch) - up * math.sin(pitch),
+        lat_accel * math.cos(roll) + up * math.sin(roll),
     )

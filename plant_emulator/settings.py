@@ -71,7 +71,7 @@ class PlantSettings:
     command_timeout: float = field(metadata=bounds(0.005, 5.0))  # s without a valid command
     fallback_ramp_rate: float = field(metadata=bounds(10.0, 1e6))  # N m/s toward driver split
     brake_fade_speed: float = field(metadata=bounds(0.05, 5.0))  # m/s: regen braking fades out
-    rollover_tilt: float = field(metadata=bounds(0.1, 1.5))  # rad of side tilt = rolled over
+    rollover_tilt: float = field(metadata=bounds(0.1, 1.5))  # rad of body roll = rolled over
     low_speed_tyre: LowSpeedTyre
     geometry: Geometry
     sensors: Sensors

@@ -7,6 +7,14 @@ All zeta factors are 1 (no turn slip); lambdas are 1 except friction (lambda_mu,
 directions), cornering stiffness (lambda_Kya) and longitudinal stiffness (lambda_Kxk).
 Plain floats: the plant calls this four times per millisecond, and numpy on length-4 arrays
 costs more in call overhead than it saves.
+
+The tyre set is mirrored: Table A3.1's data are one tyre, mounted on the right; the left tyres
+are its mirror images in the vehicle's x-z plane (:meth:`MagicFormulaTyre.mirrored_forces`,
+``Fx_L(kappa, alpha) = Fx_R(kappa, -alpha)``, ``Fy_L(kappa, alpha) = -Fy_R(kappa, -alpha)``), so
+the asymmetric shift terms (PHY1, PVY1, RHX1, ...: conicity- and ply-steer-like) change sign
+with the side. Chosen over zeroing them: the data keep every term, a symmetric vehicle gives
+mirror-image results, and straight ahead the two tyres of an axle push against each other like
+toe instead of pulling the car to one side.
 """
 
 from __future__ import annotations
@@ -122,6 +130,13 @@ class MagicFormulaTyre:
         fx = self.weight_longitudinal(kappa, tan_alpha, fz) * self.pure_longitudinal(kappa, fz, mu)
         fy = self.weight_lateral(kappa, tan_alpha, fz) * self.pure_lateral(tan_alpha, fz, mu)
         return fx, fy + self.kappa_induced_lateral(kappa, tan_alpha, fz, mu)
+
+    def mirrored_forces(
+        self, kappa: float, tan_alpha: float, fz: float, mu: float
+    ) -> tuple[float, float]:
+        """:meth:`forces` of the mirror-image tyre (mounted on the vehicle's left side)."""
+        fx, fy = self.forces(kappa, -tan_alpha, fz, mu)
+        return fx, -fy
 
 
 def _sign(x: float) -> float:

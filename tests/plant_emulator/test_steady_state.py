@@ -1,11 +1,14 @@
 """Steady cornering and straight-line motion against analytic references from the same data.
 
 References: steady-state bicycle model (Gillespie 1992, ch. 6) with each axle's side force from
-MF 5.2 pure side slip (4.E19-E26, offsets left out) at its two wheels' loads, plus the two yaw
-terms a four-wheel-driven car with rolling resistance adds (see ``_steady_turn_reference``);
-roll gradient from the roll-moment balance; lateral load transfer from the elastic + geometric
-+ unsprung formula (Milliken 1995, ch. 18); Newton's law with the wheels' rotational inertia;
-the analytic coast-down solution of m_eff v' = -f_r m g - c v^2.
+MF 5.2 pure side slip (4.E19-E30, with the S_Hy/S_Vy shifts of the mirror-mounted pair: they
+push the axle's tyres against each other, net 2 dFz S_Vy/Fz) at its two wheels' loads, plus
+the two yaw terms a four-wheel-driven car with rolling resistance adds
+(see ``_steady_turn_reference``);
+roll gradient and lateral load transfer from the roll-moment balance with the tyres' vertical
+compliance in series (elastic + geometric + unsprung, Milliken 1995, ch. 18); Newton's law
+with the wheels' rotational inertia; the analytic coast-down solution of
+m_eff v' = -f_r m g - c v^2.
 """
 
 from __future__ import annotations
@@ -20,15 +23,22 @@ from fwid.plant_emulator.driver import DriverInputs
 from fwid.plant_emulator.plant import Plant
 
 
-def _side_force(c, alpha: float, fz: float, mu: float) -> float:
-    """|Fy0| of MF 5.2 (4.E19-E26) at slip ``alpha`` >= 0, without S_Hy/S_Vy, E at the mean
-    of its two signs (the left-right mean of the test cancels the P_EY3 asymmetry)."""
+def _lateral_force(c, tan_alpha: float, fz: float, mu: float) -> float:
+    """Fy0 of MF 5.2 (4.E19-E30), camber zero, with its S_Hy/S_Vy shifts (mu' of 4.E8)."""
     dfz = (fz - c.fnomin) / c.fnomin
-    d = abs(c.pdy1 + c.pdy2 * dfz) * mu * fz
-    k = abs(c.pky1 * c.fnomin * math.sin(2 * math.atan(fz / (c.pky2 * c.fnomin))))
-    e = min(c.pey1 + c.pey2 * dfz, 1.0)
-    x = k / (c.pcy1 * d) * alpha
-    return d * math.sin(c.pcy1 * math.atan(x - e * (x - math.atan(x))))
+    x = tan_alpha + c.phy1 + c.phy2 * dfz
+    d = (c.pdy1 + c.pdy2 * dfz) * mu * fz
+    e = min((c.pey1 + c.pey2 * dfz) * (1 - c.pey3 * math.copysign(1.0, x)), 1.0)
+    k = c.pky1 * c.fnomin * math.sin(2 * math.atan(fz / (c.pky2 * c.fnomin)))
+    bx = k / (c.pcy1 * d) * x
+    shift = fz * (c.pvy1 + c.pvy2 * dfz) * 10 * mu / (1 + 9 * mu)
+    return d * math.sin(c.pcy1 * math.atan(bx - e * (bx - math.atan(bx)))) + shift
+
+
+def _side_force(c, slip: float, fz_inner: float, fz_outer: float, mu: float) -> float:
+    """Side force of an axle in a left turn at slip angle -``slip``: the outer (right) tyre is
+    the data's tyre, the inner (left) one its mirror image, Fy_L(a) = -Fy_R(-a) (tyre.py)."""
+    return _lateral_force(c, -slip, fz_outer, mu) - _lateral_force(c, slip, fz_inner, mu)
 
 
 def _axle_slip(c, force: float, fz_inner: float, fz_outer: float, mu: float) -> float:
@@ -36,30 +46,50 @@ def _axle_slip(c, force: float, fz_inner: float, fz_outer: float, mu: float) -> 
     lo, hi = 0.0, 0.2
     for _ in range(60):
         mid = 0.5 * (lo + hi)
-        if _side_force(c, mid, fz_inner, mu) + _side_force(c, mid, fz_outer, mu) < force:
+        if _side_force(c, mid, fz_inner, fz_outer, mu) < force:
             lo = mid
         else:
             hi = mid
     return 0.5 * (lo + hi)
 
 
-def _roll_moments(vehicle, a: float) -> tuple[float, float]:
-    """Steady roll moments (N m) the front and rear wheels react at lateral acceleration a:
-    elastic (roll gradient from the roll-moment balance) + geometric + unsprung."""
+def _steady_roll(vehicle, a: float) -> tuple[float, tuple[float, float], tuple[float, float]]:
+    """Steady roll at lateral acceleration ``a`` with compliant tyres: the body's roll relative
+    to the road (rad), each axle's suspension roll (rad) and the roll moment (N m) each axle's
+    wheels react (elastic + geometric + unsprung).
+
+    Per axle: the tyre load transfer dF = (K_axle phi_s + G a) / t rolls the wheels on their
+    tyres by phi_u = 2 dF / (k_t t); the rigid body rolls phi = phi_s + phi_u at both axles,
+    and K_f phi_sf + K_r phi_sr = m_s h a + m_s g h phi (eq. 4 in steady state). G a is the
+    path past the springs: the links' lateral force (axle side force m a b/L less the wheels'
+    inertia) at roll-centre height plus the unsprung inertia at wheel-centre height.
+    """
     b, s = vehicle.body, vehicle.suspension
-    mu_f, mu_r = 2 * s.unsprung_mass_front, 2 * s.unsprung_mass_rear
-    ms = b.mass - mu_f - mu_r
+    unsprung = (2 * s.unsprung_mass_front, 2 * s.unsprung_mass_rear)
+    ms = b.mass - sum(unsprung)
     h = b.cg_above_roll_axis
-    roll = ms * h * a / (s.roll_stiffness - ms * GRAVITY * h)
     share = s.roll_stiffness_share_front
+    stiffness = (share * s.roll_stiffness, (1 - share) * s.roll_stiffness)
+    track = (b.track_front, b.track_rear)
+    side_force = (b.mass * a * b.cg_to_rear_axle / b.wheelbase,
+                  b.mass * a * b.cg_to_front_axle / b.wheelbase)
+    roll_centre = (b.roll_centre_height_front, b.roll_centre_height_rear)
     r_u = vehicle.tyre.effective_radius
-    front = (share * s.roll_stiffness * roll
-             + ms * a * b.cg_to_rear_axle / b.wheelbase * b.roll_centre_height_front
-             + mu_f * a * r_u)  # fmt: skip
-    rear = ((1 - share) * s.roll_stiffness * roll
-            + ms * a * b.cg_to_front_axle / b.wheelbase * b.roll_centre_height_rear
-            + mu_r * a * r_u)  # fmt: skip
-    return front, rear
+    bypass = [(side_force[i] - unsprung[i] * a) * roll_centre[i] + unsprung[i] * a * r_u
+              for i in (0, 1)]
+    tyre = [s.tyre_vertical_stiffness * t * t / 2 for t in track]  # tyre roll stiffness
+    # phi_s = gain * phi - offset per axle, from phi = phi_s + (K phi_s + G a) / tyre
+    gain = [1 / (1 + stiffness[i] / tyre[i]) for i in (0, 1)]
+    offset = [bypass[i] / tyre[i] * gain[i] for i in (0, 1)]
+    phi = (ms * h * a + sum(stiffness[i] * offset[i] for i in (0, 1))) / (
+        sum(stiffness[i] * gain[i] for i in (0, 1)) - ms * GRAVITY * h)
+    suspension = (gain[0] * phi - offset[0], gain[1] * phi - offset[1])
+    moments = (stiffness[0] * suspension[0] + bypass[0], stiffness[1] * suspension[1] + bypass[1])
+    return phi, suspension, moments
+
+
+def _roll_moments(vehicle, a: float) -> tuple[float, float]:
+    return _steady_roll(vehicle, a)[2]
 
 
 def _steady_turn_reference(vehicle, speed: float, delta: float) -> tuple[float, float]:
@@ -114,7 +144,8 @@ def _steady_turn_reference(vehicle, speed: float, delta: float) -> tuple[float, 
 def test_understeer_gradient_and_yaw_rate_gain(vehicle, steady_turn, speed):
     swa = 6.0  # deg handwheel: 0.5 / 1.3 m/s^2, the linear range
     left, right = steady_turn(speed, swa), steady_turn(speed, -swa)
-    # Half the left-right difference removes the tyre data's conicity/ply-steer offsets.
+    # The tyre set is mirrored (tyre.py): left and right runs are mirror images; the half
+    # difference is the same figure.
     yaw_rate = 0.5 * (left.body.yaw_rate - right.body.yaw_rate)
     lat = 0.5 * (left.body.lat_accel - right.body.lat_accel)
     delta = math.radians(swa) / vehicle.driveline.steering_ratio
@@ -125,12 +156,11 @@ def test_understeer_gradient_and_yaw_rate_gain(vehicle, steady_turn, speed):
     # Tolerance. K = m (l_r/C_f - l_f/C_r)/L is a difference of two terms 11x larger than
     # itself, so a 0.1 % error in one axle's side force moves K by 1.1 %: the test is that
     # sensitive on purpose. What the reference still leaves out, each estimated from the tyre
-    # data: the MF curvature around the operating point the S_Hy/S_Vy offsets set (straight
-    # ahead the curve sits at -S_Vy/K_ya ~ -4 mrad, not at 0; ~0.4 % of K), the kappa-induced
-    # side force S_Vyk and G_yk at the kappa the S_Hx offset holds (~2.5e-3; ~0.15 %), the
-    # extra drive for the front side force's drag component delta*F_yf (~0.1 %) and the
-    # two-track kinematics (r t / 2 v_x ~ 0.2 % of the slip, opposite at the two wheels;
-    # second order). Together <= 0.7 %; 2 % holds them with margin for other tyre data and
+    # data: the kappa-induced side force S_Vyk and G_yk at the kappa the S_Hx offset holds
+    # (~2.5e-3; ~0.15 %), the extra drive for the front side force's drag component delta*F_yf
+    # (~0.1 %), the two-track kinematics (r t / 2 v_x ~ 0.2 % of the slip, opposite at the two
+    # wheels; second order) and the axle loads the roll centres' jacking shifts (tens of N).
+    # Together <= 0.7 %; 2 % holds them with margin for other tyre data and
     # still catches a 0.2 % axle-stiffness error. The yaw-rate gain carries K's error times
     # K v^2/(L + K v^2) <= 0.16, so 2 % of K is 0.3 % of the gain: 0.5 %.
     assert understeer == pytest.approx(k, rel=0.02)
@@ -139,10 +169,17 @@ def test_understeer_gradient_and_yaw_rate_gain(vehicle, steady_turn, speed):
 
 def test_steady_roll_gradient(vehicle, steady_turn):
     plant = steady_turn(20.0, 40.0)
-    ms, h = plant.body.sprung_mass, plant.body.roll_lever
-    k = vehicle.suspension.roll_stiffness
-    gradient = ms * h / (k - ms * GRAVITY * h)  # rad per m/s^2, phi = K^-1 (m_s h a + m_s g h phi)
-    assert plant.body.roll / plant.body.lat_accel == pytest.approx(gradient, rel=0.005)
+    a = plant.body.lat_accel
+    phi, (front, rear), _ = _steady_roll(vehicle, a)
+    assert plant.body.roll / a == pytest.approx(phi / a, rel=0.005)
+    # The springs' share (what the displacement sensors see): each axle's spring travel.
+    travel = plant.body.suspension.travel
+    b = vehicle.body
+    assert (travel[1] - travel[0]) / b.track_front == pytest.approx(front, rel=0.005)
+    assert (travel[3] - travel[2]) / b.track_rear == pytest.approx(rear, rel=0.005)
+    # The tyres roll the body a fifth more than Table 1's K alone (rigid tyres) would.
+    ms, h, k = plant.body.sprung_mass, plant.body.roll_lever, vehicle.suspension.roll_stiffness
+    assert phi / a > 1.2 * ms * h / (k - ms * GRAVITY * h)
     assert abs(plant.body.roll_rate) < 1e-3
 
 

@@ -1,0 +1,205 @@
+"""Corner suspensions: sprung-body heave, pitch and roll, four unsprung masses on compliant tyres.
+
+Coordinates (SI, ISO 8855, deviations from static equilibrium on a flat road): body heave z
+(up) at the sprung CoG, pitch theta (nose down +), roll phi about the roll axis (right side
+down +; phi is the body's roll relative to the road), wheel-centre heights z_i, FL FR RL RR.
+Corner i sits at (x_i, y_i) from the whole vehicle's CoG; the sprung CoG at x_s (the unsprung
+masses sit at the axles, so the sprung CoG is not the whole car's). Spring travel (compression
++) ``s_i = z_i - (z + y_i sin(phi) - (x_i - x_s) theta)``.
+
+Forces (up on the body, down on the wheel), per corner and per axle (corners i, j):
+
+    F_i = k s_i + c s_i' + k_bar (s_i - s_j) + c_bar (s_i' - s_j')   (spring, damper, bar)
+
+The bar's k_bar and c_bar make each axle's roll stiffness and damping up to its share of
+Table 1's K and C (config/vehicle.yaml): in pure roll ``s_r = -s_l = t phi / 2`` and
+``K_axle = (k + 2 k_bar) t^2/2``, ``C_axle = (c + 2 c_bar) t^2/2``. K and C are therefore the
+body's roll stiffness and damping relative to its wheels; the tyres add their own in series.
+
+Tyre: ``Fz_i = max(0, k_t d_i + c_t d_i')`` with deflection ``d_i = d0_i - z_i``; at d_i <= 0
+the wheel is off the ground and ``-d_i`` is its lift height (a state: the NHTSA tip-up
+measure, 2 in of simultaneous lift of one side's wheels, reads it directly).
+
+Paths that bypass the springs, as in the quasi-static model before (Milliken 1995, ch. 18):
+
+* geometric (roll centre at h_rc of the axle): each wheel's link line runs from its contact
+  patch through the roll centre, so the lateral force the links carry, ``F_l = Fy_i - m_u a_y``
+  (the tyre's body-frame lateral force less the wheel's own inertia), has the vertical part
+  ``F_l h_rc / y_i`` on the wheel (up) and its reaction on the body. Summed over an axle it
+  moves ``F_axle h_rc / t`` from the inner to the outer wheel; the difference of the two
+  wheels' parts jacks the body (up when the outer wheel carries more, h_rc > 0), and with one
+  wheel off the ground the other carries all of it. The link forces pass through the roll
+  axis: no roll moment on the body.
+* unsprung inertia at wheel-centre height h_u: ``m_u a_y h_u / y_i`` on each wheel (the axle
+  couple ``m_u,axle a_y h_u / t``), and ``sum(m_u) a_x h_u / (2L)`` per wheel between the axles.
+* longitudinal: the links carry the body's longitudinal force ``F_x = m_s a_x + drag`` (drag
+  acting at the sprung CoG) at the pitch centre height ``anti * h_s``, so the springs take
+  ``(1 - anti)`` of the sprung transfer through pitch, the links the rest as vertical forces
+  ``anti h_s F_x / (2L)`` per wheel. Whole-vehicle transfer: ``(m a_x h_cg + drag h_s) / L``
+  with h_cg the whole car's CoG (``VehicleConfig.cg_height``).
+
+Equations of motion (Segel 1956 roll about the roll axis, now with the corner forces):
+
+    I_x phi''   = m_s h a_ra cos(phi) + m_s g h sin(phi) + sum(y_i F_i)
+    m a_ra - m_s h cos(phi) phi'' = sum Fy            (a_ra: roll-axis lateral acceleration)
+    m_s z''     = sum F_i + sum(jacking)
+    I_y theta'' = -sum((x_i - x_s) (F_i + jacking_i)) - (1 - anti) h_s F_x
+    m_u z_i''   = Fz_i - Fz0_i - F_i + geometric_i + unsprung_i + longitudinal_i
+
+Semi-implicit (symplectic) Euler, velocities first, one force evaluation per step. The
+stiffest mode is wheel hop, sqrt((k_t + k + 2 k_bar)/m_u) ~ 67 rad/s (10.7 Hz): at h = 1 ms
+omega h ~ 0.07 and the damping c h / m_u ~ 0.07, far inside the method's stability limit (2).
+"""
+
+from __future__ import annotations
+
+import math
+
+from fwid.config.vehicle import GRAVITY, VehicleConfig
+from fwid.plant_emulator.settings import PlantSettings
+
+
+def load_transfer_ratio(loads: tuple[float, ...] | list[float]) -> float:
+    """LTR = (right - left)/(total): +1 when the left wheels carry nothing (sign of roll)."""
+    total = loads[0] + loads[1] + loads[2] + loads[3]
+    if total <= 0.0:
+        return 0.0
+    return (loads[1] + loads[3] - loads[0] - loads[2]) / total
+
+
+def bar_rate(axle_rate: float, corner_rate: float, track: float) -> float:
+    """k_bar (or c_bar) so that corners and bar give the axle's roll rate: (k + 2 k_bar) t^2/2."""
+    return 0.5 * (2.0 * axle_rate / (track * track) - corner_rate)
+
+
+class Suspension:
+    """Vertical and roll states of the body and the four wheels, and their integrator."""
+
+    def __init__(self, vehicle: VehicleConfig, settings: PlantSettings) -> None:
+        b, s, mm = vehicle.body, vehicle.suspension, settings.mismatch
+        self.mass = b.mass * mm.mass_scale
+        unsprung = (s.unsprung_mass_front, s.unsprung_mass_front, s.unsprung_mass_rear,
+                    s.unsprung_mass_rear)  # fmt: skip
+        self.unsprung = unsprung
+        self.sprung_mass = self.mass - sum(unsprung)
+        self.roll_lever = b.cg_above_roll_axis + mm.cg_height_offset  # h
+        self.sprung_cg_height = b.cg_height + mm.cg_height_offset  # h_s
+        self.roll_inertia = b.roll_inertia * mm.mass_scale
+        self.pitch_inertia = s.pitch_inertia * mm.mass_scale
+        self.wheel_centre = vehicle.tyre.effective_radius  # h_u
+        lf, lr, tf, tr = b.cg_to_front_axle, b.cg_to_rear_axle, b.track_front, b.track_rear
+        self.wheelbase = lf + lr
+        self.corner_x = (lf, lf, -lr, -lr)
+        self.corner_y = (0.5 * tf, -0.5 * tf, 0.5 * tr, -0.5 * tr)
+        # The sprung CoG where the whole car's stays at l_f behind the front axle.
+        self.sprung_x = (lr * (unsprung[2] + unsprung[3]) - lf * (unsprung[0] + unsprung[1])) / (
+            self.sprung_mass
+        )
+        self.arm_x = tuple(x - self.sprung_x for x in self.corner_x)
+        share = s.roll_stiffness_share_front
+        self.spring = (s.spring_rate_front, s.spring_rate_rear)
+        self.damper = (s.heave_damping_front, s.heave_damping_rear)
+        self.bar = (bar_rate(share * s.roll_stiffness, s.spring_rate_front, tf),
+                    bar_rate((1.0 - share) * s.roll_stiffness, s.spring_rate_rear, tr))
+        # Chosen: the axles share C like K (Table 1 gives only the total).
+        self.bar_damping = (bar_rate(share * s.roll_damping, s.heave_damping_front, tf),
+                            bar_rate((1.0 - share) * s.roll_damping, s.heave_damping_rear, tr))
+        self.tyre_stiffness = s.tyre_vertical_stiffness
+        self.tyre_damping = s.tyre_vertical_damping
+        rc = (b.roll_centre_height_front, b.roll_centre_height_rear)
+        self.link_lever = tuple(rc[i // 2] / self.corner_y[i] for i in range(4))  # h_rc / y_i
+        self.unsprung_lever = tuple(
+            unsprung[i] * self.wheel_centre / self.corner_y[i] for i in range(4)
+        )
+        self.anti = s.anti_squat_dive
+        self.unsprung_total = sum(unsprung)
+        self.half_per_length = 0.5 / self.wheelbase
+        weight = self.mass * GRAVITY
+        front, rear = 0.5 * weight * lr / self.wheelbase, 0.5 * weight * lf / self.wheelbase
+        self.static_loads = (front, front, rear, rear)
+        self.static_deflection = tuple(f / self.tyre_stiffness for f in self.static_loads)
+        self.reset()
+
+    def reset(self) -> None:
+        """Static equilibrium on a flat road."""
+        self.roll = self.roll_rate = self.roll_accel = 0.0
+        self.heave = self.heave_rate = self.heave_accel = 0.0
+        self.pitch = self.pitch_rate = 0.0
+        self.wheel_z = [0.0] * 4
+        self.wheel_vz = [0.0] * 4
+        self.travel = [0.0] * 4  # spring compression, m
+        self.loads = list(self.static_loads)
+
+    @property
+    def lift_heights(self) -> tuple[float, float, float, float]:
+        """Height of each tyre above the ground (m), 0 while it touches."""
+        z, d0 = self.wheel_z, self.static_deflection
+        return (max(0.0, z[0] - d0[0]), max(0.0, z[1] - d0[1]), max(0.0, z[2] - d0[2]),
+                max(0.0, z[3] - d0[3]))  # fmt: skip
+
+    def update_loads(self) -> list[float]:
+        """Tyre loads from the wheels' heights and rates (never negative)."""
+        kt, ct, z, vz, d0 = self.tyre_stiffness, self.tyre_damping, self.wheel_z, self.wheel_vz, \
+            self.static_deflection  # fmt: skip
+        loads = self.loads
+        for i in range(4):
+            deflection = d0[i] - z[i]
+            loads[i] = max(0.0, kt * deflection - ct * vz[i]) if deflection > 0.0 else 0.0
+        return loads
+
+    def step(
+        self, h: float, fy_body: list[float], sum_fx: float, drag: float
+    ) -> tuple[float, float]:
+        """Advance ``h`` s; ``fy_body``: the tyres' lateral forces in body axes (N), ``sum_fx``
+        the tyres' longitudinal sum, ``drag`` the aerodynamic drag (N). Returns the roll-axis
+        lateral and the longitudinal acceleration (m/s^2)."""
+        phi, dphi = self.roll, self.roll_rate
+        sin_p, cos_p = math.sin(phi), math.cos(phi)
+        z, vz, th, vth = self.heave, self.heave_rate, self.pitch, self.pitch_rate
+        wz, wv, cy, ax_ = self.wheel_z, self.wheel_vz, self.corner_y, self.arm_x
+        travel = self.travel
+        rate = [0.0] * 4
+        for i in range(4):
+            travel[i] = wz[i] - (z + cy[i] * sin_p - ax_[i] * th)
+            rate[i] = wv[i] - (vz + cy[i] * cos_p * dphi - ax_[i] * vth)
+        force = [0.0] * 4
+        for axle in (0, 1):
+            i, j = 2 * axle, 2 * axle + 1
+            k, c = self.spring[axle], self.damper[axle]
+            bar = self.bar[axle] * (travel[i] - travel[j]) + self.bar_damping[axle] * (
+                rate[i] - rate[j]
+            )
+            force[i] = k * travel[i] + c * rate[i] + bar
+            force[j] = k * travel[j] + c * rate[j] - bar
+        sum_fy = fy_body[0] + fy_body[1] + fy_body[2] + fy_body[3]
+        m, ms, lever = self.mass, self.sprung_mass, self.roll_lever
+        coupling = ms * lever * cos_p
+        moment = cy[0] * force[0] + cy[1] * force[1] + cy[2] * force[2] + cy[3] * force[3]
+        roll_accel = (coupling * sum_fy / m + ms * GRAVITY * lever * sin_p + moment) / (
+            self.roll_inertia - coupling * coupling / m
+        )
+        lat = (sum_fy + coupling * roll_accel) / m
+        long_accel = (sum_fx - drag) / m
+        body_fx = ms * long_accel + drag  # the links' longitudinal force on the body
+        long_wheel = (self.anti * self.sprung_cg_height * body_fx
+                      + self.unsprung_total * long_accel * self.wheel_centre) * self.half_per_length
+        heave_force = force[0] + force[1] + force[2] + force[3]
+        pitch_moment = -(1.0 - self.anti) * self.sprung_cg_height * body_fx
+        loads, static, mu = self.loads, self.static_loads, self.unsprung
+        link, unsprung_lever = self.link_lever, self.unsprung_lever
+        for i in range(4):
+            jack = (fy_body[i] - mu[i] * lat) * link[i]  # up on the wheel, down on the body
+            heave_force -= jack
+            pitch_moment -= ax_[i] * (force[i] - jack)
+            wheel_force = loads[i] - static[i] - force[i] + jack + unsprung_lever[i] * lat
+            wheel_force += long_wheel if i < 2 else -long_wheel
+            wv[i] += h * wheel_force / mu[i]
+            wz[i] += h * wv[i]
+        self.roll_accel, self.heave_accel = roll_accel, heave_force / ms
+        self.roll_rate = dphi + h * roll_accel
+        self.heave_rate = vz + h * self.heave_accel
+        self.pitch_rate = vth + h * pitch_moment / self.pitch_inertia
+        self.roll = phi + h * self.roll_rate
+        self.heave = z + h * self.heave_rate
+        self.pitch = th + h * self.pitch_rate
+        return lat, long_accel
