@@ -1,6 +1,6 @@
 """The real-time I/O shell: owns the CAN socket, the schedule and the signals.
 
-Each tick (absolute deadlines on ``time.monotonic()``, no drift) the shell waits for the tick
+Each tick (absolute deadlines on the monotonic clock, no drift) the shell waits for the tick
 (sleeping to the deadline, or until the sync frame in ``sensor_sync`` mode), drains the socket
 into :class:`daemon.tick.ControlTick`, runs the tick and sends its frames. A tick that ends past
 the next deadline is an overrun: the missed ticks are skipped, never caught up in a burst. The
@@ -14,6 +14,7 @@ import errno
 import math
 import time
 import traceback
+from collections.abc import Callable
 
 import can
 
@@ -25,11 +26,28 @@ from fwid.daemon.settings import Schedule
 from fwid.daemon.tick import ControlTick, Frame
 from fwid.dbc.canbus import open_bus, send_frame
 
+BusFactory = Callable[[], can.BusABC]
+
 
 class DaemonService:
+    """The loop around a :class:`ControlTick`. Everything it needs from the outside is an
+    argument, as opendbc's ``apply(c, now_nanos)`` and ``init(CP, can_recv, can_send)``:
+    ``clock`` (monotonic seconds), ``wall_clock`` (the time base of the kernel's receive
+    stamps), ``sleep`` and ``bus_factory`` (opens the bus, raises OSError/CanError when it
+    cannot), so tests drive it with a fake clock and python-can's ``virtual`` bus."""
+
     def __init__(self, control: ControlTick, channel: str, interface: str,
-                 notifier: Notifier | None = None) -> None:
+                 notifier: Notifier | None = None, *,
+                 clock: Callable[[], float] = time.monotonic,
+                 wall_clock: Callable[[], float] = time.time,
+                 sleep: Callable[[float], None] = time.sleep,
+                 bus_factory: BusFactory | None = None) -> None:
         self.control = control
+        self._clock = clock
+        self._wall_clock = wall_clock
+        self._sleep = sleep
+        self._open_bus: BusFactory = bus_factory or (
+            lambda: open_bus(channel, interface, control.input_ids))
         self.settings = control.settings
         self.stats = control.stats
         self.channel = channel
@@ -58,7 +76,7 @@ class DaemonService:
         if now < self._next_reconnect:
             return False
         try:
-            self._bus = open_bus(self.channel, self.interface, self.control.input_ids)
+            self._bus = self._open_bus()
         except (OSError, can.CanError) as exc:
             self._retry_later(now, "bus-open-failed", "cannot open %s: %s; retry in %.1f s",
                               exc)
@@ -89,25 +107,34 @@ class DaemonService:
         self._retry_later(now, "bus-lost", "bus %s lost: %s; reopening in %.1f s", reason)
         self.control.bus_lost()
 
+    def _reconnect_until(self, deadline: float) -> bool:
+        """Try to open the bus at each retry time before ``deadline``: True once it is open,
+        False (having slept to ``deadline``) if it is not by then."""
+        while not self._ensure_bus(self._clock()):
+            if self._next_reconnect >= deadline:
+                self._sleep(max(0.0, deadline - self._clock()))
+                return False
+            self._sleep(max(0.0, self._next_reconnect - self._clock()))
+        return True
+
     def _await_tick(self, deadline: float) -> float:
         """Wait for the next tick and drain the socket; return the time the tick is due at.
         FIXED: sleep to ``deadline``. SENSOR_SYNC: tick when the sync frame arrives, or
         ``sync_timeout`` periods after ``deadline`` if it does not (then due at ``deadline``)."""
-        if self._bus is None and not self._ensure_bus(time.monotonic()):
-            time.sleep(max(0.0, min(deadline, self._next_reconnect) - time.monotonic()))
-            return max(deadline, time.monotonic())
+        if self._bus is None and not self._reconnect_until(deadline):
+            return deadline
         if self.settings.loop.schedule is Schedule.SENSOR_SYNC:
             # Never earlier than half a period after the last tick: a late sync frame followed
             # by a punctual one must not make a burst of commands.
             earliest = deadline - 0.5 * self.period
-            time.sleep(max(0.0, earliest - time.monotonic()))
+            self._sleep(max(0.0, earliest - self._clock()))
             timeout_at = deadline + self.settings.loop.sync_timeout * self.period
             synced_at = self._receive(block_until=timeout_at, stop_at_id=self._sync_id)
             self._receive(block_until=None)
             # Without the sync frame the tick keeps the deadline grid (it is late by the
             # timeout, and says so in its lateness) rather than stretching the period.
             return max(synced_at, earliest) if synced_at is not None else deadline
-        time.sleep(max(0.0, deadline - time.monotonic()))
+        self._sleep(max(0.0, deadline - self._clock()))
         self._receive(block_until=None)
         return deadline
 
@@ -116,13 +143,13 @@ class DaemonService:
         """Feed received frames to the control tick, stamped with their kernel receive time.
         Blocks until ``block_until`` (None: only what is queued) or until the frame
         ``stop_at_id`` arrives, whose receive time is returned."""
-        clock_offset = time.monotonic() - time.time()   # kernel stamps are wall-clock time
+        clock_offset = self._clock() - self._wall_clock()   # kernel stamps are wall-clock time
         while self._bus is not None:
-            timeout = 0.0 if block_until is None else max(block_until - time.monotonic(), 0.0)
+            timeout = 0.0 if block_until is None else max(block_until - self._clock(), 0.0)
             try:
                 message = self._bus.recv(timeout=timeout)
             except (OSError, can.CanError) as exc:
-                self._drop_bus(time.monotonic(), exc)
+                self._drop_bus(self._clock(), exc)
                 return None
             if message is None:
                 return None
@@ -143,7 +170,8 @@ class DaemonService:
             if self._bus is None:
                 return
             try:
-                send_frame(self._bus, frame_id, payload, self.settings.bus.send_retry_budget)
+                send_frame(self._bus, frame_id, payload, self.settings.bus.send_retry_budget,
+                           self._clock, self._sleep)
             except can.CanOperationError as exc:
                 self.stats.send_failures += 1
                 self.control.events.warning("send", now, "send 0x%03X failed: %s", frame_id, exc)
@@ -158,13 +186,13 @@ class DaemonService:
         """Run until :meth:`request_stop`; then ramp to the safe command and return 0."""
         realtime.apply(self.settings.loop)
         self.notifier.send("STATUS=mode INIT: waiting for valid inputs")
-        next_deadline = time.monotonic() + self.period
+        next_deadline = self._clock() + self.period
         while not self.stop_requested:
             try:
                 next_deadline = self._timed_tick(self._await_tick(next_deadline))
             except Exception:  # a bug in the shell must not leave the motors uncommanded
                 self.stats.loop_errors += 1
-                now = time.monotonic()
+                now = self._clock()
                 self.control.events.error("loop-error", now, "loop error %d; the loop goes on",
                                           self.stats.loop_errors,
                                           detail=traceback.format_exc().rstrip())
@@ -174,10 +202,10 @@ class DaemonService:
 
     def _timed_tick(self, due: float, shutting_down: bool = False) -> float:
         """Run the tick due at ``due``; return the next deadline (skipping missed ones)."""
-        start = time.monotonic()
+        start = self._clock()
         frames, transition = self.control.tick(start, self._bus is not None, shutting_down)
         self._send(frames, start)
-        end = time.monotonic()
+        end = self._clock()
         stats = self.stats
         stats.ticks += 1
         stats.period_tick_time_max = max(stats.period_tick_time_max, end - start)
@@ -193,7 +221,7 @@ class DaemonService:
                 "overrun", end, "overrun: tick took %.1f ms, %d tick(s) skipped",
                 (end - start) * 1e3, missed)
         self._after_tick(end, transition)
-        realtime.collect_if_slack(self.settings.loop, next_deadline - time.monotonic(),
+        realtime.collect_if_slack(self.settings.loop, next_deadline - self._clock(),
                                   self.period)
         return next_deadline
 
@@ -224,10 +252,10 @@ class DaemonService:
     def _shutdown(self, deadline: float) -> None:
         log.info("stopping: ramping to the safe command")
         self.notifier.send("STOPPING=1", "STATUS=stopping")
-        ramp_end = time.monotonic() + self.settings.safety.shutdown_ramp_time
-        while time.monotonic() < ramp_end:
+        ramp_end = self._clock() + self.settings.safety.shutdown_ramp_time
+        while self._clock() < ramp_end:
             deadline = self._timed_tick(self._await_tick(deadline), shutting_down=True)
-        now = time.monotonic()
+        now = self._clock()
         final_frames, _ = self.control.tick(now, self._bus is not None, shutting_down=True)
         self._send(final_frames, now)   # the last command on the bus is the safe command
         if self._bus is not None:
