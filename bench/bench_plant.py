@@ -13,14 +13,15 @@ import time
 
 from fwid.config.vehicle import load_vehicle
 from fwid.dbc.enums import CommandState
-from fwid.plant_emulator.manoeuvres import load_manoeuvre
 from fwid.plant_emulator.plant import Plant
+from fwid.plant_emulator.reference import load_scaled_manoeuvre
 from fwid.plant_emulator.settings import load_plant_settings
 
 
 def bench(name: str, speed: float, seconds: float) -> None:
     vehicle, settings = load_vehicle(), load_plant_settings()
-    plant = Plant(vehicle, settings, load_manoeuvre(name, entry_speed_kph=speed))
+    plant = Plant(vehicle, settings,
+                  load_scaled_manoeuvre(name, vehicle, settings, entry_speed_kph=speed))
     step_times = []
     start = time.perf_counter()
     while plant.time < seconds - 1e-9:

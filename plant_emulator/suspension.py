@@ -139,11 +139,10 @@ class Suspension:
 
     def update_loads(self) -> list[float]:
         """Tyre loads from the wheels' heights and rates (never negative)."""
-        kt, ct, z, vz, d0 = self.tyre_stiffness, self.tyre_damping, self.wheel_z, self.wheel_vz, \
-            self.static_deflection  # fmt: skip
+        kt, ct, z, vz = self.tyre_stiffness, self.tyre_damping, self.wheel_z, self.wheel_vz
         loads = self.loads
-        for i in range(4):
-            deflection = d0[i] - z[i]
+        for i, d0 in enumerate(self.static_deflection):
+            deflection = d0 - z[i]
             loads[i] = max(0.0, kt * deflection - ct * vz[i]) if deflection > 0.0 else 0.0
         return loads
 
@@ -152,50 +151,65 @@ class Suspension:
     ) -> tuple[float, float]:
         """Advance ``h`` s; ``fy_body``: the tyres' lateral forces in body axes (N), ``sum_fx``
         the tyres' longitudinal sum, ``drag`` the aerodynamic drag (N). Returns the roll-axis
-        lateral and the longitudinal acceleration (m/s^2)."""
+        lateral and the longitudinal acceleration (m/s^2). Unrolled over the corners: this
+        runs 1000 times per simulated second."""
         phi, dphi = self.roll, self.roll_rate
         sin_p, cos_p = math.sin(phi), math.cos(phi)
         z, vz, th, vth = self.heave, self.heave_rate, self.pitch, self.pitch_rate
-        wz, wv, cy, ax_ = self.wheel_z, self.wheel_vz, self.corner_y, self.arm_x
-        travel = self.travel
-        rate = [0.0] * 4
-        for i in range(4):
-            travel[i] = wz[i] - (z + cy[i] * sin_p - ax_[i] * th)
-            rate[i] = wv[i] - (vz + cy[i] * cos_p * dphi - ax_[i] * vth)
-        force = [0.0] * 4
-        for axle in (0, 1):
-            i, j = 2 * axle, 2 * axle + 1
-            k, c = self.spring[axle], self.damper[axle]
-            bar = self.bar[axle] * (travel[i] - travel[j]) + self.bar_damping[axle] * (
-                rate[i] - rate[j]
-            )
-            force[i] = k * travel[i] + c * rate[i] + bar
-            force[j] = k * travel[j] + c * rate[j] - bar
-        sum_fy = fy_body[0] + fy_body[1] + fy_body[2] + fy_body[3]
+        wz, wv = self.wheel_z, self.wheel_vz
+        y0, y1, y2, y3 = self.corner_y
+        a0, a1, a2, a3 = self.arm_x
+        droll = cos_p * dphi
+        # Spring travel (compression +) and its rate, FL FR RL RR.
+        s0 = wz[0] - z - y0 * sin_p + a0 * th
+        s1 = wz[1] - z - y1 * sin_p + a1 * th
+        s2 = wz[2] - z - y2 * sin_p + a2 * th
+        s3 = wz[3] - z - y3 * sin_p + a3 * th
+        v0 = wv[0] - vz - y0 * droll + a0 * vth
+        v1 = wv[1] - vz - y1 * droll + a1 * vth
+        v2 = wv[2] - vz - y2 * droll + a2 * vth
+        v3 = wv[3] - vz - y3 * droll + a3 * vth
+        self.travel = [s0, s1, s2, s3]
+        kf, kr = self.spring
+        cf, cr = self.damper
+        bar_f = self.bar[0] * (s0 - s1) + self.bar_damping[0] * (v0 - v1)
+        bar_r = self.bar[1] * (s2 - s3) + self.bar_damping[1] * (v2 - v3)
+        f0 = kf * s0 + cf * v0 + bar_f
+        f1 = kf * s1 + cf * v1 - bar_f
+        f2 = kr * s2 + cr * v2 + bar_r
+        f3 = kr * s3 + cr * v3 - bar_r
+        fy0, fy1, fy2, fy3 = fy_body
         m, ms, lever = self.mass, self.sprung_mass, self.roll_lever
         coupling = ms * lever * cos_p
-        moment = cy[0] * force[0] + cy[1] * force[1] + cy[2] * force[2] + cy[3] * force[3]
-        roll_accel = (coupling * sum_fy / m + ms * GRAVITY * lever * sin_p + moment) / (
+        roll_accel = (coupling * (fy0 + fy1 + fy2 + fy3) / m + ms * GRAVITY * lever * sin_p
+                      + y0 * f0 + y1 * f1 + y2 * f2 + y3 * f3) / (
             self.roll_inertia - coupling * coupling / m
-        )
-        lat = (sum_fy + coupling * roll_accel) / m
+        )  # fmt: skip
+        lat = (fy0 + fy1 + fy2 + fy3 + coupling * roll_accel) / m
         long_accel = (sum_fx - drag) / m
         body_fx = ms * long_accel + drag  # the links' longitudinal force on the body
         long_wheel = (self.anti * self.sprung_cg_height * body_fx
                       + self.unsprung_total * long_accel * self.wheel_centre) * self.half_per_length
-        heave_force = force[0] + force[1] + force[2] + force[3]
-        pitch_moment = -(1.0 - self.anti) * self.sprung_cg_height * body_fx
-        loads, static, mu = self.loads, self.static_loads, self.unsprung
-        link, unsprung_lever = self.link_lever, self.unsprung_lever
-        for i in range(4):
-            jack = (fy_body[i] - mu[i] * lat) * link[i]  # up on the wheel, down on the body
-            heave_force -= jack
-            pitch_moment -= ax_[i] * (force[i] - jack)
-            wheel_force = loads[i] - static[i] - force[i] + jack + unsprung_lever[i] * lat
-            wheel_force += long_wheel if i < 2 else -long_wheel
-            wv[i] += h * wheel_force / mu[i]
-            wz[i] += h * wv[i]
-        self.roll_accel, self.heave_accel = roll_accel, heave_force / ms
+        # Link (roll-centre) forces, up on the wheel and down on the body; unsprung inertia.
+        m0, m1, m2, m3 = self.unsprung
+        l0, l1, l2, l3 = self.link_lever
+        j0, j1, j2, j3 = (fy0 - m0 * lat) * l0, (fy1 - m1 * lat) * l1, (fy2 - m2 * lat) * l2, \
+            (fy3 - m3 * lat) * l3  # fmt: skip
+        u0, u1, u2, u3 = self.unsprung_lever
+        loads, (g0, g1, g2, g3) = self.loads, self.static_loads
+        wv[0] += h * (loads[0] - g0 - f0 + j0 + u0 * lat + long_wheel) / m0
+        wv[1] += h * (loads[1] - g1 - f1 + j1 + u1 * lat + long_wheel) / m1
+        wv[2] += h * (loads[2] - g2 - f2 + j2 + u2 * lat - long_wheel) / m2
+        wv[3] += h * (loads[3] - g3 - f3 + j3 + u3 * lat - long_wheel) / m3
+        wz[0] += h * wv[0]
+        wz[1] += h * wv[1]
+        wz[2] += h * wv[2]
+        wz[3] += h * wv[3]
+        pitch_moment = -(1.0 - self.anti) * self.sprung_cg_height * body_fx - (
+            a0 * (f0 - j0) + a1 * (f1 - j1) + a2 * (f2 - j2) + a3 * (f3 - j3)
+        )
+        self.roll_accel = roll_accel
+        self.heave_accel = (f0 + f1 + f2 + f3 - j0 - j1 - j2 - j3) / ms
         self.roll_rate = dphi + h * roll_accel
         self.heave_rate = vz + h * self.heave_accel
         self.pitch_rate = vth + h * pitch_moment / self.pitch_inertia
