@@ -5,12 +5,15 @@
   sweep MANOEUVRE   highest entry speed passed, by bisection (plus a grid check)
   sweeps            the issue's sweeps: fishhook left/right and ISO 3888-2 at mu 1.0 and 0.5
   robustness        fishhook 65 km/h and ISO 3888-2 with plant mismatch the controller is not told
+  fmvss126          the FMVSS 126 series, both directions, passive and controlled (resumable)
+  grid              the regression grid and the safety envelope (parallel, resumable)
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import sys
 from pathlib import Path
 
@@ -50,7 +53,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     modes = ("passive", "active") if args.mode == "both" else (args.mode,)
     case = Case(args.manoeuvre, args.speed_kph, args.direction,
-                _mismatch(args.mismatch, args.mu_scale), args.seed, modes)
+                _mismatch(args.mismatch, args.mu_scale), args.seed, modes,
+                amplitude_factor=args.amplitude_factor, amplitude_deg=args.amplitude_deg)
     total = expected_duration(args.manoeuvre, args.speed_kph)
     bars: dict[str, ProgressBar] = {}
 
@@ -158,6 +162,57 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     return 0
 
 
+def _grid(points, out: Path, processes: int, name: str):
+    """Run (or resume) ``points`` into ``out/results.jsonl``; log this invocation."""
+    import json
+
+    from fwid.offline.grid import load_results, run_grid
+
+    records, info = run_grid(points, out / "results.jsonl", processes, name)
+    log = out / "invocations.jsonl"
+    with log.open("a", encoding="utf-8") as f:
+        f.write(json.dumps(info) + "\n")
+    invocations = [json.loads(line) for line in log.read_text(encoding="utf-8").splitlines()]
+    print(f"{name}: {info['points_run']} points run now in {info['wall_time_s']:.0f} s on "
+          f"{info['processes']} processes (commit {info['commit']}); "
+          f"{len(load_results(out / 'results.jsonl'))} points in {out / 'results.jsonl'}")
+    return records, invocations
+
+
+def cmd_fmvss126(args: argparse.Namespace) -> int:
+    from fwid.offline import envelope
+    from fwid.offline.grid import fmvss126_points
+    from fwid.offline.grid_plots import plot_series
+
+    records, _ = _grid(fmvss126_points(args.mu), args.out, args.processes, "fmvss126")
+    plot = plot_series(records, args.out / "fmvss126.png")
+    report = envelope.series_report(records, plot.name)
+    (args.out / "fmvss126.md").write_text(report + "\n", encoding="utf-8")
+    print(envelope.series_verdict_table(records))
+    print(f"\nreport: {args.out / 'fmvss126.md'}\nplot: {plot}")
+    return 0
+
+
+def cmd_grid(args: argparse.Namespace) -> int:
+    from fwid.offline import envelope
+    from fwid.offline.grid import grid_points
+    from fwid.offline.grid_plots import plot_envelope, plot_series
+
+    records, invocations = _grid(grid_points(), args.out, args.processes, "grid")
+    plots = {"envelope": plot_envelope(records, args.out / "envelope.png"),
+             "series": plot_series(records, args.out / "fmvss126.png")}
+    report = envelope.grid_report(records, invocations, {k: p.name for k, p in plots.items()})
+    (args.out / "grid.md").write_text(report + "\n", encoding="utf-8")
+    c = envelope.counts(records)
+    print(f"\n{c['points']} points ({c['runs']} runs), {c['regressions']} regressions, "
+          f"{c['non_monotone']} non-monotone points\n")
+    print(envelope.envelope_table(records))
+    print()
+    print(envelope.series_verdict_table(records))
+    print(f"\nreport: {args.out / 'grid.md'}\nplots: {plots['envelope']}, {plots['series']}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="fwid-offline", formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -177,6 +232,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--mismatch", nargs="*", default=[], metavar="KEY=VALUE",
                      help=f"plant mismatch, KEY one of {', '.join(MISMATCH_KEYS)}")
     run.add_argument("--seed", type=int, default=0)
+    amplitude = run.add_mutually_exclusive_group()
+    amplitude.add_argument("--amplitude-factor", type=float, default=None,
+                           help="handwheel amplitude x the 0.3 g angle (default: the file's)")
+    amplitude.add_argument("--amplitude-deg", type=float, default=None,
+                           help="handwheel amplitude in deg (default: the file's factor x A)")
     run.add_argument("--out", type=Path, default=Path("reports/run"))
     run.set_defaults(func=cmd_run)
 
@@ -208,6 +268,20 @@ def build_parser() -> argparse.ArgumentParser:
     rob.add_argument("--processes", type=int, default=2)
     rob.add_argument("--out", type=Path, default=Path("reports/robustness"))
     rob.set_defaults(func=cmd_robustness)
+
+    for name, func, helptext, out in (
+            ("fmvss126", cmd_fmvss126, "the FMVSS 126 series: per-run table, verdicts, plot",
+             "reports/fmvss126"),
+            ("grid", cmd_grid, "regression grid + safety envelope (table and PNG)",
+             "reports/grid")):
+        p = sub.add_parser(name, help=helptext)
+        if name == "fmvss126":
+            p.add_argument("--mu", type=float, default=1.0,
+                           help="road friction (plant friction_scale); controller not told")
+        p.add_argument("--processes", type=int, default=os.cpu_count() or 1)
+        p.add_argument("--out", type=Path, default=Path(out),
+                       help="results.jsonl there is resumed: done points are not rerun")
+        p.set_defaults(func=func)
     return parser
 
 

@@ -19,6 +19,7 @@ file and runs only the points not in it, so an interrupted grid resumes where it
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import multiprocessing
@@ -164,9 +165,16 @@ def run_grid(points: Iterable[GridPoint], results: Path, processes: int, label: 
     bar(finished, f"{finished} done before, resuming" if finished else "")
     results.parent.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
-    with results.open("a", encoding="utf-8") as out, \
-            multiprocessing.get_context("fork").Pool(processes) as pool:
-        for record in pool.imap_unordered(run_point, todo):
+    torn = results.exists() and not results.read_bytes().endswith(b"\n")
+    with results.open("a", encoding="utf-8") as out, contextlib.ExitStack() as stack:
+        if torn and results.stat().st_size:
+            out.write("\n")         # a killed run's partial line stays on a line of its own
+        if processes > 1:
+            pool = stack.enter_context(multiprocessing.get_context("fork").Pool(processes))
+            finishing = pool.imap_unordered(run_point, todo)
+        else:
+            finishing = map(run_point, todo)
+        for record in finishing:
             record["commit"] = commit
             out.write(json.dumps(record) + "\n")
             out.flush()
