@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from fwid.daemon.core.measurements import WHEELS, InputValidity, Measurements
+from fwid.daemon.core.measurements import WHEELS, InputValidity, Measurements, Quad
 from fwid.daemon.signal_store import SignalStore
 
 # Input group (InputValidity field) -> the CAN message that carries it.
@@ -31,6 +31,11 @@ def validity(store: SignalStore, now: float) -> InputValidity:
                             for group, message in INPUT_MESSAGES.items()})
 
 
+def _quad(values: dict[str, float], prefix: str) -> Quad:
+    fl, fr, rl, rr = (values[f"{prefix}{w}"] for w in WHEELS)
+    return (fl, fr, rl, rr)
+
+
 def snapshot(store: SignalStore, now: float) -> Measurements:
     """The newest value of every input, SI units, with a validity flag per input group."""
     def latest(message: str) -> dict[str, float]:
@@ -44,9 +49,9 @@ def snapshot(store: SignalStore, now: float) -> Measurements:
     driver = latest("DRIVER")
     return Measurements(
         time=now,
-        wheel_speeds=tuple(wheels[f"WHEEL_SPEED_{w}"] for w in WHEELS),
-        motor_torques=tuple(torques[f"TORQUE_FB_{w}"] for w in WHEELS),
-        suspension_displacements=tuple(suspension[f"SUSP_DISP_{w}"] for w in WHEELS),
+        wheel_speeds=_quad(wheels, "WHEEL_SPEED_"),
+        motor_torques=_quad(torques, "TORQUE_FB_"),
+        suspension_displacements=_quad(suspension, "SUSP_DISP_"),
         yaw_rate=imu["YAW_RATE"],
         lateral_accel=imu["LAT_ACCEL"],
         longitudinal_accel=imu["LONG_ACCEL"],

@@ -15,14 +15,14 @@ RECEIVE_BUFFER_BYTES = 1 << 20
 def open_bus(channel: str, interface: str = "socketcan",
              receive_ids: tuple[int, ...] | None = None) -> can.BusABC:
     """Open ``channel``; with ``receive_ids`` only those identifiers pass the kernel filter."""
-    filters = None
+    filters: list[can.typechecking.CanFilter] | None = None
     if receive_ids is not None:
         filters = [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in receive_ids]
-    kwargs: dict[str, object] = {"interface": interface, "channel": channel,
-                                 "can_filters": filters}
     if interface == "socketcan":
-        kwargs["receive_own_messages"] = False
-    bus = can.Bus(**kwargs)
+        bus = can.Bus(interface=interface, channel=channel, can_filters=filters,
+                      receive_own_messages=False)
+    else:
+        bus = can.Bus(interface=interface, channel=channel, can_filters=filters)
     raw_socket = getattr(bus, "socket", None)
     if isinstance(raw_socket, socket.socket):
         # The default receive buffer holds a few hundred frames; a stalled reader loses

@@ -11,9 +11,8 @@ import sys
 import textwrap
 from pathlib import Path
 
-import cantools
-
 from fwid.dbc import DBC_PATH
+from fwid.dbc.contract import load_database
 
 # Enum class -> (message, signal) whose value table it mirrors.
 ENUMS = {
@@ -29,7 +28,7 @@ _WIDTH = 100
 
 def generate(dbc_path: Path = DBC_PATH) -> str:
     """The text of ``enums.py`` for the DBC at ``dbc_path``."""
-    database = cantools.database.load_file(str(dbc_path), strict=True)
+    database = load_database(dbc_path)
     out = [
         f'"""Enumerations of the DBC\'s value tables ({dbc_path.name}).',
         "",

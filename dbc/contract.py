@@ -95,11 +95,25 @@ class DecodedFrame:
     lost_frames: int = 0
 
 
+def load_database(path: str | Path = DBC_PATH) -> cantools.database.can.Database:
+    """The DBC parsed strictly by cantools (overlapping signals, bad ranges raise)."""
+    database = cantools.database.load_file(str(path), strict=True)
+    if not isinstance(database, cantools.database.can.Database):
+        raise ValueError(f"{path}: not a CAN database")
+    return database
+
+
+def _required(value: float | None, what: str) -> float:
+    if value is None:
+        raise ValueError(f"{what} is missing")
+    return float(value)
+
+
 class Contract:
     """The parsed DBC: message specs by name and by ID, and the cantools database."""
 
     def __init__(self, path: str | Path = DBC_PATH) -> None:
-        self.database = cantools.database.load_file(str(path), strict=True)
+        self.database = load_database(path)
         self.messages: dict[str, MessageSpec] = {}
         self.by_id: dict[int, MessageSpec] = {}
         for message in self.database.messages:
@@ -112,14 +126,16 @@ class Contract:
 
 
 def _message_spec(message: cantools.database.Message) -> MessageSpec:
+    if message.dbc is None:
+        raise ValueError(f"{message.name}: no DBC attributes")
     attributes = message.dbc.attributes
     signals = tuple(
         SignalSpec(
             name=s.name,
             unit=s.unit or "",
             si_factor=si_factor(s.unit),
-            minimum=float(s.minimum),
-            maximum=float(s.maximum),
+            minimum=_required(s.minimum, f"{message.name}.{s.name} minimum"),
+            maximum=_required(s.maximum, f"{message.name}.{s.name} maximum"),
             choices={int(k): str(v) for k, v in s.choices.items()} if s.choices else None,
             length=s.length,
         )
@@ -132,7 +148,7 @@ def _message_spec(message: cantools.database.Message) -> MessageSpec:
         name=message.name,
         frame_id=message.frame_id,
         length=message.length,
-        cycle_time=message.cycle_time / 1000.0,
+        cycle_time=_required(message.cycle_time, f"{message.name} cycle time") / 1000.0,
         data_id=int(attributes["E2EDataID"].value),
         sender=message.senders[0],
         signals=signals,
@@ -191,11 +207,12 @@ class FrameChecker:
         counter = data[1] & 0x0F
         verdict, lost = self._counter_verdict(frame_id, counter)
         message = self._contract.database.get_message_by_frame_id(frame_id)
-        raw = message.decode(bytes(data), decode_choices=False, scaling=True)
+        raw = message.decode_simple(bytes(data), decode_choices=False, scaling=True)
         values: dict[str, float] = {}
         out_of_range = []
         for signal in spec.data_signals:
-            value = float(raw[signal.name])
+            value = raw[signal.name]
+            assert isinstance(value, int | float)   # decode_choices=False: numbers only
             if not signal.minimum <= value <= signal.maximum:
                 out_of_range.append(signal.name)
             values[signal.name] = value * signal.si_factor

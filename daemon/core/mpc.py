@@ -215,7 +215,7 @@ class ModelPredictiveController:
         for j in range(1, self.p + 1):
             diag[self.ix(j)] = 2.0 * t.weight_speed
             diag[self.ix(j) + 2] = 2.0 * t.weight_yaw_rate
-        rows, cols, vals = list(range(n)), list(range(n)), list(diag)
+        rows, cols, vals = list(range(n)), list(range(n)), [float(d) for d in diag]
         for j in range(self.nc):
             moves = 2 if j < self.nc - 1 else 1   # increments j and j+1 touch u_j
             for k in range(NU):
