@@ -1,5 +1,5 @@
 # The front door: `make demo` runs the HIL demo, `make test` runs every test.
-.PHONY: demo test unit bench lint setup
+.PHONY: demo test unit bench lint setup mutation
 
 setup:
 	scripts/bootstrap
@@ -18,3 +18,9 @@ bench: setup
 
 lint: setup
 	.venv/bin/ruff check .
+
+# A report, not a test (hours for every module): mutants of daemon/core, dbc and
+# offline/metrics.py that the fast tests kill; reports/mutation/summary.txt. Runs nice'd.
+mutation: setup
+	test -x .venv/bin/mutmut || .venv/bin/python -m pip install -q -e '.[mutation]'
+	nice -n 15 scripts/mutation $(MODULES)
