@@ -3,6 +3,8 @@ read the plant's full-resolution summary), the manoeuvre's definition, physics."
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -11,11 +13,13 @@ from fwid.offline.lockstep import RunSpec
 from fwid.offline.metrics import MODE_NAMES
 from fwid.offline.path import course_path
 from fwid.plant_emulator.courses import COURSES
+from fwid.plant_emulator.settings import Mismatch
 
 FISHHOOK = RunSpec("fishhook", "active", 65.0, "left")
 FISHHOOK_PASSIVE = RunSpec("fishhook", "passive", 65.0, "left")
 BRAKING = RunSpec("straight_braking", "active")
 LANE_CHANGE = RunSpec("iso3888_2", "active", 45.0, "left")
+SINE_5A = RunSpec("sine_with_dwell", "passive", 80.0, "left", amplitude_factor=5.0)
 
 
 def _run_window(trace):
@@ -92,3 +96,52 @@ def test_lane_change_cones_and_path_deviation_agree_with_the_bus_and_the_derived
     derived = y - np.array([course.reference_y(v) for v in x])
     assert float(np.max(np.abs(derived[on_course]))) == pytest.approx(m.max_path_deviation,
                                                                       abs=0.1)
+
+
+SPIN = RunSpec("fishhook", "passive", 100.0, "left", mismatch=Mismatch(friction_scale=0.3),
+               amplitude_deg=133.854)
+
+
+def test_a_spin_out_is_its_own_outcome_and_its_sideslip_is_whole(lockstep):
+    # Passive fishhook at 100 km/h on mu 0.3 (6.5 x the dry road's 0.3 g angle): the car spins.
+    # Independent reference: atan2 of the rig's TRUE_VY/TRUE_VX on the bus (10 ms samples).
+    _, trace, m = lockstep(SPIN)
+    vx = trace.signal("RIG_TRUTH_MOTION", "TRUE_VX")
+    vy = trace.signal("RIG_TRUTH_MOTION", "TRUE_VY")
+    moving = np.hypot(vx, vy) > 0.5
+    bus = float(np.degrees(np.max(np.abs(np.arctan2(vy, vx)[moving]))))
+    assert bus > 90.0
+    assert m.max_sideslip_deg == pytest.approx(bus, abs=2.0)
+    assert m.outcome.startswith("spin-out") and m.verdict == "fail"
+
+
+def test_nhtsa_tip_up_and_lift_height_beside_the_stricter_verdict(lockstep):
+    run, _, m = lockstep(FISHHOOK_PASSIVE)
+    summary = run.plant_summary
+    assert m.verdict == "fail" and m.two_wheel_lift_time > 0.0     # the project's rule
+    assert m.max_lift_height_mm == pytest.approx(1000.0 * summary["max_lift_height"])
+    assert m.max_lift_height_mm > 0.0
+    assert m.tip_up == (m.max_lift_height_mm >= 50.8)
+    assert ("tip-up" if m.tip_up else "two-wheel lift") in m.outcome
+
+
+def test_fmvss126_from_truth_agrees_with_the_bus_yaw_rate_where_it_does_not_clip(lockstep):
+    # 5A passive: yaw rate well inside the bus's +/-100 deg/s. Scoring the bus's IMU yaw rate
+    # (noise 0.1 deg/s, 10 ms) through the same rule must give the truth's ratios.
+    from fwid.offline import fmvss126
+    from fwid.offline.truth import TruthTrace
+
+    run, trace, m = lockstep(SINE_5A)
+    score = m.fmvss126
+    assert score is not None and score.factor == pytest.approx(5.0)
+    assert m.verdict == score.verdict
+    t = trace.time("IMU")
+    truth = run.truth
+    bus = TruthTrace(t, np.interp(t, truth.time, truth.handwheel),
+                     trace.signal("IMU", "YAW_RATE"), np.interp(t, truth.time, truth.x),
+                     np.interp(t, truth.time, truth.y), truth.amplitude, truth.reference_angle)
+    from_bus = fmvss126.score(bus)
+    assert math.degrees(float(np.max(np.abs(trace.signal("IMU", "YAW_RATE"))))) < 90.0
+    assert from_bus.peak_yaw_rate_dps == pytest.approx(score.peak_yaw_rate_dps, rel=0.02)
+    assert from_bus.ratio_1s == pytest.approx(score.ratio_1s, abs=0.02)
+    assert from_bus.ratio_175s == pytest.approx(score.ratio_175s, abs=0.02)
