@@ -6,12 +6,13 @@ source with ground truth for the core's tests (the core itself never imports it)
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import Protocol
 
 import pytest
 
 from fwid.config.vehicle import VehicleConfig, load_vehicle
+from fwid.daemon.core.controller import Commands, StabilityController, Status
 from fwid.daemon.core.measurements import WHEELS, InputValidity, Measurements
 from fwid.daemon.core.tuning import ControllerTuning, load_tuning
 
@@ -52,8 +53,13 @@ def measurements_from_signals(time: float, s: dict[str, dict[str, float]],
     )
 
 
+class ToMeasurements(Protocol):
+    def __call__(self, time: float, s: dict[str, dict[str, float]],
+                 validity: InputValidity = ALL_VALID) -> Measurements: ...
+
+
 @pytest.fixture(scope="session")
-def to_measurements() -> Callable[..., Measurements]:
+def to_measurements() -> ToMeasurements:
     return measurements_from_signals
 
 
@@ -65,26 +71,35 @@ class Sample:
     roll: float                     # true suspension roll
 
 
-RunFn = Callable[..., list]
+Step = tuple[Sample, Commands | None, Status | None]
+
+
+class PlantRun(Protocol):
+    """Run ``manoeuvre`` on the plant, sampled every ``dt``; with a controller in the loop."""
+
+    def __call__(self, manoeuvre: str, controller: StabilityController | None = None,
+                 dt: float = 0.01, duration: float | None = None,
+                 speed_kph: float | None = None, direction: str | None = None,
+                 validity: InputValidity = ALL_VALID, seed: int = 1) -> list[Step]: ...
 
 
 @pytest.fixture(scope="session")
-def plant_run(vehicle: VehicleConfig) -> RunFn:
-    """run(manoeuvre, controller=None, dt=0.01, duration=None, speed_kph=None, direction=None,
-    validity=InputValidity()) -> list[(Sample, Commands | None, Status | None)]"""
+def plant_run(vehicle: VehicleConfig) -> PlantRun:
+    """The plant in lockstep with an optional controller (see :class:`PlantRun`)."""
     from fwid.plant_emulator.plant import Plant
     from fwid.plant_emulator.reference import load_scaled_manoeuvre
     from fwid.plant_emulator.settings import load_plant_settings
 
     settings = load_plant_settings()
 
-    def run(manoeuvre: str, controller=None, dt: float = 0.01, duration: float | None = None,
-            speed_kph: float | None = None, direction: str | None = None,
-            validity: InputValidity = ALL_VALID, seed: int = 1) -> list:
+    def run(manoeuvre: str, controller: StabilityController | None = None, dt: float = 0.01,
+            duration: float | None = None, speed_kph: float | None = None,
+            direction: str | None = None, validity: InputValidity = ALL_VALID,
+            seed: int = 1) -> list[Step]:
         man = load_scaled_manoeuvre(manoeuvre, vehicle, settings, entry_speed_kph=speed_kph,
                                     direction=direction)
         plant = Plant(vehicle, settings, man, seed=seed)
-        out = []
+        out: list[Step] = []
         steps = 0
         while not plant.finished():
             plant.step(dt)
