@@ -47,7 +47,14 @@ def _mismatch(pairs: list[str], mu_scale: float | None) -> Mismatch:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from fwid.offline.progress import ProgressBar
-    from fwid.offline.report import case_table, flat_rows, rtf_line, write_csv, write_json
+    from fwid.offline.report import (
+        case_table,
+        flat_rows,
+        fmvss126_line,
+        rtf_line,
+        write_csv,
+        write_json,
+    )
     from fwid.offline.runner import Case, expected_duration, run_case
     from fwid.offline.table import text_table
 
@@ -71,6 +78,9 @@ def cmd_run(args: argparse.Namespace) -> int:
             bar.finish()
     print(f"{case.label}: {next(iter(result.metrics.values())).rule}")
     print(text_table(case_table(result)))
+    for mode, m in result.metrics.items():
+        if m.fmvss126 is not None:
+            print(fmvss126_line(mode, m.fmvss126))
     print(rtf_line(result))
     rows = flat_rows([result])
     write_csv(rows, args.out / f"{case.label}.csv")

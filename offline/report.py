@@ -8,6 +8,7 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
+from fwid.offline.fmvss126 import Fmvss126Score
 from fwid.offline.metrics import MODE_NAMES
 from fwid.offline.runner import CaseResult, mismatch_label
 from fwid.offline.table import markdown_cell, markdown_table
@@ -73,6 +74,15 @@ def rtf_line(result: CaseResult) -> str:
     return "offline closed-loop real-time factor: " + ", ".join(
         f"{MODE_LABEL.get(mode, mode)} {rtf:.1f}x ({result.wall_time[mode]:.1f} s wall)"
         for mode, rtf in result.real_time_factor.items())
+
+
+def fmvss126_line(mode: str, s: Fmvss126Score) -> str:
+    required = "required" if s.displacement_required else "not required below 5A"
+    return (f"FMVSS 126 {MODE_LABEL.get(mode, mode)} ({s.amplitude_deg:.1f} deg = "
+            f"{s.factor:.2f}A): yaw ratio {100 * s.ratio_1s:.1f} % at COS + 1.0 s, "
+            f"{100 * s.ratio_175s:.1f} % at 1.75 s (peak {s.peak_yaw_rate_dps:.1f} deg/s); "
+            f"displacement {s.displacement:.2f} m ({required}): {s.verdict.upper()}"
+            + (f" ({s.failures})" if s.failures else ""))
 
 
 def summary_table(results: list[CaseResult]) -> str:
