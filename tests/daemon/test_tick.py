@@ -187,3 +187,29 @@ def test_ctrl_diag_without_any_core_status_says_not_run():
     control, core = make()
     core.failure = "raise"                       # the tick never gets a status from the core
     assert diag_after(control, 0.0)["SOLVER_STATUS"] == SolverStatus.NOT_RUN
+
+
+def test_can_error_frames_are_counted_by_class_logged_once_and_set_fault_bus(caplog):
+    control, _ = make()
+    run(control, 0.0, 0.7)
+    with caplog.at_level(logging.WARNING, logger="fwid.daemon"):
+        for i in range(10):                      # bus-off + restarted, ten times in 0.1 s
+            control.receive_error_frame(0x040 | 0x100, 0.7 + 0.01 * i)
+    assert control.stats.error_frames == {"bus_off": 10, "restarted": 10}
+    logged = [r.getMessage() for r in caplog.records if "CAN error frame" in r.getMessage()]
+    assert logged == ["CAN error frame: bus_off", "CAN error frame: restarted"]
+    checker = FrameChecker(CONTRACT)
+    frames, _ = control.tick(0.81)
+    assert checker.check(*frames[1]).signals["FAULT_BUS"] == 1.0
+    frames, _ = control.tick(0.82)               # no new error frame since: cleared
+    assert checker.check(*frames[1]).signals["FAULT_BUS"] == 0.0
+
+
+def test_init_sends_the_drivers_split_as_passive():
+    control, _ = make()
+    commands = run(control, 0.0, 0.3)            # inputs valid, but not yet for 0.5 s
+    assert control.health.state is SystemState.INIT
+    pedal = steady_values(VEHICLE.tyre.effective_radius)["DRIVER"]["ACCEL_PEDAL"]
+    split = pedal * VEHICLE.driveline.max_drive_force / 4 * VEHICLE.tyre.effective_radius
+    assert all(c["CMD_STATE"] == CommandState.PASSIVE for c in commands)
+    assert abs(commands[-1]["TORQUE_CMD_FL"] - split) <= 1.0
