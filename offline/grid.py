@@ -99,13 +99,15 @@ def fmvss126_points(mu: float = FMVSS_MU) -> list[GridPoint]:
 
 
 def grid_points() -> list[GridPoint]:
+    """Whole lines in turn, so a partial grid has whole lines: the FMVSS 126 series, ISO 3888-2,
+    then the fishhook from the highest friction down, left and right together."""
     factor = load_manoeuvre("fishhook").spec.amplitude_factor
     amplitude = round(math.degrees(factor * reference_angle()), 3)
-    points = [GridPoint("fishhook", d, mu, v, amplitude_deg=amplitude) for d in DIRECTIONS
-              for mu in FISHHOOK_MU for v in speeds(*FISHHOOK_SPEEDS)]
+    points = fmvss126_points()
     points += [GridPoint("iso3888_2", "left", mu, v) for mu in ISO_MU
                for v in speeds(*ISO_SPEEDS)]
-    return points + fmvss126_points()
+    return points + [GridPoint("fishhook", d, mu, v, amplitude_deg=amplitude)
+                     for mu in FISHHOOK_MU for d in DIRECTIONS for v in speeds(*FISHHOOK_SPEEDS)]
 
 
 def source_commit() -> str:
