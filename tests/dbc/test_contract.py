@@ -168,3 +168,56 @@ def test_checker_never_raises_on_random_bus_data():
     for _ in range(5000):
         length = rng.choice([0, 1, 7, 8, 8, 8])
         checker.check(rng.choice(ids), bytes(rng.getrandbits(8) for _ in range(length)))
+
+
+def test_verdict_values_are_the_names_the_tools_print():
+    assert {v.name.lower() for v in Verdict} == {v.value for v in Verdict}
+    assert [v for v in Verdict if v.usable] == [Verdict.OK, Verdict.FIRST,
+                                               Verdict.COUNTER_SKIPPED]
+
+
+def test_counters_start_at_zero_and_count_no_loss_unless_skipped():
+    encoder, checker = FrameEncoder(CONTRACT), FrameChecker(CONTRACT)
+    decoded = [checker.check(*encoder.encode("IMU", midrange_values("IMU"))) for _ in range(3)]
+    assert [d.counter for d in decoded] == [0, 1, 2]
+    assert [d.lost_frames for d in decoded] == [0, 0, 0]
+    again = checker.check(*FrameEncoder(CONTRACT).encode("IMU", midrange_values("IMU")))
+    assert again.verdict is Verdict.COUNTER_SKIPPED and again.lost_frames == 13   # 2 -> 0
+    repeated = checker.check(*FrameEncoder(CONTRACT).encode("IMU", midrange_values("IMU")))
+    assert repeated.verdict is Verdict.COUNTER_REPEATED and repeated.lost_frames == 0
+
+
+def crc8_bitwise(data: bytes) -> int:
+    """CRC-8/SAE-J1850 bit by bit (poly 0x1D, init 0xFF, final XOR 0xFF), no table."""
+    crc = 0xFF
+    for byte in data:
+        crc ^= byte
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1D) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
+    return crc ^ 0xFF
+
+
+def test_e2e_crc_covers_the_data_id_low_byte_first_then_bytes_1_to_7():
+    payload = bytes([0x00, 0x5A, 0x01, 0x80, 0xFF, 0x10, 0x33, 0xC4])
+    for data_id in (0x1101, 0x1211, 0xBEEF, 0x0001):
+        expected = crc8_bitwise(bytes([data_id & 0xFF, data_id >> 8]) + payload[1:])
+        assert e2e_crc(data_id, payload) == expected, hex(data_id)
+    assert crc8_sae_j1850(payload) == crc8_bitwise(payload)
+
+
+def test_each_node_sends_its_messages():
+    def names(node):
+        return {m.name for m in CONTRACT.sent_by(node)}
+
+    assert names("STAB_CTRL") == {"MOTOR_TORQUE_CMD", "CTRL_STATUS", "CTRL_DIAG"}
+    assert names("TEST_RIG") == {"RIG_TRUTH_MOTION", "RIG_TRUTH_EVENTS"}
+    assert len(names("VEHICLE")) == 6
+
+
+def test_a_dbc_with_overlapping_signals_is_refused(tmp_path):
+    text = DBC_PATH.read_text(encoding="utf-8").replace(
+        " SG_ CMD_STATE : 12|4@1+", " SG_ CMD_STATE : 10|4@1+")   # overlaps ALIVE_COUNTER
+    broken = tmp_path / "broken.dbc"
+    broken.write_text(text, encoding="utf-8")
+    with pytest.raises(cantools.database.UnsupportedDatabaseFormatError, match="overlapping"):
+        Contract(broken)

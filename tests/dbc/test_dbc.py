@@ -4,6 +4,7 @@ enumerations and field widths the code takes from it."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import canmatrix.formats
 import cantools
@@ -112,3 +113,16 @@ def test_units_convert_to_si():
     used = {s.unit for m in CONTRACT.messages.values() for s in m.signals}
     assert used <= {"", "Nm", "rad/s", "mm", "deg/s", "m/s^2", "deg", "%", "km/h", "ms", "m/s",
                     "m"}, used   # a new unit needs its factor in dbc/units.py
+
+
+def test_worst_case_frame_bits_for_every_length():
+    # can-utils canframelen.c, CFL_WORSTCASE for 11-bit frames: 55, 65, ... 135 bits.
+    assert [worst_case_frame_bits(n) for n in range(9)] == [55 + 10 * n for n in range(9)]
+
+
+def test_bus_load_sums_bits_per_second_of_the_periodic_messages():
+    spec = CONTRACT.messages["IMU"]
+    fast, slow = replace(spec, cycle_time=0.01), replace(spec, cycle_time=0.5)
+    event = replace(spec, cycle_time=0.0)                  # not periodic: not counted
+    assert bus_load([fast, slow, event], BITRATE) == pytest.approx(
+        (135 / 0.01 + 135 / 0.5) / BITRATE, rel=1e-12)

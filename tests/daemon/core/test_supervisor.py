@@ -14,12 +14,14 @@ from fwid.config.vehicle import GRAVITY
 from fwid.daemon.core.supervisor import (
     ControlMode,
     ModeSelector,
+    References,
     Supervisor,
     desired_speed_rate,
     desired_yaw_rate,
     permitted_lateral_accel,
     slip_weight,
     stable_yaw_rate,
+    usable_lateral_accel,
 )
 from fwid.daemon.core.vehicle_model import VehicleModel
 
@@ -172,3 +174,138 @@ def test_rollover_yaw_reference_is_rate_limited_through_a_steering_reversal(vehi
     late = sup.update(10.0, dt, vx, model.steady_roll(ay), 0.0, yaw, ay, -0.08, 0.0, 1.0, 0.0,
                       0.0, 0.9, True)
     assert late.yaw_rate_ref < 0.0
+
+
+def test_eq10_brake_pedal_and_reverse(vehicle):
+    """Braking subtracts b F_brake,max; rolling resistance opposes the motion (vx >= 0 counts
+    as forward)."""
+    d, m = vehicle.driveline, vehicle.body.mass
+    rolling = vehicle.tyre.rolling_resistance * m * GRAVITY
+
+    def drag(v):
+        return 0.5 * d.air_density * d.drag_area * v * abs(v)
+
+    force = 0.2 * d.max_drive_force - 0.3 * d.max_brake_force
+    assert desired_speed_rate(0.2, 0.3, 10.0, vehicle) == pytest.approx(
+        (force - drag(10.0) - rolling) / m, rel=1e-12)
+    assert desired_speed_rate(0.0, 0.0, 0.0, vehicle) == pytest.approx(-rolling / m, rel=1e-12)
+    assert desired_speed_rate(0.0, 0.0, 0.5, vehicle) == pytest.approx(
+        (-drag(0.5) - rolling) / m, rel=1e-12)
+    assert desired_speed_rate(0.0, 0.0, -5.0, vehicle) == pytest.approx(
+        (-drag(-5.0) + rolling) / m, rel=1e-12)
+
+
+def test_speed_reference_ramps_at_the_rate_up_to_the_cap():
+    refs = dataclasses.replace(_REFS, speed_rate=2.0, speed_cap=math.inf)
+    assert refs.speed_ref(10.0, 0.5) == 11.0
+    assert dataclasses.replace(refs, speed_cap=10.4).speed_ref(10.0, 0.5) == 10.4
+    assert dataclasses.replace(refs, speed_rate=-2.0).speed_ref(10.0, 0.5) == 9.0
+
+
+_REFS = References(mode=ControlMode.NORMAL, yaw_rate_ref=0.0, speed_rate=0.0,
+                   speed_cap=math.inf, ltr_desired=math.nan, ltr_max=0.75, slip_weight=0.0)
+
+
+def test_mode_thresholds_are_inclusive_where_fig3_says_reaching_them(tuning):
+    """Entry at exactly ltr_enter and beta_act; exit at exactly ltr_exit and beta_exit; leaving
+    at exactly min_dwell (all >=: reaching a threshold acts)."""
+    t = dataclasses.replace(tuning.supervisor, min_dwell=0.25)
+    sel = ModeSelector(t)
+    assert sel.update(0.0, t.ltr_enter, 0.0, 0.0) is ControlMode.ROLLOVER_PREVENTION
+    assert sel.update(0.125, t.ltr_exit, 0.0, 0.0) is ControlMode.ROLLOVER_PREVENTION  # dwell
+    assert sel.update(0.25, t.ltr_exit, 0.0, 0.0) is ControlMode.NORMAL   # at exit, at dwell
+    sel = ModeSelector(t)
+    assert sel.update(0.0, 0.0, -t.beta_act, 0.0) is ControlMode.LATERAL_STABILITY
+    assert sel.update(0.25, 0.0, t.beta_exit, 0.0) is ControlMode.NORMAL
+
+
+def test_mode_hysteresis_bands_and_the_margin_move_both_thresholds(tuning):
+    t = tuning.supervisor
+    margin = t.ltr_margin_no_suspension
+    sel = ModeSelector(t)
+    between = 0.5 * (t.beta_exit + t.beta_act)
+    assert sel.update(0.0, 0.0, between, 0.0) is ControlMode.NORMAL   # not entered from below
+    assert sel.update(0.0, t.ltr_enter - margin, 0.0, margin) is ControlMode.ROLLOVER_PREVENTION
+    # Held while above exit - margin, left below it (after the dwell).
+    late = 10.0
+    assert sel.update(late, t.ltr_exit - 0.5 * margin, 0.0, margin) is (
+        ControlMode.ROLLOVER_PREVENTION)
+    assert sel.update(late + 0.01, t.ltr_exit - 1.5 * margin, 0.0, margin) is ControlMode.NORMAL
+
+
+def _rollover_supervisor(vehicle, tuning) -> tuple[Supervisor, VehicleModel]:
+    model = VehicleModel(vehicle)
+    return Supervisor(vehicle, model, dataclasses.replace(tuning.supervisor, min_dwell=0.0)), model
+
+
+def test_eq16_to_eq19_hand_computed_on_entering_rollover_prevention(vehicle, tuning):
+    """First rollover tick: eq. (16) LTR_d, eq. (17) a_yd, eq. (18) one lag step from zero,
+    eq. (19) with no previous reference to rate-limit from."""
+    sup, model = _rollover_supervisor(vehicle, tuning)
+    t = sup.tuning
+    vx, dt, delta, mu, ay, yaw_rate = 17.0, 0.01, 0.03, 1.0, 6.0, 0.4
+    roll, roll_rate = model.steady_roll(ay) + 0.01, 0.05
+    refs = sup.update(0.0, dt, vx, roll, roll_rate, yaw_rate, ay, delta, 0.0, mu, 0.0, 0.0, 0.9,
+                      True)
+    yaw_d = desired_yaw_rate(vx, delta, vehicle.body.wheelbase, t.understeer_quad, mu)
+    roll_s = model.steady_roll(ay)
+    ltr_driver = abs(model.load_transfer_ratio(model.steady_roll(vx * yaw_d), 0.0, vx * yaw_d))
+    ltr_d = ltr_driver - t.k1 * abs(roll - roll_s) - t.k2 * abs(roll_rate)
+    assert 0.0 < ltr_d < t.ltr_max                       # neither bound of eq. (16) active
+    assert refs.mode is ControlMode.ROLLOVER_PREVENTION
+    assert refs.ltr_desired == pytest.approx(ltr_d, rel=1e-12)
+    ay_d = permitted_lateral_accel(ltr_d, roll_s, ay, mu, model)
+    assert refs.yaw_rate_ref == pytest.approx(ay_d / vx, rel=1e-12)
+    lag = dt / (t.tau + dt) * (ay_d / yaw_rate - vx)
+    assert refs.speed_cap == pytest.approx(vx + lag, rel=1e-12)
+    # The second tick continues the lag from the first (eq. 18 is a filter, not a reset).
+    refs = sup.update(dt, dt, vx, roll, roll_rate, yaw_rate, ay, delta, 0.0, mu, 0.0, 0.0, 0.9,
+                      True)
+    lag += dt / (t.tau + dt) * (ay_d / yaw_rate - vx - lag)
+    assert refs.speed_cap == pytest.approx(vx + lag, rel=1e-12)
+
+
+def test_eq16_lowers_ltr_max_without_suspension_data(vehicle, tuning):
+    sup, _ = _rollover_supervisor(vehicle, tuning)
+    t = sup.tuning
+    with_data = sup.update(0.0, 0.01, 17.0, 0.0, 0.0, 0.4, 6.0, 0.03, 0.0, 1.0, 0.0, 0.0, 0.9,
+                           True)
+    without = sup.update(0.01, 0.01, 17.0, 0.0, 0.0, 0.4, 6.0, 0.03, 0.0, 1.0, 0.0, 0.0, 0.9,
+                         False)
+    assert with_data.ltr_max == t.ltr_max
+    assert without.ltr_max == pytest.approx(t.ltr_max - t.ltr_margin_no_suspension)
+
+
+def test_eq11_and_eq14_in_lateral_stability_hand_computed(vehicle, tuning):
+    model = VehicleModel(vehicle)
+    t = dataclasses.replace(tuning.supervisor, min_dwell=0.0)
+    sup = Supervisor(vehicle, model, t)
+    vx, delta, mu, ay = 15.0, 0.05, 1.0, 5.0
+    for rear_slip, capped in ((0.5 * (t.beta_act + t.beta_lim), False), (1.5 * t.beta_lim, True)):
+        refs = sup.update(0.0, 0.01, vx, 0.0, 0.0, 0.3, ay, delta, -rear_slip, mu, 0.0, 0.0, 0.0,
+                          True)
+        assert refs.mode is ControlMode.LATERAL_STABILITY
+        k = slip_weight(rear_slip, t.beta_act, t.beta_lim)
+        yaw_d = desired_yaw_rate(vx, delta, vehicle.body.wheelbase, t.understeer_quad, mu)
+        yaw_s = stable_yaw_rate(ay, vx, delta, t.k_gamma_s, mu)
+        expected = (1.0 - k) * yaw_d + k * yaw_s
+        assert refs.yaw_rate_ref == pytest.approx(expected, rel=1e-12)
+        assert refs.slip_weight == k
+        assert refs.speed_cap == (pytest.approx(abs(ay / expected), rel=1e-12) if capped
+                                  else math.inf)
+
+
+def test_normal_mode_follows_eq9_uncapped(vehicle, tuning):
+    sup, _ = _rollover_supervisor(vehicle, tuning)
+    t = sup.tuning
+    refs = sup.update(0.0, 0.01, 15.0, 0.0, 0.0, 0.1, 1.0, 0.02, 0.0, 1.0, 0.5, 0.0, 0.1, True)
+    assert refs.mode is ControlMode.NORMAL and refs.speed_cap == math.inf
+    assert math.isnan(refs.ltr_desired)
+    assert refs.yaw_rate_ref == desired_yaw_rate(15.0, 0.02, vehicle.body.wheelbase,
+                                                 t.understeer_quad, 1.0)
+    assert refs.speed_rate == desired_speed_rate(0.5, 0.0, 15.0, vehicle)
+
+
+def test_usable_lateral_accel_is_the_papers_share_of_mu_g():
+    assert usable_lateral_accel(0.5) == pytest.approx(0.85 * 0.5 * GRAVITY, rel=1e-12)
+    assert usable_lateral_accel(1.0) == pytest.approx(0.85 * GRAVITY, rel=1e-12)

@@ -1,13 +1,15 @@
-"""Magic Formula partials against central finite differences; the slip inversion against an
-independent evaluation of the pure-slip longitudinal curve (Pacejka 4.E9-4.E18)."""
+"""Magic Formula values against an independent write-out of Pacejka's equations (also for a
+coefficient set whose zero terms are made non-zero), partials against central finite
+differences, the slip inversion against the pure-slip longitudinal curve (4.E9-4.E18)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
 
-from fwid.daemon.core.tyre_model import MagicFormulaTyre
+from fwid.daemon.core.tyre_model import LIFTED_WHEEL_LOAD, MagicFormulaTyre
 
 
 def pure_fx(c, kappa: float, fz: float, mu: float) -> float:
@@ -89,3 +91,75 @@ def test_value_only_evaluation_equals_the_full_one(vehicle, alpha, kappa, fz, mu
     for fx in (-1.5 * tyre.longitudinal_peak(fz, mu), 0.0, 300.0 * kappa, 2.0 * fz * mu):
         assert tyre.slip_from_force(fx, fz, mu) == tyre.slip_from_force(
             fx, fz, mu, derivative=True)[0]
+
+
+def combined_fy(c, alpha: float, kappa: float, fz: float, mu: float) -> float:
+    """MF 5.2 combined-slip lateral force, camber zero (Pacejka 2006 4.E19-4.E30 pure slip,
+    4.E58-4.E67 weighting), written out independently of the module."""
+    dfz = (fz - c.fnomin) / c.fnomin
+    alpha_y = alpha + c.phy1 + c.phy2 * dfz
+    mu_y = (c.pdy1 + c.pdy2 * dfz) * mu
+    d = mu_y * fz
+    e = (c.pey1 + c.pey2 * dfz) * (1 - c.pey3 * math.copysign(1, alpha_y))
+    k = c.pky1 * c.fnomin * math.sin(2 * math.atan(fz / (c.pky2 * c.fnomin)))
+    b = k / (c.pcy1 * d)
+    fy0 = d * math.sin(c.pcy1 * math.atan(b * alpha_y - e * (b * alpha_y - math.atan(
+        b * alpha_y)))) + fz * (c.pvy1 + c.pvy2 * dfz) * mu
+    byk = c.rby1 * math.cos(math.atan(c.rby2 * (alpha - c.rby3)))
+    eyk = c.rey1 + c.rey2 * dfz
+
+    def weight(x: float) -> float:
+        return math.cos(c.rcy1 * math.atan(byk * x - eyk * (byk * x - math.atan(byk * x))))
+
+    gyk = weight(kappa + c.rhy1) / weight(c.rhy1)
+    dvyk = mu_y * fz * (c.rvy1 + c.rvy2 * dfz) * math.cos(math.atan(c.rvy4 * alpha))
+    return gyk * fy0 + dvyk * math.sin(c.rvy5 * math.atan(c.rvy6 * kappa))
+
+
+def other_tyre(c):
+    """The same tyre with the coefficients this vehicle's set leaves at zero made non-zero
+    (E asymmetry PEX4, vertical shifts PVX1/PVX2, combined-slip curvature REY1/REY2), so
+    every term of the formulas counts."""
+    return dataclasses.replace(c, pex4=0.12, pvx1=0.02, pvx2=-0.01, rey1=0.3, rey2=-0.2)
+
+
+@pytest.mark.parametrize("coefficients", ["vehicle", "other"])
+@pytest.mark.parametrize(("alpha", "kappa", "fz", "mu"),
+                         [*CASES, (0.08, -0.05, 3000.0, 0.7), (-0.03, 0.02, 11000.0, 1.0)])
+def test_lateral_force_is_the_magic_formula(vehicle, coefficients, alpha, kappa, fz, mu):
+    c = vehicle.tyre if coefficients == "vehicle" else other_tyre(vehicle.tyre)
+    assert MagicFormulaTyre(c).lateral_force(alpha, kappa, fz, mu) == pytest.approx(
+        combined_fy(c, alpha, kappa, fz, mu), rel=1e-12, abs=1e-9)
+
+
+@pytest.mark.parametrize("fz", [1500.0, 6000.0, 11000.0])
+@pytest.mark.parametrize("mu", [0.4, 1.0])
+def test_peaks_are_the_load_dependent_d_factors(vehicle, fz, mu):
+    c = vehicle.tyre
+    dfz = (fz - c.fnomin) / c.fnomin
+    tyre = MagicFormulaTyre(c)
+    assert tyre.longitudinal_peak(fz, mu) == pytest.approx(
+        abs((c.pdx1 + c.pdx2 * dfz) * mu * fz), rel=1e-12)
+    assert tyre.lateral_peak(fz, mu) == pytest.approx(
+        abs((c.pdy1 + c.pdy2 * dfz) * mu * fz), rel=1e-12)
+
+
+@pytest.mark.parametrize("share", [-0.9, -0.4, 0.4, 0.9])
+@pytest.mark.parametrize("fz", [2500.0, 9000.0])
+def test_slip_inversion_with_e_asymmetry_and_vertical_shift(vehicle, share, fz):
+    c = other_tyre(vehicle.tyre)
+    tyre = MagicFormulaTyre(c)
+    fx = share * tyre.longitudinal_peak(fz, 0.8)
+    assert pure_fx(c, tyre.slip_from_force(fx, fz, 0.8), fz, 0.8) == pytest.approx(
+        fx, abs=1e-6 * fz)
+
+
+def test_a_lifted_wheel_is_evaluated_at_the_floor_load(vehicle):
+    tyre = MagicFormulaTyre(vehicle.tyre)
+    floor = LIFTED_WHEEL_LOAD
+    for fz in (0.0, floor / 2, floor):
+        assert tyre.lateral_force(0.05, 0.02, fz, 1.0) == tyre.lateral_force(0.05, 0.02, floor,
+                                                                             1.0)
+        assert tyre.slip_from_force(5.0, fz, 1.0) == tyre.slip_from_force(5.0, floor, 1.0)
+    assert tyre.lateral_force(0.05, 0.02, 2 * floor, 1.0) != tyre.lateral_force(
+        0.05, 0.02, floor, 1.0)
