@@ -1,10 +1,15 @@
-"""Driver-steering extrapolation of the LTR prediction (eq. 15 rollout input)."""
+"""The LTR prediction: the driver-steering extrapolation (fit, window, profile) and the eq. (15)
+rollout against Euler steps by hand."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
-from fwid.daemon.core.ltr_prediction import SteeringExtrapolator, steering_profile
+import pytest
+
+from fwid.daemon.core.ltr_prediction import SteeringExtrapolator, predict_ltr, steering_profile
+from fwid.daemon.core.vehicle_model import VehicleModel
 
 
 def _profile(tuning, samples):
@@ -32,3 +37,85 @@ def test_extrapolated_rate_is_clamped(tuning):
     p = tuning.prediction
     assert abs(profile.c1) <= p.max_steering_wheel_rate
     assert profile.angle(1.0) <= 1.0 + p.max_steering_wheel_rate * p.steering_hold_after
+
+
+def _fitted(tuning, samples):
+    ex = SteeringExtrapolator(tuning)
+    for t, angle in samples:
+        ex.add(t, angle)
+    return ex
+
+
+def test_the_fit_recovers_a_quadratic_about_the_newest_sample(tuning):
+    def y(t):
+        return 0.1 + 0.5 * t - 0.8 * t * t
+
+    times = [k * 0.01 for k in range(16)]
+    c0, c1, c2 = _fitted(tuning.prediction, [(t, y(t)) for t in times]).coefficients()
+    t_now = times[-1]
+    assert c0 == pytest.approx(y(t_now), abs=1e-9)
+    assert c1 == pytest.approx(0.5 - 1.6 * t_now, abs=1e-7)
+    assert c2 == pytest.approx(-0.8, abs=1e-5)
+    three = _fitted(tuning.prediction, [(t, y(t)) for t in times[:3]]).coefficients()
+    assert three == pytest.approx((y(0.02), 0.5 - 1.6 * 0.02, -0.8), abs=1e-9)
+
+
+def test_the_fit_window_keeps_samples_no_older_than_the_window(tuning):
+    p = dataclasses.replace(tuning.prediction, steering_fit_window=0.125)
+    ex = _fitted(p, [(k / 64, 10.0 + k) for k in range(40)])   # exact binary times
+    assert [t for t, _ in ex.samples] == [k / 64 for k in range(31, 40)]
+
+
+def test_too_few_samples_give_the_latest_angle_held(tuning):
+    p = tuning.prediction
+    assert SteeringExtrapolator(p).coefficients() == (0.0, 0.0, 0.0)
+    assert _fitted(p, [(0.0, 0.3), (0.01, 0.4)]).coefficients() == (0.4, 0.0, 0.0)
+    assert _fitted(p, [(0.5, 0.3)] * 3).coefficients() == (0.3, 0.0, 0.0)   # no time spread
+
+
+def test_profile_decelerates_to_the_vertex_or_continues_the_rate(tuning):
+    p = tuning.prediction
+    assert p.steering_hold_after == 0.25
+    decelerating = steering_profile((0.1, 2.0, -5.0), p)      # vertex at 0.2 s < hold
+    assert decelerating.hold == pytest.approx(0.2)
+    assert decelerating.angle(0.3) == pytest.approx(0.1 + 2.0 * 0.2 - 5.0 * 0.04)
+    accelerating = steering_profile((0.1, 1.0, 3.0), p)
+    assert accelerating.c2 == 0.0 and accelerating.hold == 0.25
+    assert accelerating.angle(1.0) == pytest.approx(0.35)
+    fast = steering_profile((0.0, -100.0, 0.0), p)
+    assert fast.c1 == -p.max_steering_wheel_rate
+    assert steering_profile((100.0, 0.0, 0.0), p).angle(0.0) == p.max_steering_wheel_angle
+
+
+def test_the_rollout_is_eulers_method_on_the_model(vehicle, tuning):
+    """Two steps by hand with the model's own derivatives: steering at tau = 0 and h through
+    the steering ratio, loads from roll, roll rate and the accelerations, ax = vx_dot - vy r."""
+    model = VehicleModel(vehicle)
+    p = dataclasses.replace(tuning.prediction, n_predict=2)
+    ratio, h, mu = vehicle.driveline.steering_ratio, p.step, 1.0
+    steering = steering_profile((0.5, 1.0, 0.0), p)
+    forces = (300.0, 300.0, 300.0, 300.0)
+    state = (20.0, 0.2, 0.3, 0.02, 0.05)
+    ay, ax = 5.0, 0.3
+    x, a_y, a_x = state, ay, ax
+    for k in range(2):
+        fz = model.wheel_loads(x[3], x[4], a_y, a_x)
+        out = model.derivatives(x, forces, steering.angle(k * h) / ratio, fz, mu)
+        x = tuple(x[i] + h * out.xdot[i] for i in range(5))
+        a_y, a_x = out.lateral_accel, out.xdot[0] - x[1] * x[2]
+    expected = model.load_transfer_ratio(x[3], x[4], a_y)
+    got = predict_ltr(model, p, ratio, state, steering, forces, mu, ay, ax)
+    assert got.ltr == pytest.approx(expected, rel=1e-12)
+    assert (got.roll, got.roll_rate) == pytest.approx((x[3], x[4]), rel=1e-12)
+    assert got.peak_ltr >= abs(got.ltr)
+    assert got.peak_ltr >= abs(model.load_transfer_ratio(state[3], state[4], ay))
+
+
+def test_a_stopped_vehicle_predicts_no_transfer(vehicle, tuning):
+    model = VehicleModel(vehicle)
+    state = (0.5, 0.0, 0.0, 0.01, 0.0)
+    got = predict_ltr(model, tuning.prediction, 16.0, state,
+                      steering_profile((0.0, 0.0, 0.0), tuning.prediction), (0.0,) * 4, 1.0,
+                      2.0, 0.0)
+    assert got.ltr == 0.0 and got.roll == 0.01
+    assert got.peak_ltr == abs(model.load_transfer_ratio(0.01, 0.0, 2.0))
