@@ -28,6 +28,10 @@ CONFIGURATIONS = (("100 Hz fixed", 100.0, "fixed"), ("100 Hz sensor_sync", 100.0
                   ("500 Hz fixed", 500.0, "fixed"))
 
 
+def slug(rate: float, schedule: str) -> str:
+    return f"{rate:g}hz-{schedule}"
+
+
 def cpu_seconds(pid: int) -> float:
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
@@ -92,11 +96,16 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--channel", default="vcan0")
     parser.add_argument("--seconds", type=float, default=60.0)
+    parser.add_argument("--only", action="append",
+                        choices=[slug(rate, schedule) for _, rate, schedule in CONFIGURATIONS],
+                        help="run only this configuration (repeatable; default: all)")
     args = parser.parse_args()
     require_interface(args.channel)
     print(f"daemon loop over {args.channel}, {args.seconds:g} s per configuration "
           "(command: scripts/with-vcan -- .venv/bin/python bench/bench_daemon_loop.py)")
     for label, rate, schedule in CONFIGURATIONS:
+        if args.only and slug(rate, schedule) not in args.only:
+            continue
         print(f"... {label}", file=sys.stderr, flush=True)
         with tempfile.TemporaryDirectory() as tmp:
             figures = run(args.channel, Path(tmp), rate, schedule, args.seconds)
