@@ -24,10 +24,10 @@ def pytest_configure(config: pytest.Config) -> None:
 
 
 def _why_not_here() -> str | None:
-    if os.environ.get("FWID_VCAN_INSIDE") == "uml":
-        return "this session runs inside with-vcan's UML guest, and UML cannot nest"
     if os.environ.get("FWID_HARNESS_RAN") == "host":
         return "scripts/test ran them on the host before this session"
+    if os.environ.get("FWID_VCAN_INSIDE") == "uml":
+        return "this session runs inside with-vcan's UML guest, and UML cannot nest"
     return None
 
 
