@@ -13,6 +13,7 @@ from fwid.daemon.core.controller import (
     Commands,
     CommandState,
     ControlMode,
+    CoreFault,
     SolverStatus,
     StabilityController,
 )
@@ -177,3 +178,47 @@ def test_active_control_prevents_the_two_wheel_lift_of_the_passive_fishhook(
 
     assert lifted(passive) and peak(passive) >= 0.99
     assert not lifted(active) and peak(active) < 0.95
+
+
+def test_a_status_without_an_estimate_reports_zeros(vehicle, tuning, recording):
+    """Inputs invalid: no estimate, so the status carries zeros, not stale or made-up values."""
+    c = StabilityController(vehicle, tuning)
+    m = dataclasses.replace(recording[5], validity=InputValidity(imu=False))
+    status = c.step(m)[1]
+    assert (status.vx, status.vy, status.sideslip, status.roll, status.roll_rate,
+            status.mu) == (0.0,) * 6
+    assert status.fz == status.fx == (0.0,) * 4
+    assert status.solver_status is SolverStatus.NOT_RUN and not status.solver_fallback
+
+
+def test_non_finite_pedals_give_zero_torque(vehicle, tuning, recording):
+    c = StabilityController(vehicle, tuning)
+    commands, status = c.step(dataclasses.replace(recording[5], accel_pedal=math.nan))
+    assert commands.torques == (0.0, 0.0, 0.0, 0.0) and status.inputs_degraded
+
+
+def test_a_long_gap_is_integrated_as_max_dt_and_a_clock_step_back_as_zero(
+        vehicle, tuning, recording):
+    c = StabilityController(vehicle, tuning)
+    seen: list[float] = []
+    update = c.estimator.update
+
+    def recording_update(m, dt):
+        seen.append(dt)
+        return update(m, dt)
+
+    c.estimator.update = recording_update
+    first = recording[0]
+    for t in (first.time, first.time + 0.01, first.time + 5.0, first.time + 4.0):
+        c.step(dataclasses.replace(first, time=t))
+    assert seen == [0.0, pytest.approx(0.01), 0.1, 0.0]
+
+
+def test_outputs_are_immutable(vehicle, tuning, recording):
+    commands, status = StabilityController(vehicle, tuning).step(recording[0])
+    fault = CoreFault("RuntimeError", "x", ())
+    for value, name in ((commands, "state"), (status, "mode"), (fault, "kind")):
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            setattr(value, name, None)
+    assert fault.where == "" and fault.text == "RuntimeError: x"
+    assert CoreFault("KeyError", "", ()).text == "KeyError"
