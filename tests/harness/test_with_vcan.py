@@ -62,7 +62,13 @@ def route_line(stderr: bytes) -> tuple[str, str]:
     return match.group(1).decode(), match.group(2).decode()
 
 
-def last_allowed_cpu() -> str:
+def expected_cpu(stderr_or_screen: bytes) -> str:
+    """The last allowed CPU, unless other UML guests already run there (with-vcan then takes
+    the allowed CPU with the fewest of their host processes and says so)."""
+    if b"the fewest other UML guest processes" in stderr_or_screen:
+        match = re.search(rb"CPU (\d+) \(of the allowed", stderr_or_screen)
+        assert match and int(match.group(1)) in os.sched_getaffinity(0)
+        return match.group(1).decode()
     return str(max(os.sched_getaffinity(0)))
 
 
@@ -284,7 +290,7 @@ def test_status_and_byte_exact_separate_streams() -> None:
     assert first.startswith(b"with-vcan: route=uml ")
     assert rest == err
     cpu, fix = route_line(result.stderr)
-    assert cpu == last_allowed_cpu()
+    assert cpu == expected_cpu(result.stderr)
     assert fix == ("on" if host_xsave_size() > UML_VIEW else "off")
 
 
@@ -389,7 +395,7 @@ def test_check_shows_route_xsave_fix_cpu_boot_and_syscall_cost() -> None:
                         screen, re.M)
     assert summary, screen
     cpu, xsave, fix, boot, syscall = summary.groups()
-    assert cpu == last_allowed_cpu()
+    assert cpu == expected_cpu(result.stdout)
     assert int(xsave) == host_xsave_size()
     assert fix == ("on" if int(xsave) > UML_VIEW else "off")
     assert 0 < float(boot) < 60 and 0 < float(syscall) < 10000
