@@ -15,6 +15,7 @@ rolling backwards (vx < 0 gives |atan2(vy, vx)| > 90 deg).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 TIP_UP_HEIGHT = 0.0508  # m, NHTSA fishhook: 2 in simultaneous lift of both wheels of one side
@@ -73,7 +74,7 @@ class RunRecord:
         roll: float,
         sideslip: float,
         lat_accel: float,
-        lift_heights: tuple[float, float, float, float],
+        lift_heights: Sequence[float],  # m, each tyre's height above the road, FL FR RL RR
         timeout: bool,
         rolled_over: bool,
     ) -> None:

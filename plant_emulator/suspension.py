@@ -129,21 +129,21 @@ class Suspension:
         self.wheel_vz = [0.0] * 4
         self.travel = [0.0] * 4  # spring compression, m
         self.loads = list(self.static_loads)
-
-    @property
-    def lift_heights(self) -> tuple[float, float, float, float]:
-        """Height of each tyre above the ground (m), 0 while it touches."""
-        z, d0 = self.wheel_z, self.static_deflection
-        return (max(0.0, z[0] - d0[0]), max(0.0, z[1] - d0[1]), max(0.0, z[2] - d0[2]),
-                max(0.0, z[3] - d0[3]))  # fmt: skip
+        self.lift_heights = [0.0] * 4  # m, each tyre's height above the road
 
     def update_loads(self) -> list[float]:
-        """Tyre loads from the wheels' heights and rates (never negative)."""
+        """Tyre loads from the wheels' heights and rates (never negative), and each tyre's
+        height above the road (``lift_heights``, m, 0 while it touches)."""
         kt, ct, z, vz = self.tyre_stiffness, self.tyre_damping, self.wheel_z, self.wheel_vz
-        loads = self.loads
+        loads, lift = self.loads, self.lift_heights
         for i, d0 in enumerate(self.static_deflection):
             deflection = d0 - z[i]
-            loads[i] = max(0.0, kt * deflection - ct * vz[i]) if deflection > 0.0 else 0.0
+            if deflection > 0.0:
+                loads[i] = max(0.0, kt * deflection - ct * vz[i])
+                lift[i] = 0.0
+            else:
+                loads[i] = 0.0
+                lift[i] = -deflection
         return loads
 
     def step(
