@@ -2,7 +2,9 @@
 
 Runs the controlled (and passive) 65 km/h fishhook both directions in offline lockstep and
 compares, at every control tick, the core's estimated wheel loads (eq. 21-22), roll and LTR
-with the plant's true values at that instant. Prints RMS and peak errors per wheel. The
+with the plant's true values at that instant. Prints RMS and peak errors per wheel. Roll is
+compared twice: with the body's roll relative to the road (the truth frame's TRUE_ROLL) and
+with the springs' share of it (what the displacement sensors can see; the tyres add the rest). The
 lockstep runner is used as it is; two recording subclasses catch the core's status and the
 plant's truth as they pass.
 
@@ -36,9 +38,12 @@ class _RecordingTick(ControlTick):
 class _RecordingTruth(TruthRecorder):
     def sample(self):
         super().sample()
-        body = self.plant.body
+        body, track = self.plant.body, self.plant.vehicle.body
+        travel = body.suspension.travel
+        spring_roll = 0.5 * ((travel[1] - travel[0]) / track.track_front
+                             + (travel[3] - travel[2]) / track.track_rear)
         _truth[round(self.plant.time, 6)] = (*body.loads, body.body_roll,
-                                             body.load_transfer_ratio, body.vx)
+                                             body.load_transfer_ratio, body.vx, spring_roll)
 
 
 def errors(mode: str, direction: str) -> dict[str, tuple[float, float]]:
@@ -57,6 +62,8 @@ def errors(mode: str, direction: str) -> dict[str, tuple[float, float]]:
         out[f"Fz {w} N"] = (float(np.sqrt(np.mean(e * e))), float(np.max(np.abs(e))))
     e = np.degrees(est[:, 4] - true[:, 4])
     out["roll deg"] = (float(np.sqrt(np.mean(e * e))), float(np.max(np.abs(e))))
+    e = np.degrees(est[:, 4] - true[:, 7])
+    out["spring roll deg"] = (float(np.sqrt(np.mean(e * e))), float(np.max(np.abs(e))))
     e = est[:, 5] - true[:, 5]
     out["LTR"] = (float(np.sqrt(np.mean(e * e))), float(np.max(np.abs(e))))
     out["true max |LTR|"] = (float(np.max(np.abs(true[:, 5]))), math.nan)
