@@ -200,13 +200,13 @@ def test_longitudinal_transfer_uses_the_whole_cars_cog(vehicle, settings):
     assert vehicle.cg_height == pytest.approx(0.642, abs=1e-3)
 
 
-def _run(direction: str, speed: float) -> list[tuple[float, ...]]:
+def _run(direction: str, speed: float, manoeuvre: str = "fishhook") -> list[tuple[float, ...]]:
     from fwid.config.vehicle import load_vehicle
     from fwid.plant_emulator.settings import load_plant_settings
 
     vehicle, settings = load_vehicle(), load_plant_settings()
     plant = Plant(vehicle, settings, load_scaled_manoeuvre(
-        "fishhook", vehicle, settings, entry_speed_kph=speed, direction=direction))
+        manoeuvre, vehicle, settings, entry_speed_kph=speed, direction=direction))
     out = []
     while not plant.finished() and plant.time < 30.0:
         plant.apply_motor_commands(plant.driver_request_torques(), CommandState.PASSIVE)
@@ -216,9 +216,13 @@ def _run(direction: str, speed: float) -> list[tuple[float, ...]]:
     return out
 
 
-@pytest.mark.parametrize("speed", [50.0, 70.0])
-def test_left_and_right_runs_mirror_each_other(speed):
-    left, right = np.array(_run("left", speed)), np.array(_run("right", speed))
+# The quasi-static plant with the tyre data on all four corners missed by 3-55 % of the peak
+# (sideslip, 65 km/h fishhook); mirrored tyres meet to rounding (1e-15).
+@pytest.mark.parametrize(("manoeuvre", "speed"), [("fishhook", 50.0), ("fishhook", 70.0),
+                                                  ("sine_with_dwell", 80.0), ("iso3888_2", 45.0)])
+def test_left_and_right_runs_mirror_each_other(manoeuvre, speed):
+    left = np.array(_run("left", speed, manoeuvre))
+    right = np.array(_run("right", speed, manoeuvre))
     assert left.shape == right.shape
     mirror = right.copy()
     mirror[:, 0:2] *= -1.0  # yaw rate, roll
