@@ -1,7 +1,9 @@
 """``fwid-diag``: candump-style, DBC-aware diagnostics (live decode, summary, record, replay).
 
-Every failure the user can cause (missing interface, unreadable log, bad filter) is one line on
-stderr and a non-zero exit code; Ctrl-C or SIGTERM ends cleanly with exit code 0.
+Every failure the user can cause (missing interface, unreadable log, bad filter, a --dbc file
+that is missing, not a DBC or without the contract's E2E signals, a closed standard output) is
+one line on stderr and a non-zero exit code, never a traceback; Ctrl-C or SIGTERM ends cleanly
+with exit code 0. Times of .asc files are read and written as UTC (see logfile.py).
 """
 
 from __future__ import annotations
@@ -106,11 +108,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class ClosedOutput(Exception):
+    pass
+
+
 def _stdout() -> IO[str]:
+    if sys.stdout is None:              # started with stdout closed (>&-)
+        raise ClosedOutput("standard output is closed")
     try:
         fd = sys.stdout.fileno()
     except (AttributeError, OSError, ValueError):
         return sys.stdout
+    try:
+        os.fstat(fd)
+    except OSError:
+        raise ClosedOutput("standard output is closed") from None
     sys.stdout.flush()
     raw = io.FileIO(fd, "w", closefd=False)
     return io.TextIOWrapper(io.BufferedWriter(raw, 1 << 16), encoding="utf-8",
@@ -233,6 +245,21 @@ def cmd_replay(args: argparse.Namespace, decoder: FastDecoder, out: IO[str]) -> 
     return 0 if not sender.failed else EXIT_FAILURE
 
 
+def _contract(path: str | None) -> Contract:
+    """The contract from ``--dbc`` (or the project's), or a one-line UsageError: a missing
+    file, one cantools cannot parse, or a DBC without the contract's E2E layout."""
+    if path is None:
+        return Contract()
+    if not Path(path).is_file():
+        raise UsageError(f"--dbc {path}: no such file")
+    try:
+        return Contract(path)
+    except Exception as error:      # cantools' parse errors, the contract's ValueError/KeyError
+        text = " ".join(str(error).split())[:160] or type(error).__name__
+        raise UsageError(f"--dbc {path}: not a DBC with the bus contract "
+                         f"(CRC8/ALIVE_COUNTER, cycle times): {text}") from None
+
+
 COMMANDS = {"dump": cmd_dump, "summary": cmd_summary, "record": cmd_record,
             "replay": cmd_replay}
 
@@ -251,11 +278,18 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(signal.SIGTERM, _terminate)
     except ValueError:          # not the main thread
         previous = None
-    out = _stdout()
+    # ASC dates have no zone: one zone (UTC) for reading and writing them, whatever TZ says
+    zone = os.environ.get("TZ")
+    os.environ["TZ"] = "UTC"
+    time.tzset()
+    out: IO[str] | None = None
     try:
-        contract = Contract(args.dbc) if args.dbc else Contract()
-        decoder = FastDecoder(contract)
+        out = _stdout()
+        decoder = FastDecoder(_contract(args.dbc))
         return COMMANDS[args.command](args, decoder, out)
+    except ClosedOutput as error:
+        print(f"fwid-diag: {error}", file=sys.stderr)
+        return EXIT_FAILURE
     except KeyboardInterrupt:
         return 0
     except BrokenPipeError:
@@ -273,10 +307,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"fwid-diag: {error.strerror or error}", file=sys.stderr)
         return EXIT_FAILURE
     finally:
-        with contextlib.suppress(BrokenPipeError, ValueError, OSError):
-            out.flush()
+        if out is not None:
+            with contextlib.suppress(BrokenPipeError, ValueError, OSError):
+                out.flush()
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+        if zone is None:
+            os.environ.pop("TZ", None)
+        else:
+            os.environ["TZ"] = zone
+        time.tzset()
 
 
 if __name__ == "__main__":

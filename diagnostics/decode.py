@@ -68,13 +68,16 @@ class Decoded:
 
 
 class FastDecoder:
-    """Decodes frames of the contract; keeps the last alive counter of each message."""
+    """Decodes frames of the contract; keeps the last alive counter of each message on each
+    channel (a log of two buses, as ``candump -L any`` records, has two counter sequences).
+    Only classic frames with an 11-bit identifier are contract frames: an extended or a CAN FD
+    frame on a contract ID is not one (``Decoded.name`` None, verdict ``unknown_id``)."""
 
     def __init__(self, contract: Contract) -> None:
         self.contract = contract
         self.codecs: dict[int, MessageCodec] = {}
         self.by_name: dict[str, MessageCodec] = {}
-        self._last_counter: dict[int, int] = {}
+        self._last_counter: dict[tuple[str, int], int] = {}
         for message in contract.database.messages:
             codec = _compile(contract, message)
             self.codecs[codec.frame_id] = codec
@@ -87,8 +90,9 @@ class FastDecoder:
         """DBC-unit values of every signal (no checks; ``data`` must have the DBC length)."""
         return codec.decode(data, False, True)      # decode_choices=False, scaling=True
 
-    def decode(self, frame_id: int, data: bytes, is_extended: bool = False) -> Decoded:
-        codec = None if is_extended else self.codecs.get(frame_id)
+    def decode(self, frame_id: int, data: bytes, is_extended: bool = False,
+               channel: str = "", is_fd: bool = False) -> Decoded:
+        codec = None if is_extended or is_fd else self.codecs.get(frame_id)
         if codec is None:
             return Decoded(None, Verdict.UNKNOWN_ID, {})
         if len(data) != codec.length:
@@ -101,17 +105,18 @@ class FastDecoder:
         counter = data[1] & 0x0F
         if crc ^ 0xFF != data[0]:
             return Decoded(codec.name, Verdict.BAD_CRC, values, (), counter)
-        last = self._last_counter.get(frame_id)
+        key = (channel, frame_id)
+        last = self._last_counter.get(key)
         lost = 0
         if last is None:
-            self._last_counter[frame_id] = counter
+            self._last_counter[key] = counter
             verdict = Verdict.FIRST
         else:
             step = (counter - last) % COUNTER_MODULO
             if step == 0:
                 verdict = Verdict.COUNTER_REPEATED
             else:
-                self._last_counter[frame_id] = counter
+                self._last_counter[key] = counter
                 if step == 1:
                     verdict = Verdict.OK
                 else:

@@ -38,7 +38,8 @@ def dump(frames: Iterable[Frame | None], decoder: FastDecoder, selection: Select
         elif frame.is_remote:
             decoded = None
         else:
-            decoded = decode(frame.arbitration_id, frame.data, frame.is_extended)
+            decoded = decode(frame.arbitration_id, frame.data, frame.is_extended, frame.channel,
+                             frame.is_fd)
             if decoded.name is None and selection.restricts_signals:
                 continue
         write(render(frame, decoded))

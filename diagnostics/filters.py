@@ -2,8 +2,9 @@
 
 candump semantics (can-utils ``candump.c``): ``<can_id>:<can_mask>`` passes a frame when
 ``frame_id & mask == can_id & mask``; ``<can_id>~<can_mask>`` passes it when they differ; an
-identifier above 0x7FF can only match extended frames. Several filters are
-ORed, as in candump without ``-j``; as there, the frame format is not compared. Message
+identifier is 1 to 3 hex digits (at most 7FF) or exactly 8 (29 bits, extended frames only).
+Several filters are ORed, as in candump without ``-j``; as there, the frame format is not
+compared for an 11-bit filter. Message
 names add ``<id>:7FF`` filters to that OR; signal
 regular expressions select which signals are shown and drop frames that have none of them.
 """
@@ -45,7 +46,10 @@ class IdFilter:
         return entry
 
 
-_FILTER = re.compile(r"^\s*([0-9A-Fa-f]{1,8})\s*([:~])\s*([0-9A-Fa-f]{1,8})\s*$")
+# candump's forms: 1 to 3 hex digits for an 11-bit identifier or mask, exactly 8 for a 29-bit
+# one (candump sets CAN_EFF_FLAG for an 8-digit identifier); 4 to 7 digits, 0x, signs are not.
+_FILTER = re.compile(r"^\s*([0-9A-Fa-f]{1,3}|[0-9A-Fa-f]{8})\s*([:~])\s*"
+                     r"([0-9A-Fa-f]{1,3}|[0-9A-Fa-f]{8})\s*$")
 
 
 def parse_filter(text: str) -> IdFilter:
@@ -55,11 +59,15 @@ def parse_filter(text: str) -> IdFilter:
                           "<can_id>~<can_mask> in hex, as candump takes them (e.g. 110:7F0)")
     id_text, kind, mask_text = match.groups()
     can_id, mask = int(id_text, 16), int(mask_text, 16)
+    extended = len(id_text) == 8
     if can_id > 0x1FFFFFFF or mask > 0x1FFFFFFF:
         raise FilterError(f"bad filter {text!r}: identifier and mask must fit in 29 bits")
-    # As in candump the frame format is not part of the mask: 110:7FF passes 0x110 standard
-    # and extended frames alike.
-    return IdFilter(can_id, mask, kind == "~")
+    if not extended and can_id > 0x7FF:
+        raise FilterError(f"bad filter {text!r}: a 3-digit identifier is 11 bits (at most "
+                          "7FF); write 29-bit identifiers with 8 digits")
+    # As in candump the frame format is not part of an 11-bit filter: 110:7FF passes 0x110
+    # standard and extended frames alike; an 8-digit identifier only extended ones.
+    return IdFilter(can_id, mask, kind == "~", True if extended else None)
 
 
 class Selection:

@@ -38,9 +38,19 @@ def verdict_text(decoded: Decoded) -> str:
     return verdict.value
 
 
+def frame_kind(frame: Frame) -> str:
+    """Why a frame on a contract ID is not a contract frame: '' for a classic 11-bit one."""
+    if frame.is_fd:
+        return "fd"
+    return "extended" if frame.is_extended else ""
+
+
 def frame_head(frame: Frame) -> str:
     body = "remote request" if frame.is_remote else frame.data.hex(" ").upper()
-    return f"({frame.timestamp:.6f}) {frame.channel} {frame.candump_id()} [{frame.dlc}] {body}"
+    kind = frame_kind(frame)
+    mark = {"fd": " FD", "extended": " EXT"}.get(kind, "")
+    return (f"({frame.timestamp:.6f}) {frame.channel} {frame.candump_id()} [{frame.dlc}]{mark} "
+            f"{body}")
 
 
 class LineFormatter:
@@ -74,7 +84,9 @@ class LineFormatter:
             codec = None if frame.is_extended else self.decoder.codecs.get(frame.arbitration_id)
             return f"{head}  {codec.name if codec else '?'} remote"
         if decoded is None or decoded.name is None:
-            return f"{head}  ? unknown_id"
+            kind = frame_kind(frame)
+            note = f" ({kind} frame, not a contract frame)" if kind else ""
+            return f"{head}  ? unknown_id{note}"
         codec = self.decoder.by_name[decoded.name]
         parts = [head, " ", decoded.name, " ", verdict_text(decoded)]
         if decoded.counter is not None:
@@ -89,7 +101,7 @@ class LineFormatter:
     def record(self, frame: Frame, decoded: Decoded | None) -> dict[str, object]:
         out: dict[str, object] = {
             "timestamp": round(frame.timestamp, 6), "channel": frame.channel,
-            "id": frame.arbitration_id, "extended": frame.is_extended,
+            "id": frame.arbitration_id, "extended": frame.is_extended, "fd": frame.is_fd,
             "dlc": frame.dlc, "data": frame.data.hex().upper()}
         if frame.is_remote:
             codec = None if frame.is_extended else self.decoder.codecs.get(frame.arbitration_id)

@@ -5,12 +5,18 @@ Rates and jitter are measured over a window (the refresh interval live, the whol
 A message times out when nothing arrived for 10 of its DBC cycles (opendbc's rule); each outage
 counts once, whether it is still going on or the sender came back. Bus load counts each frame
 with worst-case bit stuffing, as can-utils' ``canbusload -e`` does.
+
+Everything is per channel: a log of two buses (``candump -L any``) has a row per message and
+channel, named ``channel/MESSAGE`` when there is more than one channel. Memory does not grow
+with the log: periods are summed as they come (mean, jitter and largest deviation need no
+list of them), and at most :data:`MAX_UNKNOWN_IDS` unknown identifiers are counted one by one
+(the rest as "other"). Extended and CAN FD frames on a contract ID are not contract frames:
+they are counted as unknown identifiers with an ``x`` (extended) or ``fd`` mark.
 """
 
 from __future__ import annotations
 
 import math
-import statistics
 from collections import Counter
 from dataclasses import dataclass, field
 
@@ -20,8 +26,11 @@ from fwid.dbc.error_frames import controller_details, error_classes
 from fwid.diagnostics.decode import FastDecoder, MessageCodec
 from fwid.diagnostics.formatting import E2E, format_value
 from fwid.diagnostics.frames import Frame
+from fwid.diagnostics.logfile import LogError
 
 TIMEOUT_CYCLES = 10
+MAX_UNKNOWN_IDS = 256
+MAX_CHANNELS = 16
 STATUS_MESSAGE = "CTRL_STATUS"
 DIAG_MESSAGE = "CTRL_DIAG"
 
@@ -45,8 +54,14 @@ class MessageStats:
     timeouts: int = 0
     timed_out: bool = False
     values: dict[str, float | int] = field(default_factory=dict)
+    channel: str = ""
     window_count: int = 0
-    window_periods: list[float] = field(default_factory=list)
+    # the window's periods, summed as they come (Welford): count, mean, sum of squares,
+    # largest deviation from the DBC cycle
+    window_periods: int = 0
+    window_mean: float = 0.0
+    window_m2: float = 0.0
+    window_max_dev: float = 0.0
 
     @property
     def timeout(self) -> float:
@@ -56,7 +71,12 @@ class MessageStats:
             values: dict[str, float | int]) -> None:
         if self.last is not None:
             period = timestamp - self.last
-            self.window_periods.append(period)
+            self.window_periods += 1
+            delta = period - self.window_mean
+            self.window_mean += delta / self.window_periods
+            self.window_m2 += delta * (period - self.window_mean)
+            if self.codec.cycle_time > 0:
+                self.window_max_dev = max(self.window_max_dev, abs(period - self.codec.cycle_time))
             if period > self.timeout and not self.timed_out:
                 self.timeouts += 1
         else:
@@ -86,18 +106,18 @@ class MessageStats:
             status = "timeout"
         else:
             status = "ok"
-        mean = statistics.fmean(periods) if periods else None
+        mean = self.window_mean if periods else None
         return {
             "id": self.codec.frame_id,
+            "channel": self.channel,
             "count": self.count,
             "window_count": self.window_count,
             "rate_hz": self.window_count / window if window > 0 else None,
             "dbc_rate_hz": 1.0 / cycle if cycle > 0 else None,
             "dbc_cycle_ms": cycle * 1e3,
             "period_ms": None if mean is None else mean * 1e3,
-            "jitter_ms": statistics.pstdev(periods) * 1e3 if len(periods) > 1 else None,
-            "max_dev_ms": (max(abs(p - cycle) for p in periods) * 1e3
-                           if periods and cycle > 0 else None),
+            "jitter_ms": math.sqrt(self.window_m2 / periods) * 1e3 if periods > 1 else None,
+            "max_dev_ms": self.window_max_dev * 1e3 if periods and cycle > 0 else None,
             "crc_errors": crc,
             "counter_errors": counter,
             "counter_repeated": v[Verdict.COUNTER_REPEATED.value],
@@ -114,7 +134,8 @@ class MessageStats:
 
     def reset_window(self) -> None:
         self.window_count = 0
-        self.window_periods = []
+        self.window_periods = 0
+        self.window_mean = self.window_m2 = self.window_max_dev = 0.0
 
 
 class BusSummary:
@@ -123,7 +144,9 @@ class BusSummary:
     def __init__(self, decoder: FastDecoder, bitrate: int = 500_000) -> None:
         self.decoder = decoder
         self.bitrate = bitrate
-        self.stats = {c.frame_id: MessageStats(c) for c in decoder.codecs.values()}
+        # (channel, frame ID) -> figures; every contract message of every channel seen
+        self.stats: dict[tuple[str, int], MessageStats] = {}
+        self.channels: list[str] = []
         self.unknown: Counter[str] = Counter()
         self.error_classes: Counter[str] = Counter()
         self.frames = 0
@@ -149,13 +172,33 @@ class BusSummary:
         self.frames += 1
         self.window_frames += 1
         self.window_bits += frame_bits(frame)
-        stats = None if frame.is_extended else self.stats.get(frame.arbitration_id)
-        if stats is None or frame.is_remote:
+        channel = frame.channel
+        if channel not in self.channels:
+            self._add_channel(channel)
+        contract = not (frame.is_extended or frame.is_fd or frame.is_remote)
+        stats = self.stats.get((channel, frame.arbitration_id)) if contract else None
+        if stats is None:
             width = 8 if frame.is_extended else 3
-            self.unknown[f"{frame.arbitration_id:0{width}X}"] += 1
+            key = f"{frame.arbitration_id:0{width}X}" + (
+                "x" if frame.is_extended else "") + (" fd" if frame.is_fd else "")
+            if key in self.unknown or len(self.unknown) < MAX_UNKNOWN_IDS:
+                self.unknown[key] += 1
+            else:
+                self.unknown["other"] += 1
             return
-        decoded = self.decoder.decode(frame.arbitration_id, frame.data)
+        decoded = self.decoder.decode(frame.arbitration_id, frame.data, False, channel)
         stats.add(frame.timestamp, decoded.verdict, decoded.lost_frames, decoded.values)
+
+    def _add_channel(self, channel: str) -> None:
+        if len(self.channels) >= MAX_CHANNELS:
+            raise LogError(f"more than {MAX_CHANNELS} channels: not a bus log")
+        self.channels.append(channel)
+        for codec in self.decoder.codecs.values():
+            self.stats[(channel, codec.frame_id)] = MessageStats(codec, channel=channel)
+
+    def row_name(self, stats: MessageStats) -> str:
+        return stats.codec.name if len(self.channels) <= 1 else \
+            f"{stats.channel}/{stats.codec.name}"
 
     def snapshot(self, now: float) -> dict[str, object]:
         start = self.window_start if self.window_start is not None else now
@@ -163,7 +206,9 @@ class BusSummary:
         load = self.window_bits / (window * self.bitrate) if window > 0 else None
         if load is not None:
             self.peak_load = max(self.peak_load, load)
-        messages = {s.codec.name: s.figures(now, window) for s in self.stats.values()}
+        if not self.channels:
+            self._add_channel("")          # nothing seen yet: every message is missing
+        messages = {self.row_name(s): s.figures(now, window) for s in self.stats.values()}
         snap: dict[str, object] = {
             "time": now,
             "window_s": window,
@@ -187,9 +232,10 @@ class BusSummary:
         return snap
 
     def controller_view(self, now: float) -> dict[str, object] | None:
-        stats = next((s for s in self.stats.values() if s.codec.name == STATUS_MESSAGE), None)
-        if stats is None or not stats.values:
+        seen = [s for s in self.stats.values() if s.codec.name == STATUS_MESSAGE and s.values]
+        if not seen:
             return None
+        stats = max(seen, key=lambda s: s.last or 0.0)       # the channel it came on last
         values = stats.values
         codec = stats.codec
 
@@ -211,7 +257,8 @@ class BusSummary:
             "overrun_count": values.get("OVERRUN_COUNT"),
             "age_ms": None if stats.last is None else (now - stats.last) * 1e3,
         }
-        diag = next((s for s in self.stats.values() if s.codec.name == DIAG_MESSAGE), None)
+        diag = self.stats.get((stats.channel, self.decoder.by_name[DIAG_MESSAGE].frame_id)) \
+            if DIAG_MESSAGE in self.decoder.by_name else None
         if diag is not None and diag.values:
             d = diag.values
             status = diag.codec.by_name.get("SOLVER_STATUS")
@@ -249,7 +296,8 @@ def render_text(snap: dict[str, object], decoder: FastDecoder, values: bool = Tr
         f"{'range':>5} {'age ms':>8} {'tmo':>4}  status",
     ]
     messages: dict[str, dict[str, object]] = snap["messages"]  # type: ignore[assignment]
-    for name, m in sorted(messages.items(), key=lambda item: item[1]["id"]):
+    for name, m in sorted(messages.items(), key=lambda item: (item[1]["channel"],
+                                                             item[1]["id"])):
         lines.append(
             f"{name:<17} {m['id']:>3X} {m['count']:>8} {_num(m['rate_hz'], '.1f', 7)} "
             f"{_num(m['dbc_rate_hz'], '.0f', 6)} {_num(m['period_ms'], '.2f', 7)} "
@@ -284,11 +332,12 @@ def render_text(snap: dict[str, object], decoder: FastDecoder, values: bool = Tr
         lines.append("controller: no CTRL_STATUS received")
     if values:
         lines.append("last values:")
-        for name, m in sorted(messages.items(), key=lambda item: item[1]["id"]):
+        for name, m in sorted(messages.items(), key=lambda item: (item[1]["channel"],
+                                                                 item[1]["id"])):
             vals: dict[str, float] = m["values"]  # type: ignore[assignment]
             if not vals:
                 continue
-            codec = decoder.by_name[name]
+            codec = decoder.codecs[m["id"]]
             text = " ".join(f"{s.name}={format_value(s, vals[s.name])}"
                             for s in codec.signals if s.name not in E2E)
             lines.append(f"  {name:<17} {text}")

@@ -53,7 +53,8 @@ def test_json_has_the_same_information_as_text(contract, decoder) -> None:
     decoded = decoder.decode(frame.arbitration_id, frame.data)
     record = json.loads(LineFormatter(decoder).json(frame, decoded))
     assert record == {
-        "timestamp": 12.5, "channel": "vcan0", "id": 0x110, "extended": False, "dlc": 8,
+        "timestamp": 12.5, "channel": "vcan0", "id": 0x110, "extended": False, "fd": False,
+        "dlc": 8,
         "data": frame.data.hex().upper(), "message": "WHEEL_SPEEDS", "verdict": "first",
         "counter": 0, "lost_frames": 0, "out_of_range": [],
         "signals": {"WHEEL_SPEED_FL": 10.0, "WHEEL_SPEED_FR": -3.25, "WHEEL_SPEED_RL": 0.0,
@@ -105,4 +106,5 @@ def test_unknown_error_remote_and_extended_frames(decoder) -> None:
         "CTRL_STATUS remote"
     ext = Frame(4.0, "vcan0", 0x110, b"\x11", is_extended=True)
     assert formatter.text(ext, decoder.decode(0x110, b"\x11", True)).startswith(
-        "(4.000000) vcan0 00000110 [1] 11  ? unknown_id")
+        "(4.000000) vcan0 00000110 [1] EXT 11  ? unknown_id (extended frame, not a contract "
+        "frame)")
