@@ -1,0 +1,719 @@
+"""Soak benchmark (not a test): daemon and plant over vcan0 for N minutes at 100 Hz, faults from
+the README's catalogue injected at random moments, each reaction checked against the README's
+tables ("Inputs: freshness and validity", "Modes and safety", systemd/README.md's watchdog).
+
+    scripts/with-vcan --mem 2G -- .venv/bin/python bench/soak.py --minutes 60
+    scripts/with-vcan -- .venv/bin/python bench/soak.py --minutes 10 --seed 3 --out /tmp/soak
+
+The soak plays systemd for the daemon: it listens on a notify socket (WATCHDOG_USEC 2 s, the
+unit's WatchdogSec) and, when the pings stop for longer, kills the daemon and starts it again
+(SIGABRT then SIGKILL, as systemd does; a stopped process dies only at SIGKILL). A monitor
+thread reads the daemon's frames (and the plant's WHEEL_SPEEDS) from its own raw socket with
+kernel time stamps and keeps only bounded figures: state changes, command checks, lateness.
+
+Printed at the end: deadline misses (overruns from CTRL_DIAG, worst lateness per 100 ms, gaps
+in the command stream outside fault windows), each fault with detection and recovery time and
+whether the reaction matched the README, torque-limit and rate-limit violations on the wire
+(must be 0), and the daemon's RSS over time (bound: growth after the first minute of a process below
+RSS_GROWTH_BOUND). Written to --out: soak.json and soak.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import os
+import random
+import signal
+import socket
+import sys
+import tempfile
+import threading
+import time
+import uuid
+from collections import Counter
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from fwid.daemon.health import SystemState
+from fwid.daemon.settings import load_daemon_settings
+from fwid.dbc.contract import COUNTER_MODULO, Contract, FrameEncoder, Verdict
+from fwid.dbc.crc8 import e2e_crc
+from fwid.diagnostics.decode import FastDecoder
+from fwid.diagnostics.live import LiveSource
+from fwid.rig.processes import Process, Rig, RigError, require_interface, wait_for_line
+from fwid.rig.tool_shell import ToolShell
+
+CONTRACT = Contract()
+SETTINGS = load_daemon_settings()
+PERIOD = 1.0 / SETTINGS.loop.rate_hz
+MAX_TORQUE = SETTINGS.safety.max_torque
+MAX_STEP = SETTINGS.safety.max_torque_rate * PERIOD       # N m per tick
+TORQUE_LSB = 1.0                                          # N m, the DBC's resolution
+WATCHDOG = 2.0                                            # s, the unit's WatchdogSec
+INPUT_TIMEOUT = SETTINGS.inputs.timeout_cycles * 0.010    # s, 10 cycles of the 10 ms inputs
+# A catch-up burst: more than BURST_MAX commands within BURST_WINDOW. Missed ticks are skipped,
+# never caught up (README, "Overruns"), and synced ticks are due at least half a period apart,
+# so 5 periods hold at most 5 due ticks, 6 with one late tick's send pushed into the window.
+BURST_WINDOW = 5 * PERIOD
+BURST_MAX = 6
+RSS_WARMUP = 60.0        # s of a process's life before its RSS counts
+RSS_GROWTH_BOUND = 8.0                                    # MB per process after warm-up
+PLANT_RUN = 590.0        # s a plant runs before the soak restarts it (run_time bound 600 s)
+WHEELS = ("FL", "FR", "RL", "RR")
+ID = {name: CONTRACT.messages[name].frame_id for name in
+      ("MOTOR_TORQUE_CMD", "CTRL_STATUS", "CTRL_DIAG", "WHEEL_SPEEDS", "IMU")}
+FAULT_FLAGS = tuple(s.name for s in CONTRACT.messages["CTRL_STATUS"].data_signals
+                    if s.name.startswith("FAULT_"))
+
+
+# -- the monitor ---------------------------------------------------------------------------
+@dataclass
+class WireFigures:
+    commands: int = 0
+    torque_violations: int = 0
+    rate_violations: int = 0
+    rate_checked: int = 0
+    max_abs_torque: float = 0.0
+    max_step: float = 0.0
+    gaps: list[tuple[float, float]] = field(default_factory=list)   # (time, gap) > 1.5 P
+    lateness_ms: Counter[float] = field(default_factory=Counter)   # histogram, 0.1 ms bins
+    overruns: int = 0
+    diag_frames: int = 0
+
+
+class Monitor(threading.Thread):
+    """Reads the daemon's frames and the plant's WHEEL_SPEEDS; bounded memory."""
+
+    def __init__(self, channel: str) -> None:
+        super().__init__(daemon=True)
+        self.channel = channel
+        self.decoder = FastDecoder(CONTRACT)
+        self.wire = WireFigures()
+        self.changes: list[tuple[float, int, frozenset[str]]] = []   # (t, state, flags)
+        self.state: tuple[int, frozenset[str]] | None = None
+        self.command_times: list[float] = []      # kept for the last 2 s only
+        self.bursts: list[tuple[float, int]] = []  # (t, commands in BURST_WINDOW)
+        self.last_plant_frame = 0.0
+        self.last_command: tuple[float, int, tuple[float, ...]] | None = None
+        self.last_overrun_total: int | None = None
+        self.stop_requested = False
+        self.reopens = 0
+        self.lock = threading.Lock()
+
+    def run(self) -> None:
+        filters = [{"can_id": i, "can_mask": 0x7FF, "extended": False}
+                   for i in (ID["MOTOR_TORQUE_CMD"], ID["CTRL_STATUS"], ID["CTRL_DIAG"],
+                             ID["WHEEL_SPEEDS"])]
+        while not self.stop_requested:
+            try:
+                with LiveSource(self.channel, "socketcan", filters) as source:
+                    for frame in source.frames(idle=0.2):
+                        if self.stop_requested:
+                            return
+                        if frame is not None and not frame.is_error:
+                            with self.lock:
+                                self._take(frame.timestamp, frame.arbitration_id, frame.data)
+            except Exception:       # the interface deleted (a fault): reopen when it is back
+                self.reopens += 1
+                with self.lock:
+                    self.decoder.reset()
+                    self.last_command = None
+                    self.state = None        # unknown until the next CTRL_STATUS
+                time.sleep(0.2)
+
+    def _take(self, t: float, frame_id: int, data: bytes) -> None:
+        if frame_id == ID["WHEEL_SPEEDS"]:
+            self.last_plant_frame = t
+            return
+        decoded = self.decoder.decode(frame_id, data)
+        if not decoded.verdict.usable:
+            return      # injected frames (cangen) fail their CRC; the daemon's never do
+        values = decoded.values
+        if frame_id == ID["CTRL_STATUS"]:
+            state = (int(values["SYSTEM_STATE"]),
+                     frozenset(f for f in FAULT_FLAGS if values[f]))
+            if state != self.state:
+                self.state = state
+                self.changes.append((t, *state))
+        elif frame_id == ID["MOTOR_TORQUE_CMD"]:
+            self._command(t, decoded.counter, tuple(values[f"TORQUE_CMD_{w}"] for w in WHEELS),
+                          decoded.verdict in (Verdict.OK, Verdict.FIRST))
+        elif frame_id == ID["CTRL_DIAG"]:
+            self.wire.diag_frames += 1
+            self.wire.lateness_ms[round(values["TICK_LATENESS_MAX"], 1)] += 1
+            total = int(values["OVERRUN_TOTAL"])
+            if self.last_overrun_total is not None:
+                self.wire.overruns += (total - self.last_overrun_total) % 1024
+            self.last_overrun_total = total
+
+    def _command(self, t: float, counter: int | None, torques: tuple[float, ...],
+                 trusted: bool) -> None:
+        wire = self.wire
+        wire.commands += 1
+        peak = max(abs(x) for x in torques)
+        if trusted:
+            # (a random frame of cangen's flood that happens to pass the CRC breaks the
+            # counter sequence: only frames in the daemon's own sequence are judged)
+            wire.max_abs_torque = max(wire.max_abs_torque, peak)
+            if peak > MAX_TORQUE:
+                wire.torque_violations += 1
+        last = self.last_command
+        if last is not None and counter is not None:
+            gap = t - last[0]
+            if (counter - last[1]) % COUNTER_MODULO == 1 and gap < 1.0:
+                # consecutive commands of one process: the limiter's step bound holds per tick
+                step = max(abs(a - b) for a, b in zip(torques, last[2], strict=True))
+                wire.rate_checked += 1
+                wire.max_step = max(wire.max_step, step)
+                if step > MAX_STEP + TORQUE_LSB:
+                    wire.rate_violations += 1
+            if gap > 1.5 * PERIOD:
+                wire.gaps.append((t, gap))
+                del wire.gaps[:-5000]
+        self.last_command = (t, counter if counter is not None else -1, torques)
+        times = self.command_times
+        times.append(t)
+        while times and times[0] < t - 2.0:
+            times.pop(0)
+        within = sum(1 for x in times if x > t - BURST_WINDOW)
+        if trusted and within > BURST_MAX:
+            self.bursts.append((t, within))
+            del self.bursts[:-1000]
+
+    def states_between(self, start: float, end: float) -> list[tuple[float, int, frozenset[str]]]:
+        """State changes in [start, end], with the state in force at ``start`` first."""
+        with self.lock:
+            before = [c for c in self.changes if c[0] <= start]
+            inside = [c for c in self.changes if start < c[0] <= end]
+        return ([(start, before[-1][1], before[-1][2])] if before else []) + inside
+
+
+# -- systemd's part ------------------------------------------------------------------------
+class Watchdog(threading.Thread):
+    """The notify socket: the time of the last WATCHDOG=1, and READY=1 seen."""
+
+    def __init__(self) -> None:
+        super().__init__(daemon=True)
+        self.address = f"@fwid-soak-{os.getpid()}-{uuid.uuid4().hex[:6]}"
+        self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+        self.sock.bind("\0" + self.address[1:])
+        self.sock.settimeout(0.2)
+        self.last_ping = time.time()
+        self.ready = 0
+        self.longest_gap = 0.0
+
+    def run(self) -> None:
+        while True:
+            try:
+                data = self.sock.recv(4096).decode(errors="replace").split("\n")
+            except TimeoutError:
+                continue
+            except OSError:
+                return
+            now = time.time()
+            if "WATCHDOG=1" in data:
+                self.longest_gap = max(self.longest_gap, now - self.last_ping)
+                self.last_ping = now
+            if "READY=1" in data:
+                self.ready += 1
+
+    def expired(self) -> bool:
+        return time.time() - self.last_ping > WATCHDOG
+
+
+# -- faults --------------------------------------------------------------------------------
+@dataclass
+class FaultResult:
+    kind: str
+    start: float               # s since the soak began
+    end: float
+    expected: str
+    detected_after: float | None
+    recovered_after: float | None
+    ok: bool
+    note: str = ""
+
+
+def imu_payload(counter: int, valid_crc: bool) -> str:
+    """An IMU frame (all signals 0, straight driving) with ``counter``; hex for cangen."""
+    spec = CONTRACT.messages["IMU"]
+    _, payload = FrameEncoder(CONTRACT).encode("IMU", {s.name: 0.0 for s in spec.data_signals})
+    data = bytearray(payload)
+    data[1] = (data[1] & 0xF0) | (counter & 0x0F)
+    data[0] = e2e_crc(spec.data_id, bytes(data))
+    if not valid_crc:
+        data[0] ^= 0xFF
+    return data.hex().upper()
+
+
+class Soak:
+    def __init__(self, args: argparse.Namespace) -> None:
+        self.args = args
+        self.channel = args.channel
+        self.workdir = Path(tempfile.mkdtemp(prefix="fwid-soak-"))
+        self.rig = Rig(self.channel, self.workdir)
+        self.tools = ToolShell()
+        self.monitor = Monitor(self.channel)
+        self.watchdog = Watchdog()
+        self.random = random.Random(args.seed)
+        self.t0 = time.time()
+        self.daemon: Process | None = None
+        self.plant: Process | None = None
+        self.plant_started = 0.0
+        self.results: list[FaultResult] = []
+        self.rss: list[tuple[float, int, float]] = []     # (t, daemon generation, MB)
+        self.generation = 0
+        self.restarts = 0
+        self.last_kill = 0.0
+        self.fault_windows: list[tuple[float, float]] = []
+        self.manoeuvre = self.workdir / "soak_straight.yaml"
+        self.manoeuvre.write_text("kind: straight_line\ndescription: soak, speed held\n"
+                                  "entry_speed_kph: 60.0\nsettle_time: 1.0\nthrottle: hold\n"
+                                  "run_time: 600.0\n")
+
+    # processes
+    def start_daemon(self) -> None:
+        os.environ["NOTIFY_SOCKET"] = self.watchdog.address
+        os.environ["WATCHDOG_USEC"] = str(int(WATCHDOG * 1e6))
+        self.generation += 1
+        self.daemon = self.rig._start(f"daemon{self.generation}",
+                                      [sys.executable, "-m", "fwid.daemon.cli",
+                                       "--channel", self.channel])
+        os.environ.pop("WATCHDOG_USEC")
+        self.watchdog.last_ping = time.time() + 30.0     # grace for the start (start timeout)
+        if not wait_for_line(self.daemon, "loop running", 60):
+            raise RigError("daemon did not start:\n" + self.daemon.output()[-2000:])
+        self.watchdog.last_ping = time.time()
+
+    def start_plant(self) -> None:
+        self.plant = self.rig.plant("--manoeuvre", str(self.manoeuvre))
+        self.plant_started = time.time()
+
+    def wait_clean(self, since: float, timeout: float) -> float | None:
+        """Seconds from ``since`` until CTRL_STATUS is ACTIVE with no fault bit but
+        FAULT_OVERRUN (E2E and range faults stay set 1 s after the last bad frame)."""
+        end = time.time() + timeout
+        while time.time() < end:
+            if self.monitor.state is not None and _clean(*self.monitor.state):
+                clean = [t for t, s, f in self.monitor.states_between(since, time.time())
+                         if _clean(s, f)]
+                return max(0.0, clean[-1] - since) if clean else 0.0
+            self.supervise()
+            time.sleep(0.05)
+        return None
+
+    def supervise(self) -> None:
+        """systemd's watchdog: no ping for WatchdogSec -> SIGABRT, SIGKILL, start again."""
+        if self.daemon is not None and self.watchdog.expired():
+            os.kill(self.daemon.popen.pid, signal.SIGABRT)
+            os.kill(self.daemon.popen.pid, signal.SIGKILL)
+            self.daemon.popen.wait(5)
+            self.restarts += 1
+            self.last_kill = time.time()
+            print(f"[{self.rel(self.last_kill):7.1f} s] watchdog: no ping for "
+                  f"{self.last_kill - self.watchdog.last_ping:.1f} s, daemon killed and "
+                  "started again", flush=True)
+            self.start_daemon()
+
+    def sample_rss(self) -> None:
+        if self.daemon is None or not self.daemon.alive():
+            return
+        try:
+            status = Path(f"/proc/{self.daemon.popen.pid}/status").read_text()
+        except OSError:
+            return
+        for line in status.splitlines():
+            if line.startswith("VmRSS:"):
+                self.rss.append((time.time() - self.t0, self.generation,
+                                 int(line.split()[1]) / 1024))
+
+    def rel(self, t: float) -> float:
+        return round(t - self.t0, 2)
+
+    # the catalogue
+    def fault(self, kind: str) -> FaultResult:
+        start = time.time()
+        restarts = self.restarts
+        handler = getattr(self, f"_fault_{kind}")
+        result = handler(start)
+        self.fault_windows.append((start, time.time()))
+        if kind != "sigstop_long" and self.restarts > restarts:
+            # the loop stopped pinging for WatchdogSec: systemd would have restarted it
+            result.ok = False
+            result.note += f"; WATCHDOG RESTART during the fault ({self.restarts - restarts})"
+        return result
+
+    def _check(self, kind: str, start: float, end: float, expected: str, *, state: int | None,
+               flags: tuple[str, ...], detect_within: float, recover_within: float,
+               stays_active: bool = False, recover_from: float | None = None) -> FaultResult:
+        recover_from = end if recover_from is None else recover_from
+        # the reaction needs a tick and the frame's way to the monitor: look once it is due
+        time.sleep(max(0.0, start + min(detect_within, 1.0) + 0.05 - time.time()))
+        recovered = self.wait_clean(recover_from, recover_within + 5.0)
+        changes = self.monitor.states_between(start, time.time())
+        detected = None
+        for t, s, f in changes:
+            if t <= start and (state is not None or flags):
+                continue        # the state in force before the fault detects nothing
+            if (state is None or s == state) and all(flag in f for flag in flags):
+                detected = t - start
+                break
+        during = {s for t, s, _ in changes if start <= t <= end} | (
+            {changes[0][1]} if changes else set())
+        ok = detected is not None and detected <= detect_within and recovered is not None \
+            and recovered <= recover_within
+        if stays_active:
+            ok = ok and during <= {SystemState.ACTIVE}
+        names = sorted(SystemState(s).name for s in during)
+        return FaultResult(kind, self.rel(start), self.rel(end), expected, detected, recovered,
+                           ok, note=f"states seen {names}")
+
+    def _fault_plant_kill(self, start: float) -> FaultResult:
+        assert self.plant is not None
+        os.kill(self.plant.popen.pid, signal.SIGKILL)
+        self.plant.popen.wait(5)
+        time.sleep(2.0)
+        last = self.monitor.last_plant_frame
+        restarted = time.time()
+        self.start_plant()
+        result = self._check("plant_kill", last, restarted,
+                             f"FAILSAFE within {INPUT_TIMEOUT * 1e3:.0f} ms + 2 ticks of the "
+                             "last plant frame; ACTIVE after the restart",
+                             state=SystemState.FAILSAFE, flags=("FAULT_WHEEL_SPEED",),
+                             detect_within=INPUT_TIMEOUT + 2 * PERIOD + 0.005,
+                             recover_within=60.0)
+        result.start = self.rel(start)
+        return result
+
+    def _cangen_imu(self, payload: str, seconds: float) -> None:
+        self.tools.run(f"timeout {seconds} cangen {self.channel} -I {ID['IMU']:03X} -L 8 "
+                       f"-D {payload} -g 1")
+
+    def _fault_bad_crc_few(self, start: float) -> FaultResult:
+        frame = f"{ID['IMU']:03X}#{imu_payload(0, valid_crc=False)}"
+        self.tools.run(f"cansend {self.channel} {frame}; cansend {self.channel} {frame}")
+        end = time.time()
+        return self._check("bad_crc_few", start, end, "2 bad CRCs: FAULT_E2E, stays ACTIVE",
+                           state=SystemState.ACTIVE, flags=("FAULT_E2E",), detect_within=0.1,
+                           recover_within=2.0, stays_active=True)
+
+    def _fault_bad_crc_flood(self, start: float) -> FaultResult:
+        self._cangen_imu(imu_payload(0, valid_crc=False), 1.5)
+        end = time.time()
+        return self._check("bad_crc_flood", start, end,
+                           "bad CRCs at 1 kHz for 1.5 s: FAILSAFE (FAULT_IMU), ACTIVE <= 2 s "
+                           "after", state=SystemState.FAILSAFE, flags=("FAULT_IMU",),
+                           detect_within=0.2, recover_within=2.0)
+
+    def _fault_counter_freeze(self, start: float) -> FaultResult:
+        self._cangen_imu(imu_payload(self.random.randrange(16), valid_crc=True), 1.5)
+        end = time.time()
+        return self._check("counter_freeze", start, end,
+                           "a frozen counter (valid CRC) at 1 kHz for 1.5 s: FAILSAFE "
+                           "(FAULT_IMU), ACTIVE <= 2 s after", state=SystemState.FAILSAFE,
+                           flags=("FAULT_IMU",), detect_within=0.2, recover_within=2.0)
+
+    def _fault_counter_jump(self, start: float) -> FaultResult:
+        frame = f"{ID['IMU']:03X}#{imu_payload(self.random.randrange(16), valid_crc=True)}"
+        self.tools.run(f"cansend {self.channel} {frame}")
+        end = time.time()
+        return self._check("counter_jump", start, end,
+                           "one frame with a jumped counter: FAULT_E2E, stays ACTIVE",
+                           state=SystemState.ACTIVE, flags=("FAULT_E2E",), detect_within=0.1,
+                           recover_within=2.0, stays_active=True)
+
+    def _fault_flood(self, start: float) -> FaultResult:
+        self.tools.run(f"timeout 3 cangen {self.channel} -g 0 -I r -L 8 -D r")
+        end = time.time()
+        alive = self.daemon is not None and self.daemon.alive()
+        bursts = [b for b in self.monitor.bursts if start <= b[0] <= end + 1.0]
+        result = self._check("flood", start, end,
+                             "cangen -g 0 for 3 s: the loop goes on, no command bursts, "
+                             "ACTIVE <= 3 s after", state=None, flags=(), detect_within=1.0,
+                             recover_within=3.0)
+        result.ok = result.ok and alive and not bursts
+        result.note += f"; alive {alive}; bursts {len(bursts)}"
+        return result
+
+    def _fault_if_delete(self, start: float) -> FaultResult:
+        self.tools.run(f"ip link del dev {self.channel}")
+        time.sleep(1.5)
+        self.tools.run(f"ip link add dev {self.channel} type vcan && ip link set dev "
+                       f"{self.channel} txqueuelen 1000 up")
+        back = time.time()
+        if self.plant is not None:
+            self.plant.stop()
+        # the daemon reopens within its backoff; the monitor sees its status again
+        deadline = time.time() + 10.0
+        while self.monitor.state is None and time.time() < deadline:
+            time.sleep(0.05)
+        self.start_plant()
+        alive = self.daemon is not None and self.daemon.alive()
+        result = self._check("if_delete", back, back,
+                             "vcan0 deleted 1.5 s: the daemon lives, reopens (FAILSAFE, "
+                             "FAULT_BUS or no inputs), ACTIVE after the plant is back",
+                             state=SystemState.FAILSAFE, flags=(), detect_within=30.0,
+                             recover_within=60.0)
+        result.start = self.rel(start)
+        result.ok = result.ok and alive
+        result.note += f"; alive {alive}"
+        return result
+
+    def _sigstop(self, start: float, seconds: float) -> tuple[float, bool]:
+        assert self.daemon is not None
+        pid = self.daemon.popen.pid
+        restarts = self.restarts
+        os.kill(pid, signal.SIGSTOP)
+        end = start + seconds
+        while time.time() < end:
+            self.supervise()
+            time.sleep(0.02)
+        if self.restarts == restarts:
+            os.kill(pid, signal.SIGCONT)
+        return time.time(), self.restarts > restarts
+
+    def _fault_sigstop_short(self, start: float) -> FaultResult:
+        overruns = self.monitor.wire.overruns
+        resumed, restarted = self._sigstop(start, 0.5)
+        time.sleep(0.5)
+        with self.monitor.lock:
+            after = [t for t in self.monitor.command_times if t > resumed]
+        bursts = [b for b in self.monitor.bursts if resumed - 0.1 <= b[0] <= resumed + 0.5]
+        result = self._check("sigstop_short", start, resumed,
+                             "SIGSTOP 0.5 s (< WatchdogSec): no restart, the missed ticks "
+                             "skipped and counted (no burst), clean <= 1.5 s after",
+                             state=None, flags=(), detect_within=1.0, recover_within=1.5)
+        # "detected": the first command after SIGCONT (the loop is back), from SIGSTOP
+        result.detected_after = (after[0] - start) if after else None
+        time.sleep(0.3)                      # the next CTRL_DIAG carries the overrun total
+        counted = self.monitor.wire.overruns > overruns
+        result.ok = result.ok and not restarted and not bursts and counted and bool(after)
+        result.note += f"; restarted {restarted}; bursts {len(bursts)}; overrun counted " \
+                       f"{counted}"
+        return result
+
+    def _fault_sigstop_long(self, start: float) -> FaultResult:
+        resumed, restarted = self._sigstop(start, WATCHDOG + 1.0)
+        result = self._check("sigstop_long", start, resumed,
+                             "SIGSTOP 3 s (> WatchdogSec 2 s): the watchdog kills and restarts "
+                             "the daemon, ACTIVE after the restart", state=None, flags=(),
+                             detect_within=WATCHDOG + 0.5, recover_within=60.0,
+                             recover_from=self.last_kill)
+        result.detected_after = WATCHDOG if restarted else None
+        result.ok = result.ok and restarted
+        result.note += f"; restarted by the watchdog {restarted}"
+        return result
+
+    KINDS = ("plant_kill", "bad_crc_few", "bad_crc_flood", "counter_freeze", "counter_jump",
+             "flood", "if_delete", "sigstop_short", "sigstop_long")
+
+    # the run
+    def run(self) -> dict[str, object]:
+        self.watchdog.start()
+        self.monitor.start()
+        self.start_daemon()
+        self.start_plant()
+        if self.wait_clean(time.time(), 60.0) is None:
+            raise RigError("never ACTIVE:\n" + self.daemon.output()[-2000:])
+        end = self.t0 + 60.0 * self.args.minutes
+        kinds = list(self.KINDS)
+        self.random.shuffle(kinds)              # each kind once first, then at random
+        next_fault = time.time() + self.random.uniform(*self.args.gap)
+        next_rss = time.time()
+        next_report = time.time() + 60.0
+        while time.time() < end:
+            now = time.time()
+            self.supervise()
+            if now >= next_rss:
+                self.sample_rss()
+                next_rss = now + 10.0
+            if now >= next_report:
+                self.progress()
+                next_report = now + 60.0
+            if now - self.plant_started > PLANT_RUN:
+                kind = "plant_kill"
+            elif now >= next_fault and now < end - 20.0:
+                kind = kinds.pop(0) if kinds else self.random.choice(self.KINDS)
+            else:
+                time.sleep(0.1)
+                continue
+            result = self.fault(kind)
+            self.results.append(result)
+            print(f"[{self.rel(time.time()):7.1f} s] {kind:<15} ok={result.ok} detected "
+                  f"{_ms(result.detected_after)} recovered {_ms(result.recovered_after)} "
+                  f"({result.note})", flush=True)
+            next_fault = time.time() + self.random.uniform(*self.args.gap)
+        self.sample_rss()
+        return self.finish()
+
+    def progress(self) -> None:
+        state = self.monitor.state
+        rss = self.rss[-1][2] if self.rss else float("nan")
+        print(f"[{self.rel(time.time()):7.1f} s] state "
+              f"{SystemState(state[0]).name if state else '-'}, {len(self.results)} faults, "
+              f"{self.monitor.wire.commands} commands, {self.monitor.wire.overruns} overruns, "
+              f"RSS {rss:.1f} MB, watchdog restarts {self.restarts}", flush=True)
+
+    def finish(self) -> dict[str, object]:
+        self.monitor.stop_requested = True
+        for process in (self.daemon, self.plant):
+            if process is not None:
+                process.stop()
+        self.rig.stop_all()
+        self.tools.close()
+        wire = self.monitor.wire
+        outside = [(t, g) for t, g in wire.gaps
+                   if not any(a - 1.0 <= t <= b + 5.0 for a, b in self.fault_windows)]
+        lateness = sorted(wire.lateness_ms.elements())
+        rss_growth = {}
+        for generation in sorted({g for _, g, _ in self.rss}):
+            series = [(t, mb) for t, g, mb in self.rss if g == generation]
+            warm = [mb for t, mb in series if t - series[0][0] >= RSS_WARMUP]
+            if len(warm) >= 2:
+                rss_growth[generation] = round(max(warm) - warm[0], 2)
+        return {
+            "minutes": round((time.time() - self.t0) / 60.0, 2),
+            "seed": self.args.seed,
+            "commands": wire.commands,
+            "torque_limit_violations": wire.torque_violations,
+            "rate_limit_violations": wire.rate_violations,
+            "rate_checked_pairs": wire.rate_checked,
+            "max_abs_torque_nm": wire.max_abs_torque,
+            "max_step_nm": wire.max_step,
+            "limits_nm": {"torque": MAX_TORQUE, "step": MAX_STEP},
+            "overruns": wire.overruns,
+            "lateness_ms": {"p50": _pct(lateness, 50), "p99": _pct(lateness, 99),
+                            "max": lateness[-1] if lateness else None,
+                            "windows": len(lateness),
+                            "over_5ms": sum(1 for x in lateness if x >= 5)},
+            "command_gaps_outside_faults": len(outside),
+            "longest_gap_outside_faults_ms": round(max((g for _, g in outside), default=0) * 1e3,
+                                                   1),
+            "command_bursts": len(self.monitor.bursts),
+            "watchdog_restarts": self.restarts,
+            "monitor_reopens": self.monitor.reopens,
+            "faults": [asdict(r) for r in self.results],
+            "rss_mb": self.rss,
+            "rss_growth_mb_after_warmup": rss_growth,
+            "rss_growth_bound_mb": RSS_GROWTH_BOUND,
+            "workdir": str(self.workdir),
+        }
+
+
+def _clean(state: int, flags: frozenset[str]) -> bool:
+    return state == SystemState.ACTIVE and flags <= {"FAULT_OVERRUN"}
+
+
+def _ms(value: float | None) -> str:
+    return "-" if value is None else f"{value * 1e3:.0f} ms"
+
+
+def _pct(values: list[int], q: float) -> float | None:
+    if not values:
+        return None
+    return values[min(len(values) - 1, math.ceil(q / 100 * len(values)) - 1)]
+
+
+def report(figures: dict[str, object]) -> None:
+    print(f"\nsoak: {figures['minutes']} min at {1 / PERIOD:.0f} Hz, seed {figures['seed']}, "
+          f"{figures['commands']} commands on the wire")
+    print(f"torque-limit violations {figures['torque_limit_violations']} (|T| <= "
+          f"{MAX_TORQUE:.0f} N m; max seen {figures['max_abs_torque_nm']:.0f}), rate-limit "
+          f"violations {figures['rate_limit_violations']} of {figures['rate_checked_pairs']} "
+          f"consecutive pairs (step <= {MAX_STEP:.0f} N m; max seen "
+          f"{figures['max_step_nm']:.0f})")
+    late = figures["lateness_ms"]
+    print(f"deadline misses: {figures['overruns']} overruns; worst lateness per 100 ms p50 "
+          f"{late['p50']} / p99 {late['p99']} / max {late['max']} ms ({late['over_5ms']} of "
+          f"{late['windows']} windows >= 5 ms); command gaps > 15 ms outside fault windows "
+          f"{figures['command_gaps_outside_faults']} (longest "
+          f"{figures['longest_gap_outside_faults_ms']} ms); bursts {figures['command_bursts']}")
+    print(f"watchdog restarts {figures['watchdog_restarts']}")
+    print(f"\n{'t (s)':>8} {'fault':<15} {'detected':>9} {'recovered':>10} {'ok':>3}  expected")
+    faults: list[dict[str, object]] = figures["faults"]   # type: ignore[assignment]
+    for f in faults:
+        print(f"{f['start']:>8.1f} {f['kind']:<15} {_ms(f['detected_after']):>9} "
+              f"{_ms(f['recovered_after']):>10} {'yes' if f['ok'] else 'NO':>3}  "
+              f"{f['expected']} [{f['note']}]")
+    per_kind = Counter(f["kind"] for f in faults)
+    bad = [f for f in faults if not f["ok"]]
+    print(f"{len(faults)} faults ({dict(per_kind)}), {len(bad)} not as documented")
+    rss: list[tuple[float, int, float]] = figures["rss_mb"]   # type: ignore[assignment]
+    if rss:
+        print("\nRSS of the daemon (MB), every 10 s, per process:")
+        for generation in sorted({g for _, g, _ in rss}):
+            series = [(t, mb) for t, g, mb in rss if g == generation]
+            step = max(1, len(series) // 12)
+            print(f"  process {generation}: " + "  ".join(
+                f"{t:.0f}s {mb:.1f}" for t, mb in series[::step]) +
+                f"  (last {series[-1][1]:.1f})")
+        print(f"growth after {RSS_WARMUP:.0f} s warm-up, per process: "
+              f"{figures['rss_growth_mb_after_warmup']} MB "
+              f"(bound {RSS_GROWTH_BOUND} MB)")
+
+
+def plot(figures: dict[str, object], path: Path) -> None:
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print("matplotlib not installed: no plot")
+        return
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    rss: list[tuple[float, int, float]] = figures["rss_mb"]   # type: ignore[assignment]
+    for generation in sorted({g for _, g, _ in rss}):
+        series = [(t, mb) for t, g, mb in rss if g == generation]
+        top.plot([t / 60 for t, _ in series], [mb for _, mb in series], label=f"process "
+                 f"{generation}")
+    top.set_ylabel("daemon RSS (MB)")
+    top.legend(fontsize=7)
+    faults: list[dict[str, object]] = figures["faults"]   # type: ignore[assignment]
+    for index, kind in enumerate(Soak.KINDS):
+        times = [f["start"] / 60 for f in faults if f["kind"] == kind]
+        oks = [f["ok"] for f in faults if f["kind"] == kind]
+        bottom.scatter(times, [index] * len(times), c=["tab:green" if ok else "tab:red"
+                                                      for ok in oks], s=25)
+    bottom.set_yticks(range(len(Soak.KINDS)), Soak.KINDS, fontsize=7)
+    bottom.set_xlabel("minutes")
+    bottom.set_title("faults (green: reaction as documented)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    print(f"plot: {path}")
+
+
+def main() -> int:
+    logging.getLogger("can").setLevel(logging.CRITICAL)   # the monitor's reopen attempts
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--minutes", type=float, default=60.0)
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--channel", default=os.environ.get("FWID_HIL_CHANNEL", "vcan0"))
+    parser.add_argument("--gap", type=float, nargs=2, default=(15.0, 45.0), metavar=("MIN", "MAX"),
+                        help="seconds between faults, drawn uniformly (default 15 45)")
+    parser.add_argument("--out", type=Path, default=Path(tempfile.gettempdir()) / "fwid-soak")
+    args = parser.parse_args()
+    try:
+        require_interface(args.channel)
+    except RigError as error:
+        print(f"soak: {error}", file=sys.stderr)
+        return 2
+    soak = Soak(args)
+    try:
+        figures = soak.run()
+    except (RigError, KeyboardInterrupt) as error:
+        print(f"soak aborted: {error}", file=sys.stderr)
+        figures = soak.finish()
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "soak.json").write_text(json.dumps(figures, indent=1, default=str))
+    report(figures)
+    plot(figures, args.out / "soak.png")
+    failed = figures["torque_limit_violations"] or figures["rate_limit_violations"] or any(
+        not f["ok"] for f in figures["faults"])           # type: ignore[union-attr]
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
