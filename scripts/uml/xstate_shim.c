@@ -1,47 +1,56 @@
 /*
  * xstate_shim.c - LD_PRELOAD library for Debian bookworm's user-mode Linux 6.1
- * (/usr/bin/linux.uml) on hosts whose XSAVE area is larger than 832 bytes.
+ * (/usr/bin/linux.uml) on hosts whose XSAVE image is larger than UML's buffer.
  *
  * Built and preloaded by scripts/with-vcan (FWID_VCAN_XSTATE_FIX=auto|on|off);
  * never committed as a binary.
  *
- * The problem.  UML keeps each guest thread's FPU state in a fixed buffer of
- * sizeof(struct _xstate) = 832 bytes (legacy FXSAVE area 0-511, XSAVE header
- * 512-575, AVX YMM_Hi128 576-831) and moves it in and out of the host process
- * that runs the guest code with PTRACE_GETREGSET / PTRACE_SETREGSET
- * NT_X86_XSTATE on every guest system call and context switch.  The host
- * kernel answers a short GETREGSET with the first 832 bytes of its standard-
- * format XSAVE image, but refuses (EFAULT) a SETREGSET whose size is smaller
- * than the whole image (11008 bytes on an AVX-512 + AMX Xeon: CPUID leaf 0xD
- * subleaf 0 EBX; dmesg's "context size is 10688 bytes" is the kernel's
- * compacted size).  The first put_fp_registers() then fails and UML kills
- * init ("Attempted to kill init! exitcode=0x0000000b").  Newer UML sizes the
- * buffer from the host (host_fp_size); bookworm has no newer UML.
+ * The problem.  UML keeps each guest thread's FPU state in a buffer of its own
+ * and moves it in and out of the host process that runs the guest code with
+ * PTRACE_GETREGSET / PTRACE_SETREGSET NT_X86_XSTATE on every guest system
+ * call, context switch and page fault.  That buffer is smaller than the
+ * host's XSAVE image on CPUs with AVX-512/AMX: linux.uml 6.1.176 uses 2696
+ * bytes (x87, SSE, AVX, AVX-512: everything but the dynamically enabled AMX
+ * state), older builds sizeof(struct _xstate) = 832 (legacy FXSAVE area
+ * 0-511, XSAVE header 512-575, AVX YMM_Hi128 576-831).  The host answers a
+ * short GETREGSET with the first bytes of its standard-format image, but
+ * refuses (EFAULT) a SETREGSET shorter than the whole image (11008 bytes on
+ * an AVX-512 + AMX Xeon: CPUID leaf 0xD subleaf 0 EBX; dmesg's "context size
+ * is 10688 bytes" is the kernel's compacted size).  The first
+ * put_fp_registers() then fails and UML kills init ("Attempted to kill init!
+ * exitcode=0x0000000b").  Newer UML sizes the buffer from the host's
+ * regset; bookworm has no newer UML.
  *
  * The fix.  Only PTRACE_SETREGSET NT_X86_XSTATE is changed (when the host's
  * image is smaller than UML's buffer, on a CPU without AVX, the host takes the
  * long buffer as it is and the request is passed through):
  *   1. GETREGSET the tracee's whole current image into a scratch buffer,
- *   2. lay UML's bytes over its start (components 0-2: x87, SSE, AVX),
- *   3. fix the header's XSTATE_BV: bits 0-2 from UML's view, every higher
- *      bit from the tracee's current image (the data we keep is the tracee's
- *      own, so its "in use" bits must stay with it; XCOMP_BV and the reserved
- *      header bytes stay as the host wrote them, zero, as SETREGSET demands),
+ *   2. copy UML's bytes over it: the legacy area, and every state component
+ *      that lies wholly inside UML's buffer (offsets and sizes from CPUID 0xD),
+ *   3. XSTATE_BV: UML's bits for those components, the tracee's current bits
+ *      for the others (their data is the tracee's own); XCOMP_BV and the
+ *      reserved header bytes stay as the host wrote them, zero, as SETREGSET
+ *      demands,
  *   4. SETREGSET the whole image.
- * GETREGSET is passed through: the host already copies the first 832 bytes
- * of the same image into UML's short buffer, which is exactly UML's view.
- * Every other ptrace() request goes to libc's ptrace() unchanged.
+ * GETREGSET is passed through: the host already copies the first bytes of the
+ * same image into UML's short buffer, which is exactly UML's view.  Every
+ * other ptrace() request goes to libc's ptrace() unchanged.
  *
- * What that costs the guest: the state above byte 832 (AVX-512 opmask and
- * ZMM registers, PKRU, AMX tile config and data) is no longer saved per guest
- * *thread*: it stays in the host process, which UML shares between the
- * threads of one guest process, and it is not carried through guest signal
- * handlers or fork.  A single-threaded guest process keeps it intact (nothing
- * else runs in its host process).  scripts/with-vcan therefore turns AVX-512
- * off in the guest's glibc, numpy and OpenBLAS whenever it preloads this
- * library (see guest_cpu_env there).  AMX cannot be used in the guest at all:
- * it needs arch_prctl(ARCH_REQ_XCOMP_PERM), which UML's kernel does not
- * implement, and PKRU is only changed by pkey syscalls, which UML lacks.
+ * Why UML's copy must win for every component it holds: UML lets the stub's
+ * SIGSEGV handler run in the tracee on each guest page fault; the host resets
+ * the FPU state for the handler and UML restores its own copy afterwards.
+ * Copying only the first 832 bytes (and keeping the tracee's AVX-512 state)
+ * lost the AVX-512 registers at every page fault: kmod's EVEX string functions
+ * then went wrong and `modprobe can` failed with EINVAL.
+ *
+ * What that costs the guest: the state past UML's buffer (AMX here; AVX-512
+ * too with an 832-byte buffer) is not kept per guest thread: it stays in the
+ * host process, which UML shares between the threads of one guest process,
+ * and is reset at every guest page fault.  scripts/with-vcan therefore turns
+ * AVX-512 off in the guest's glibc, numpy and OpenBLAS whenever it preloads
+ * this library (see guest_cpu_env there).  AMX cannot be used in the guest at
+ * all: it needs arch_prctl(ARCH_REQ_XCOMP_PERM), which UML's kernel does not
+ * implement.
  *
  * Optional reporting: if FWID_VCAN_SHIM_REPORT names a file at load time, one
  * line is appended to it at load and one at the first rewritten SETREGSET
@@ -54,7 +63,7 @@
  *     come from a small static pool, claimed atomically, allocated with mmap
  *     at load (an mmap per call beyond the pool, which does not happen in
  *     practice: UML issues ptrace from one thread);
- *   * no malloc, no stdio after load; errno is preserved on success.
+ *   * no malloc and no FILE stdio after load; errno is preserved on success.
  */
 #define _GNU_SOURCE
 #include <cpuid.h>
