@@ -57,7 +57,7 @@ class SignalSpec:
     minimum: float
     maximum: float
     choices: Mapping[int, str] | None
-    length: int = 0               # bits
+    length: int                   # bits
 
     @property
     def modulo(self) -> int:

@@ -159,6 +159,15 @@ def test_unknown_id():
     assert decoded.verdict is Verdict.UNKNOWN_ID and decoded.name is None
 
 
+def test_an_undecodable_frame_carries_no_values_counter_or_loss():
+    checker = FrameChecker(CONTRACT)
+    frame_id, payload = frames("IMU", 1)[0]
+    for decoded in (checker.check(0x7FF, payload), checker.check(frame_id, payload[:7]),
+                    checker.check(frame_id, bytes([payload[0] ^ 1]) + payload[1:])):
+        assert decoded.signals == {} and decoded.out_of_range == ()
+        assert decoded.counter is None and decoded.lost_frames == 0
+
+
 def test_checker_never_raises_on_random_bus_data():
     import random
 
