@@ -23,7 +23,7 @@ def bench(name: str, speed: float, seconds: float) -> None:
     plant = Plant(vehicle, settings,
                   load_scaled_manoeuvre(name, vehicle, settings, entry_speed_kph=speed))
     step_times = []
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     while plant.time < seconds - 1e-9:
         plant.apply_motor_commands(plant.driver_request_torques(), CommandState.PASSIVE)
         for _ in range(10):
@@ -33,11 +33,13 @@ def bench(name: str, speed: float, seconds: float) -> None:
         plant.sensor_signals()
         plant.truth_signals()
     wall = time.perf_counter() - start
+    cpu = time.process_time() - cpu_start
     step_times.sort()
     p99 = step_times[int(0.99 * len(step_times))]
     print(f"{name:>12} {speed:5.0f} km/h: {seconds:.0f} s simulated in {wall:.2f} s wall, "
-          f"real-time factor {seconds / wall:5.1f}x; 1 ms step median "
-          f"{1e6 * statistics.median(step_times):.1f} us, p99 {1e6 * p99:.1f} us")  # fmt: skip
+          f"real-time factor {seconds / wall:5.1f}x (CPU time: {seconds / cpu:5.1f}x); "
+          f"1 ms step median {1e6 * statistics.median(step_times):.1f} us, "
+          f"p99 {1e6 * p99:.1f} us")  # fmt: skip
 
 
 if __name__ == "__main__":
