@@ -264,3 +264,30 @@ def test_standstill_start_and_stop(vehicle, settings):
     plant.set_driver_inputs(DriverInputs(brake_pedal=1.0))
     plant.step(8.0)
     assert abs(plant.body.vx) < 0.05 and all(abs(w) < 0.5 for w in plant.body.omega)
+
+
+def test_imu_reads_specific_force_in_body_axes(vehicle, settings):
+    """IMU at the sprung CoG, body-fixed (sensors.py): in a steady turn it reads the lateral
+    acceleration tilted by the body's roll plus gravity's share, g sin(phi)."""
+    from dataclasses import replace
+
+    from fwid.plant_emulator.driver import SpeedHolder
+    from fwid.plant_emulator.settings import Mismatch
+
+    plant = Plant(vehicle, replace(settings, mismatch=Mismatch(sensor_noise_scale=0.0)))
+    plant.body.reset(20.0)
+    holder = SpeedHolder(vehicle)
+    for _ in range(800):
+        accel, brake = holder.pedals(20.0, plant.body.vx, 0.01)
+        plant.set_driver_inputs(DriverInputs(math.radians(40.0), 0.0, accel, brake))
+        plant.apply_motor_commands(plant.driver_request_torques(), CommandState.PASSIVE)
+        plant.step(0.01)
+    body = plant.body
+    imu = plant.sensor_signals()["IMU"]
+    roll = body.roll
+    assert roll > 0.03  # a left turn rolls the body right side down
+    expected = body.lat_accel * math.cos(roll) + GRAVITY * math.sin(roll)
+    assert imu["LAT_ACCEL"] == pytest.approx(expected, rel=2e-3)
+    assert imu["LAT_ACCEL"] > 1.05 * body.lat_accel  # gravity's share is real, ~5 %
+    assert imu["ROLL_RATE"] == pytest.approx(0.0, abs=1e-3)
+    assert imu["YAW_RATE"] == pytest.approx(body.yaw_rate, rel=1e-9)
