@@ -16,8 +16,8 @@ def classify(report: Path) -> tuple[int, list[tuple[str, str, str]]]:
     killed, others = 0, []
     for case in ET.parse(report).getroot().iter("testcase"):
         problem = next((e for e in case if e.tag in ("failure", "error", "skipped")), None)
-        if problem is None:
-            killed += 1
+        if problem is None or problem.get("message") == "ok_suspicious":
+            killed += 1   # ok_suspicious: killed, but slower than the unmutated run
             continue
         status = problem.get("message") or problem.tag
         others.append((status, case.get("name", ""), problem.text or ""))
@@ -30,7 +30,7 @@ def module_report(module: str, report: Path, seconds: int) -> str:
     share = killed / total if total else 0.0
     survived = [o for o in others if o[0] == "bad_survived"]
     lines = [f"{module}: {killed}/{total} killed ({share:.1%}), {len(survived)} survived, "
-             f"{len(others) - len(survived)} timeout/suspicious/untested, {seconds} s"]
+             f"{len(others) - len(survived)} timeout/untested, {seconds} s"]
     for status, name, diff in others:
         lines += ["", f"{name} [{status}]", diff.strip()]
     return "\n".join(lines) + "\n"

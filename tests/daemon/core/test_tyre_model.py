@@ -33,9 +33,12 @@ CASES = [  # alpha, kappa, fz, mu
 ]
 
 
+@pytest.mark.parametrize("coefficients", ["vehicle", "other"])
 @pytest.mark.parametrize(("alpha", "kappa", "fz", "mu"), CASES)
-def test_lateral_force_partials_match_central_differences(vehicle, alpha, kappa, fz, mu):
-    tyre = MagicFormulaTyre(vehicle.tyre)
+def test_lateral_force_partials_match_central_differences(vehicle, coefficients, alpha, kappa,
+                                                          fz, mu):
+    tyre = MagicFormulaTyre(vehicle.tyre if coefficients == "vehicle"
+                            else other_tyre(vehicle.tyre))
     _, d_alpha, d_kappa, d_mu = tyre.lateral_force(alpha, kappa, fz, mu, partials=True)
     h = 1e-6
     fd_alpha = (tyre.lateral_force(alpha + h, kappa, fz, mu)
