@@ -95,3 +95,21 @@ def test_vx_robust_to_all_wheels_spinning_on_low_mu(to_measurements):
                                     friction_scale=0.3)
     assert spin > 0.5   # even the slowest wheel ran > 0.5 m/s faster than the car (slip > 5 %)
     assert rms["vx"] < 0.35 and peak["vx"] < 0.6
+
+
+def test_eq20_takes_the_wheels_spin_up_torque_out_of_the_motor_torque(vehicle):
+    """Eq. (20) by hand: a wheel accelerating at a constant rate with a constant motor torque
+    passes Fx = (T - f_rr Fz r - I_w omega_dot) / r to the road once the derivative filter has
+    settled (a ramp's filtered backward difference converges to its slope)."""
+    from fwid.daemon.core.estimation.wheel_forces import LongitudinalForceEstimator
+
+    estimator = LongitudinalForceEstimator(vehicle, accel_filter_time=0.02)
+    dt, alpha, torque, fz = 0.01, 40.0, 600.0, 6000.0
+    for k in range(100):   # 1 s, 50 filter time constants
+        omega = 30.0 + alpha * k * dt
+        fx, accel = estimator.update((omega,) * 4, (torque,) * 4, (fz,) * 4, dt)
+    r, inertia = vehicle.tyre.effective_radius, vehicle.motor.wheel_spin_inertia
+    assert accel == pytest.approx((alpha,) * 4, rel=1e-6)
+    expected = (torque - vehicle.tyre.rolling_resistance * fz * r - inertia * alpha) / r
+    assert fx == pytest.approx((expected,) * 4, rel=1e-6)
+    assert inertia * alpha / r > 100.0   # N: the term is not lost in the tolerance

@@ -101,3 +101,39 @@ def test_non_finite_problem_is_flagged_not_raised(vehicle, tuning):
     problem = dataclasses.replace(make_problem(model, False, mpc.p), yaw_rate_ref=float("nan"))
     mpc.load(problem)
     assert mpc.solve().status is SolverStatus.NON_FINITE
+
+
+def test_the_qp_objective_is_eq25_evaluated_by_hand(vehicle, tuning):
+    """0.5 z'Pz + q'z plus the constant terms equals eq. (25) summed by hand for an arbitrary
+    decision vector: w_v (vx_j - vx_ref_j)^2 + w_r (r_j - r_ref)^2 over the horizon, w_du per
+    force increment (the first from the previous command) and w_s toward the driver's split,
+    forces in kN, over the control horizon."""
+    model = VehicleModel(vehicle)
+    mt = tuning.mpc
+    mpc = ModelPredictiveController(model, mt)
+    problem = make_problem(model, False, mpc.p)
+    mpc.load(problem)
+    _, q, _, _ = mpc.loaded
+    z = np.random.default_rng(7).normal(size=mpc.n) * 3.0
+    p_up = mpc.p_matrix.toarray()
+    p_full = p_up + p_up.T - np.diag(np.diag(p_up))
+    u_prev = np.array(problem.u_previous) / KN
+    u_driver = np.array(problem.u_driver) / KN
+    constant = (mt.weight_speed * sum(v * v for v in problem.speed_refs)
+                + mt.weight_yaw_rate * mpc.p * problem.yaw_rate_ref ** 2
+                + mt.weight_move * u_prev @ u_prev
+                + mt.weight_driver_split * mpc.nc * u_driver @ u_driver)
+    qp = 0.5 * z @ p_full @ z + q @ z + constant
+    by_hand = 0.0
+    for j in range(1, mpc.p + 1):
+        vx, r = z[mpc.ix(j)], z[mpc.ix(j) + 2]
+        by_hand += mt.weight_speed * (vx - problem.speed_refs[j - 1]) ** 2
+        by_hand += mt.weight_yaw_rate * (r - problem.yaw_rate_ref) ** 2
+    previous = u_prev
+    for j in range(mpc.nc):
+        u = z[mpc.iu(j):mpc.iu(j) + NU]
+        by_hand += mt.weight_move * np.sum((u - previous) ** 2)
+        by_hand += mt.weight_driver_split * np.sum((u - u_driver) ** 2)
+        previous = u
+    assert mt.weight_speed != mt.weight_yaw_rate   # else a swap would not show
+    assert qp == pytest.approx(by_hand, rel=1e-9)

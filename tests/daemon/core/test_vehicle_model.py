@@ -88,3 +88,52 @@ def test_steady_roll_balances_eq4(vehicle):
     h, k = vehicle.body.cg_above_roll_axis, s.roll_stiffness
     assert k * roll == pytest.approx(m * ay * h + m * GRAVITY * h * roll)   # small-angle eq. (4)
     assert math.degrees(roll) == pytest.approx(2.4, abs=0.2)
+
+
+def test_a_right_minus_left_force_difference_yaws_the_car_left(vehicle):
+    """Eq. (3) by hand on the straight (delta 0): M_z = sum x_i Fy_i - sum y_i Fx_i with y to the
+    left, so driving the right wheels and braking the left ones gives a positive (leftward) yaw
+    acceleration of (t_f + t_r) F / I_z plus the tyres' small lateral forces' moment."""
+    model = VehicleModel(vehicle)
+    body = vehicle.body
+    force = 1500.0
+    x, u = (20.0, 0.0, 0.0, 0.0, 0.0), (-force, force, -force, force)
+    out = model.derivatives(x, u, 0.0, vehicle.static_wheel_loads(), 1.0)
+    fy = out.lateral_forces
+    lf, lr = body.cg_to_front_axle, body.cg_to_rear_axle
+    mz = (lf * (fy[0] + fy[1]) - lr * (fy[2] + fy[3])
+          + force * (body.track_front + body.track_rear))
+    assert out.xdot[2] == pytest.approx(mz / body.yaw_inertia, rel=1e-9)
+    assert out.xdot[2] > 0.5   # rad/s^2: the lever dominates (~1.2 rad/s^2)
+    lin = model.linearise(x, u, 0.0, vehicle.static_wheel_loads(), 1.0)
+    # One more newton at wheel i: lever -y_i, plus x_i times its own Fy change through the
+    # slip (central difference of the tyre at alpha 0, the straight's slip angle).
+    tyre, fz = model.tyre, vehicle.static_wheel_loads()
+    pos = ((lf, body.track_front / 2), (lf, -body.track_front / 2),
+           (-lr, body.track_rear / 2), (-lr, -body.track_rear / 2))
+    for i, (px, py) in enumerate(pos):
+        dfy = (tyre.lateral_force(0.0, tyre.slip_from_force(u[i] + 1.0, fz[i], 1.0), fz[i], 1.0)
+               - tyre.lateral_force(0.0, tyre.slip_from_force(u[i] - 1.0, fz[i], 1.0), fz[i],
+                                    1.0)) / 2.0
+        assert lin.b[2][i] == pytest.approx((px * dfy - py) / body.yaw_inertia, rel=1e-4), i
+
+
+@pytest.mark.parametrize(("roll", "rate"), [(0.08, 0.0), (-0.06, 0.3)])
+def test_roll_acceleration_is_eq4_hand_computed(vehicle, roll, rate):
+    """Eq. (4) of the sprung mass: I_x phi_dd = m_s a_y h cos phi + m_s g h sin phi - K phi
+    - C phi_dot; gravity pushes the roll further (destabilising), and its partial is in A."""
+    model = VehicleModel(vehicle)
+    s, body = vehicle.suspension, vehicle.body
+    ms = body.mass - 2 * (s.unsprung_mass_front + s.unsprung_mass_rear)
+    h = body.cg_above_roll_axis
+    x, u = (20.0, 0.4, 0.2, roll, rate), (0.0, 0.0, 0.0, 0.0)
+    fz = (6000.0, 6800.0, 5000.0, 5600.0)
+    out = model.derivatives(x, u, 0.03, fz, 1.0)
+    ay = out.lateral_accel
+    expected = (ms * ay * h * math.cos(roll) + ms * GRAVITY * h * math.sin(roll)
+                - s.roll_stiffness * roll - s.roll_damping * rate) / body.roll_inertia
+    assert out.xdot[4] == pytest.approx(expected, rel=1e-9)
+    lin = model.linearise(x, u, 0.03, fz, 1.0)
+    d_roll = (-ms * ay * h * math.sin(roll) + ms * GRAVITY * h * math.cos(roll)
+              - s.roll_stiffness) / body.roll_inertia
+    assert lin.a[4][3] == pytest.approx(d_roll, rel=1e-9)
