@@ -130,8 +130,9 @@ class Supervisor:
         self.yaw_ref_time = 0.0
 
     def reset(self) -> None:
+        """Forget the mode and the last yaw-rate reference (the eq. 18 lag restarts from zero
+        at every entry into rollover prevention anyway)."""
         self.modes.reset()
-        self.speed_lag = 0.0
         self.yaw_ref = None
 
     def update(self, time: float, dt: float, vx: float, roll: float, roll_rate: float,

@@ -309,3 +309,18 @@ def test_normal_mode_follows_eq9_uncapped(vehicle, tuning):
 def test_usable_lateral_accel_is_the_papers_share_of_mu_g():
     assert usable_lateral_accel(0.5) == pytest.approx(0.85 * 0.5 * GRAVITY, rel=1e-12)
     assert usable_lateral_accel(1.0) == pytest.approx(0.85 * GRAVITY, rel=1e-12)
+
+
+def test_after_reset_the_rollover_reference_is_eq19_again(vehicle, tuning):
+    """reset() forgets the last reference: the next rollover tick is not rate-limited from it
+    even within the gap that would otherwise continue the limit."""
+    sup, model = _rollover_supervisor(vehicle, tuning)
+    args = (0.01, 17.0, model.steady_roll(6.0), 0.0, 0.4, 6.0)
+    for i in range(20):
+        sup.update(i * 0.01, *args, 0.03, 0.0, 1.0, 0.0, 0.0, 0.9, True)
+    fresh, _ = _rollover_supervisor(vehicle, tuning)
+    expected = fresh.update(0.2, *args, -0.03, 0.0, 1.0, 0.0, 0.0, 0.9, True)
+    sup.reset()
+    got = sup.update(0.2, *args, -0.03, 0.0, 1.0, 0.0, 0.0, 0.9, True)
+    assert got.yaw_rate_ref == expected.yaw_rate_ref < 0.0
+    assert got.speed_cap == expected.speed_cap and got.mode is expected.mode
