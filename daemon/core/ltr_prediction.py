@@ -46,7 +46,7 @@ class SteeringExtrapolator:
             return 0.0, 0.0, 0.0
         t_now, latest = self.samples[-1]
         n = len(self.samples)
-        if n < 3 or t_now - self.samples[0][0] <= 0.0:
+        if n < 3:   # (samples without a time spread give det = 0 below)
             return latest, 0.0, 0.0
         # Normal equations of the fit in tau = t - t_now, solved by Cramer's rule:
         # s[k] = sum tau^k (k <= 4), b[k] = sum tau^k y (k <= 2).

@@ -119,3 +119,18 @@ def test_a_stopped_vehicle_predicts_no_transfer(vehicle, tuning):
                       2.0, 0.0)
     assert got.ltr == 0.0 and got.roll == 0.01
     assert got.peak_ltr == abs(model.load_transfer_ratio(0.01, 0.0, 2.0))
+
+
+def test_a_fit_against_the_net_motion_holds_the_angle(tuning):
+    """Ramp, then hold inside the window: the fit's rate at the newest sample opposes the
+    window's net motion, so the extrapolation holds (c1 = c2 = 0) at the fitted angle."""
+    rate, end = math.radians(720.0), 0.25
+    ex = _fitted(tuning.prediction, [(k * 0.01, rate * min(k * 0.01, end)) for k in range(33)])
+    c0, c1, c2 = ex.coefficients()
+    assert (c1, c2) == (0.0, 0.0) and c0 == pytest.approx(rate * end, rel=0.05)
+
+
+def test_samples_at_only_two_times_give_the_latest_angle_held(tuning):
+    p = tuning.prediction
+    assert _fitted(p, [(0.0, 1.0), (0.0, 1.0), (0.01, 2.0)]).coefficients() == (2.0, 0.0, 0.0)
+    assert _fitted(p, [(0.3, 1.0), (0.3, 1.5), (0.3, 2.0)]).coefficients() == (2.0, 0.0, 0.0)
