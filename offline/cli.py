@@ -204,11 +204,18 @@ def cmd_fmvss126(args: argparse.Namespace) -> int:
 
 
 def cmd_grid(args: argparse.Namespace) -> int:
+    import json
+
     from fwid.offline import envelope
-    from fwid.offline.grid import grid_points
+    from fwid.offline.grid import grid_points, load_results
     from fwid.offline.grid_plots import plot_envelope, plot_series
 
-    records, invocations = _grid(grid_points(), args.out, args.processes, "grid")
+    if args.report_only:
+        records = load_results(args.out / "results.jsonl")
+        invocations = [json.loads(line) for line in
+                       (args.out / "invocations.jsonl").read_text(encoding="utf-8").splitlines()]
+    else:
+        records, invocations = _grid(grid_points(), args.out, args.processes, "grid")
     plots = {"envelope": plot_envelope(records, args.out / "envelope.png"),
              "series": plot_series(records, args.out / "fmvss126.png")}
     report = envelope.grid_report(records, invocations, {k: p.name for k, p in plots.items()})
@@ -288,6 +295,10 @@ def build_parser() -> argparse.ArgumentParser:
         if name == "fmvss126":
             p.add_argument("--mu", type=float, default=1.0,
                            help="road friction (plant friction_scale); controller not told")
+        else:
+            p.add_argument("--report-only", action="store_true",
+                           help="rebuild grid.md and the plots from OUT/results.jsonl as it is "
+                                "(every line in it), running nothing")
         p.add_argument("--processes", type=int, default=os.cpu_count() or 1)
         p.add_argument("--out", type=Path, default=Path(out),
                        help="results.jsonl there is resumed: done points are not rerun")

@@ -3,8 +3,9 @@ entry speed passed against road friction, passive against controlled) and the FM
 verdicts, as markdown tables. Input: the grid's lines (``offline/grid.py``), key -> line.
 
 - A *regression* is a point where the controlled car fails and the passive one passes.
-- Along each line (one manoeuvre, direction, friction and mode, over entry speed; over amplitude
-  for the FMVSS 126 series) a point that passes above the first failure is *non-monotone*.
+- Along each line (one manoeuvre, direction, friction and mode, over entry speed) a point that
+  passes above the first failure is *non-monotone*. The FMVSS 126 series is one speed; its
+  runs over amplitude are reported run by run instead.
 - The envelope's figure is the highest speed passed below the first failure (as
   ``offline/sweep.py`` reports it); passes above it are listed beside it.
 """
@@ -52,9 +53,11 @@ def regressions(records: dict[str, dict]) -> list[dict]:
 
 
 def non_monotone(records: dict[str, dict]) -> list[tuple[dict, str]]:
-    """(record, mode) of every pass above its line's first failure."""
+    """(record, mode) of every pass above its speed line's first failure."""
     out = []
-    for line in lines(records).values():
+    for key, line in lines(records).items():
+        if key[0] == SERIES:
+            continue
         for mode in MODES:
             first_fail = next((i for i, r in enumerate(line) if verdict(r, mode) != "pass"),
                               len(line))

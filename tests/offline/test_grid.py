@@ -139,3 +139,12 @@ def test_cli_grid_writes_the_report_and_the_plots(tmp_path, monkeypatch, capsys)
     assert f"Ran on: 6 points on {grid.source_commit()}." in report
     for name in ("envelope.png", "fmvss126.png"):
         assert (tmp_path / name).stat().st_size > 10_000
+    # --report-only rebuilds the report from the results file and runs nothing.
+    (tmp_path / "grid.md").unlink()
+
+    def must_not_run(p: GridPoint) -> dict:
+        raise AssertionError(f"ran {p.key}")
+
+    monkeypatch.setattr(grid, "run_point", must_not_run)
+    assert main(["grid", "--out", str(tmp_path), "--report-only"]) == 0
+    assert "fishhook|left|mu1|32.5|133.9deg" in (tmp_path / "grid.md").read_text()
