@@ -94,6 +94,16 @@ class MagicFormulaTyre:
         dfx_dkappa = dx * cos(cx * atan(w)) * cx / (1.0 + w * w) * dwdz * bx
         return kappa, 1.0 / dfx_dkappa
 
+    def slip_mu_derivative(self, kappa: float, fx: float, dkappa_dfx: float, fz: float,
+                           mu: float) -> float:
+        """d kappa / d mu at constant ``fx`` on the pure-slip curve (``kappa``, ``dkappa_dfx``
+        from :meth:`slip_from_force`): Dx and SVx scale with mu, Bx with 1 / mu, so at fixed
+        kappa dFx/dmu = (Fx - z dFx/dz) / mu with z = Bx (kappa + SHx), and
+        d kappa / d mu = ((kappa + SHx) - Fx d kappa / d Fx) / mu."""
+        c = self.c
+        dfz = (max(fz, LIFTED_WHEEL_LOAD) - self.fz0) / self.fz0
+        return (kappa + c.phx1 + c.phx2 * dfz - fx * dkappa_dfx) / mu
+
     @overload
     def lateral_force(self, alpha: float, kappa: float, fz: float, mu: float,
                       partials: Literal[False] = False) -> float: ...

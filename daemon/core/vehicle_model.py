@@ -57,6 +57,9 @@ class VehicleModel:
         # Wheel contact positions (x forward, y left) relative to the CoG, FL FR RL RR.
         self.pos_x = (lf, lf, -lr, -lr)
         self.pos_y = (tf / 2, -tf / 2, tr / 2, -tr / 2)
+        # The left tyres are mounted as mirror images of the right ones (the coefficient set is
+        # one right-hand tyre): Fy_left(alpha) = -Fy_right(-alpha), as the plant mounts them.
+        self.side = (-1.0, 1.0, -1.0, 1.0)
         # Load transfer (see wheel_loads).
         self.static_loads = vehicle.static_wheel_loads()
         self.track_front, self.track_rear = tf, tr
@@ -69,6 +72,7 @@ class VehicleModel:
         # whole mass the steady roll reads ~16 % high (5.0 vs 4.2 deg at 8.3 m/s^2, plant data).
         self.roll_mass = sprung
         wheel_centre = vehicle.tyre.effective_radius
+        self.wheel_radius = wheel_centre
         # Lateral transfer per axle per unit lateral acceleration not seen by the springs:
         # sprung axle share through the roll centre plus the unsprung masses at wheel centre.
         self.geo_front = (sprung * lr / body.wheelbase * body.roll_centre_height_front
@@ -132,7 +136,8 @@ class VehicleModel:
         sum_fx = sum_fy = mz = 0.0
         for i, (_vwx, _vwy, alpha) in enumerate(self._slip_angles(vx, vy, r, cd, sd)):
             kappa = tyre.slip_from_force(u[i], fz[i], mu)
-            fy = tyre.lateral_force(alpha, kappa, fz[i], mu)
+            side = self.side[i]
+            fy = side * tyre.lateral_force(side * alpha, kappa, fz[i], mu)
             fys.append(fy)
             if i < 2:
                 fxv, fyv = u[i] * cd - fy * sd, u[i] * sd + fy * cd
@@ -175,8 +180,11 @@ class VehicleModel:
         d_fy_mu = 0.0
         for i, (vwx, vwy, alpha) in enumerate(self._slip_angles(vx, vy, r, cd, sd)):
             kappa, dkappa_dfx = tyre.slip_from_force(u[i], fz[i], mu, derivative=True)
-            fy, dfy_dalpha, dfy_dkappa, dfy_dmu = tyre.lateral_force(alpha, kappa, fz[i], mu,
-                                                                     partials=True)
+            side = self.side[i]
+            fy, dfy_dalpha, dfy_dkappa, dfy_dmu = tyre.lateral_force(side * alpha, kappa, fz[i],
+                                                                     mu, partials=True)
+            # Mirrored (left) tyre: Fy = -f(-alpha): d/d alpha keeps its sign, the rest flip.
+            fy, dfy_dkappa, dfy_dmu = side * fy, side * dfy_dkappa, side * dfy_dmu
             fys.append(fy)
             px, py = self.pos_x[i], self.pos_y[i]
             c, s = (cd, sd) if i < 2 else (1.0, 0.0)
@@ -188,7 +196,9 @@ class VehicleModel:
             sum_fx += fxv
             sum_fy += fyv
             mz += px * fyv - py * fxv
-            d_fy_mu += dfy_dmu * c
+            # mu moves Fy directly and through the slip that carries the given Fx.
+            dkappa_dmu = tyre.slip_mu_derivative(kappa, u[i], dkappa_dfx, fz[i], mu)
+            d_fy_mu += (dfy_dmu + dfy_dkappa * dkappa_dmu) * c
             for j in range(3):
                 dfy = dfy_dalpha * (vwx * dvwy[j] - vwy * dvwx[j]) * inv
                 d_fx[j] -= dfy * s

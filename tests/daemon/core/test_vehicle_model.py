@@ -47,16 +47,17 @@ def test_jacobians_match_central_differences(vehicle, x, u, delta):
             assert lin.b[k][j] == pytest.approx(fd, rel=1e-5, abs=1e-10), (k, j)
 
 
-def test_lateral_accel_mu_sensitivity(vehicle):
-    """d a_y / d mu holds the longitudinal slip (its own dependence on mu through the inverted
-    Fx curve is neglected by design), so it matches the full difference to ~1 %."""
+@pytest.mark.parametrize(("x", "u", "delta"), POINTS)
+def test_lateral_accel_mu_sensitivity(vehicle, x, u, delta):
+    """d a_y / d mu at the given wheel forces, the slip's own dependence on mu through the
+    inverted Fx curve included, against the central difference of the model."""
     model = VehicleModel(vehicle)
-    x, u, fz = POINTS[0][0], POINTS[0][1], (5200.0, 7400.0, 4300.0, 6100.0)
-    lin = model.linearise(x, u, 0.05, fz, 0.8)
+    fz = (5200.0, 7400.0, 4300.0, 6100.0)
+    lin = model.linearise(x, u, delta, fz, 0.8)
     h = 1e-6
-    fd = (model.derivatives(x, u, 0.05, fz, 0.8 + h).lateral_accel
-          - model.derivatives(x, u, 0.05, fz, 0.8 - h).lateral_accel) / (2 * h)
-    assert lin.lateral_accel_d_mu == pytest.approx(fd, rel=1e-2)
+    fd = (model.derivatives(x, u, delta, fz, 0.8 + h).lateral_accel
+          - model.derivatives(x, u, delta, fz, 0.8 - h).lateral_accel) / (2 * h)
+    assert lin.lateral_accel_d_mu == pytest.approx(fd, rel=1e-5, abs=1e-8)
 
 
 def test_wheel_loads_balance_weight_and_roll_moment(vehicle):
@@ -107,14 +108,17 @@ def test_a_right_minus_left_force_difference_yaws_the_car_left(vehicle):
     assert out.xdot[2] > 0.5   # rad/s^2: the lever dominates (~1.2 rad/s^2)
     lin = model.linearise(x, u, 0.0, vehicle.static_wheel_loads(), 1.0)
     # One more newton at wheel i: lever -y_i, plus x_i times its own Fy change through the
-    # slip (central difference of the tyre at alpha 0, the straight's slip angle).
+    # slip (central difference of the tyre at alpha 0, the straight's slip angle; the left
+    # tyres are mirror images, Fy = -f(-alpha), so their share flips sign).
     tyre, fz = model.tyre, vehicle.static_wheel_loads()
     pos = ((lf, body.track_front / 2), (lf, -body.track_front / 2),
            (-lr, body.track_rear / 2), (-lr, -body.track_rear / 2))
     for i, (px, py) in enumerate(pos):
-        dfy = (tyre.lateral_force(0.0, tyre.slip_from_force(u[i] + 1.0, fz[i], 1.0), fz[i], 1.0)
-               - tyre.lateral_force(0.0, tyre.slip_from_force(u[i] - 1.0, fz[i], 1.0), fz[i],
-                                    1.0)) / 2.0
+        side = -1.0 if py > 0 else 1.0
+        dfy = side * (
+            tyre.lateral_force(0.0, tyre.slip_from_force(u[i] + 1.0, fz[i], 1.0), fz[i], 1.0)
+            - tyre.lateral_force(0.0, tyre.slip_from_force(u[i] - 1.0, fz[i], 1.0), fz[i], 1.0)
+        ) / 2.0
         assert lin.b[2][i] == pytest.approx((px * dfy - py) / body.yaw_inertia, rel=1e-4), i
 
 
@@ -137,3 +141,24 @@ def test_roll_acceleration_is_eq4_hand_computed(vehicle, roll, rate):
     d_roll = (-ms * ay * h * math.sin(roll) + ms * GRAVITY * h * math.cos(roll)
               - s.roll_stiffness) / body.roll_inertia
     assert lin.a[4][3] == pytest.approx(d_roll, rel=1e-9)
+
+
+def test_left_tyres_are_mirror_images_so_the_model_is_symmetric(vehicle):
+    """The plant mounts the left tyres as mirror images of the right ones; with them the model
+    of a car yawing right is the mirror of the one yawing left (vy, r, roll, roll rate, delta
+    and the left/right loads and forces swapped): every lateral derivative flips sign, the
+    longitudinal one is the same. One tyre type on both sides would not be symmetric (its
+    SHy, SVy offsets and E asymmetry have a sign)."""
+    model = VehicleModel(vehicle)
+    x, u, delta = (18.0, 0.4, 0.35, 0.05, 0.15), (400.0, -900.0, 600.0, -300.0), 0.06
+    fz = (5200.0, 7400.0, 4300.0, 6100.0)
+    left = model.derivatives(x, u, delta, fz, 0.9)
+    mirrored_x = (x[0], -x[1], -x[2], -x[3], -x[4])
+    swap = (1, 0, 3, 2)
+    right = model.derivatives(mirrored_x, tuple(u[k] for k in swap), -delta,
+                              tuple(fz[k] for k in swap), 0.9)
+    assert right.xdot[0] == pytest.approx(left.xdot[0], rel=1e-12)
+    for k in (1, 2, 3, 4):
+        assert right.xdot[k] == pytest.approx(-left.xdot[k], rel=1e-12), k
+    assert right.lateral_forces == pytest.approx(
+        tuple(-left.lateral_forces[k] for k in swap), rel=1e-12)
