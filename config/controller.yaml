@@ -110,7 +110,12 @@ mpc:
   # Small pull toward the driver's equal split so the four forces are unique (4 inputs track
   # 2 outputs) and torque vectoring is not used where it buys nothing.
   weight_driver_split: 0.05    # 1/kN^2
-  force_increment_max: 3000.0  # N per MPC step, eq. (26): motor torque rate ~1 kN m / 20 ms / r
+  # Eq. (26)'s force increment is this torque rate over one MPC step / r, and the controller
+  # sends no faster, from what it sent: one rate limit for the plan and the commands, the same
+  # as the daemon's safety limiter (daemon.yaml safety.max_torque_rate). Before, the MPC planned
+  # 3 kN per 20 ms (1080 N m per tick) from its own unlimited command while the limiter sent
+  # 200 N m per tick.
+  torque_rate_max: 20000.0     # N m/s per wheel: 200 N m per 10 ms tick, 1111 N per MPC step
   adhesion_margin: 0.95        # -, the friction ellipse bound is this share of the peak
   # Beyond the paper: soft constraint |LTR| <= LTR_max over the horizon (linearised eq. 15 plus
   # the geometric part), slack weighted quadratically. Measured on the 65 km/h fishhook with the

@@ -28,6 +28,7 @@ from fwid.daemon.core.allocation import (
     passive_torques,
 )
 from fwid.daemon.core.estimation.estimator import StateEstimator, VehicleEstimate
+from fwid.daemon.core.estimation.wheel_forces import rolling_resistance_moment
 from fwid.daemon.core.ltr_prediction import SteeringExtrapolator, predict_ltr, steering_profile
 from fwid.daemon.core.measurements import Measurements, Quad
 from fwid.daemon.core.mpc import ModelPredictiveController, MpcProblem, SolverStatus
@@ -221,13 +222,24 @@ class StabilityController:
                                      iterations=solution.iterations)
             fallback = True
             accel = lin.xdot[0]
-        torques = forces_to_torques(forces, est.fz, m.wheel_speeds,
-                                    accel / self.vehicle.tyre.effective_radius, self.vehicle)
-        self.last_forces = forces
+        wheel_accel = accel / self.vehicle.tyre.effective_radius
+        torques = self._rate_limited(
+            forces_to_torques(forces, est.fz, m.wheel_speeds, wheel_accel, self.vehicle), dt)
+        # The MPC's next increments count from what was sent (eq. 20 of the sent torques).
+        self.last_forces = _road_forces(torques, est.fz, m.wheel_speeds, wheel_accel,
+                                        self.vehicle)
         self.last_torques = torques
         return Commands(torques, CommandState.ACTIVE), self._status(
             refs.mode, est, refs, prediction.ltr, solution.status, solution.iterations,
             fallback, timings)
+
+    def _rate_limited(self, torques: Quad, dt: float) -> Quad:
+        """The torque rate eq. (26)'s increments are planned with (``mpc.torque_rate_max``, the
+        daemon's safety limiter allows the same), from the torques last sent."""
+        step = self.tuning.mpc.torque_rate_max * dt
+        last = self.last_torques
+        out = [max(last[i] - step, min(last[i] + step, torques[i])) for i in range(4)]
+        return (out[0], out[1], out[2], out[3])
 
     def _passive(self, torques: Quad, est: VehicleEstimate | None, refs: References | None,
                  ltr: float, *, inputs_degraded: bool = False,
@@ -263,6 +275,15 @@ class StabilityController:
             ltr_desired=refs.ltr_desired if refs is not None else math.nan,
             vx_confidence=est.vx_confidence, mu_confidence=est.mu_confidence,
             loads_from_suspension=est.loads_from_suspension, timings=timings)
+
+
+def _road_forces(torques: Quad, fz: Quad, wheel_speeds: Quad, wheel_accel: float,
+                 vehicle: VehicleConfig) -> Quad:
+    """Eq. (20): the tyre forces the torques give at the planned wheel acceleration."""
+    r, inertia = vehicle.tyre.effective_radius, vehicle.motor.wheel_spin_inertia
+    out = [(torques[i] - rolling_resistance_moment(fz[i], wheel_speeds[i], vehicle)
+            - inertia * wheel_accel) / r for i in range(4)]
+    return (out[0], out[1], out[2], out[3])
 
 
 def _finite(m: Measurements) -> bool:

@@ -78,6 +78,7 @@ class ModelPredictiveController:
         self.tuning = tuning
         self.p, self.nc, self.dt = tuning.horizon, tuning.n_control, tuning.step
         self.soft = tuning.ltr_soft_constraint
+        self.radius = model.wheel_radius
         m, g, t = model.mass, GRAVITY, model.track
         # LTR = c_phi phi + c_rate phi_dot + c_ay a_y (eq. 15 + geometric part).
         self.c_phi = 2.0 * model.roll_stiffness / (m * g * t)
@@ -190,7 +191,9 @@ class ModelPredictiveController:
         self.lo_box = self.lower[self.rows_box].reshape(nc, NU)
         self.up_box = self.upper[self.rows_box].reshape(nc, NU)
         # Box rows stay reachable from u_prev within the increments: (j + 1) du at u_j.
-        self.du = t.force_increment_max / KN
+        # Eq. (26)'s increment: the torque rate the controller sends at (one rate limit for
+        # the plan and the commands), as force over one MPC step, kN.
+        self.du = t.torque_rate_max * self.dt / self.radius / KN
         self.reach = np.array([[(j + 1) * self.du] for j in range(nc)])
         inc = self.rows_inc.start
         self.lower[inc + NU:self.rows_inc.stop] = -self.du

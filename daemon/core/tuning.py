@@ -118,7 +118,7 @@ class MpcTuning:
     weight_yaw_rate: float = field(metadata=bounds(0.0, 1e8))
     weight_move: float = field(metadata=bounds(0.0, 1e6))
     weight_driver_split: float = field(metadata=bounds(0.0, 1e6))
-    force_increment_max: float = field(metadata=bounds(10.0, 50_000.0))
+    torque_rate_max: float = field(metadata=bounds(100.0, 1e6))
     adhesion_margin: float = field(metadata=bounds(0.1, 1.0))
     ltr_soft_constraint: bool
     ltr_slack_weight: float = field(metadata=bounds(0.0, 1e9))

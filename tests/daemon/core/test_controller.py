@@ -134,6 +134,9 @@ def test_a_clean_step_carries_no_fault(vehicle, tuning, recording):
 
 def test_solver_failure_shifts_the_previous_plan_then_falls_back_to_passive(
         vehicle, tuning, recording):
+    # The torque rate limit out of the way (tested below): what is sent is the plan's entry.
+    tuning = dataclasses.replace(tuning, mpc=dataclasses.replace(tuning.mpc,
+                                                                 torque_rate_max=1e6))
     c = StabilityController(vehicle, tuning)
     for m in recording[:10]:
         commands, status = c.step(m)
@@ -149,11 +152,32 @@ def test_solver_failure_shifts_the_previous_plan_then_falls_back_to_passive(
         if age <= tuning.mpc.plan_max_age:
             assert commands.state is CommandState.ACTIVE
             seen_shift = seen_shift or age >= 1
-            assert c.last_forces == plan[min(age, len(plan) - 1)]
+            assert c.last_forces == pytest.approx(plan[min(age, len(plan) - 1)], abs=1e-9)
         else:
             assert commands.state is CommandState.PASSIVE
             assert commands.torques == passive_torques(m, vehicle)
     assert seen_shift
+
+
+def test_commands_move_at_most_the_shared_torque_rate_and_the_plan_starts_from_them(
+        vehicle, tuning, recording):
+    """The controller sends no faster than mpc.torque_rate_max, the rate the daemon's safety
+    limiter allows, so the limiter never cuts a command the MPC counts its increments from."""
+    from fwid.daemon.settings import load_daemon_settings
+
+    rate = tuning.mpc.torque_rate_max
+    assert rate == load_daemon_settings().safety.max_torque_rate
+    c = StabilityController(vehicle, tuning)
+    previous, last_time, bound = None, None, False
+    for m in recording:
+        commands, _ = c.step(m)
+        if previous is not None and commands.state is CommandState.ACTIVE:
+            step = rate * (m.time - last_time)
+            moves = [abs(a - b) for a, b in zip(commands.torques, previous, strict=True)]
+            assert max(moves) <= step + 1e-9
+            bound = bound or max(moves) >= step - 1e-9
+        previous, last_time = commands.torques, m.time
+    assert bound   # the limit was reached somewhere in the run
 
 
 def test_runs_at_500_hz_closed_loop(plant_run, vehicle, tuning):

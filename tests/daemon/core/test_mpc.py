@@ -85,7 +85,7 @@ def test_dynamics_rows_are_the_euler_step_of_the_linearisation(vehicle, tuning):
 
 def test_increment_and_box_bounds_hold_in_the_plan(vehicle, tuning):
     _, problem, solution = solve_tight(vehicle, tuning, False, True)
-    du = tuning.mpc.force_increment_max
+    du = tuning.mpc.torque_rate_max * tuning.mpc.step / vehicle.tyre.effective_radius
     previous = problem.u_previous
     for u in solution.plan:
         for k in range(NU):
