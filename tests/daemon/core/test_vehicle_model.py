@@ -57,7 +57,7 @@ def test_lateral_accel_mu_sensitivity(vehicle, x, u, delta):
     h = 1e-6
     fd = (model.derivatives(x, u, delta, fz, 0.8 + h).lateral_accel
           - model.derivatives(x, u, delta, fz, 0.8 - h).lateral_accel) / (2 * h)
-    assert lin.lateral_accel_d_mu == pytest.approx(fd, rel=1e-5, abs=1e-8)
+    assert lin.lateral_accel_d_mu == pytest.approx(fd, rel=1e-7, abs=1e-8)
 
 
 def test_wheel_loads_balance_weight_and_roll_moment(vehicle):
@@ -162,3 +162,35 @@ def test_left_tyres_are_mirror_images_so_the_model_is_symmetric(vehicle):
         assert right.xdot[k] == pytest.approx(-left.xdot[k], rel=1e-12), k
     assert right.lateral_forces == pytest.approx(
         tuple(-left.lateral_forces[k] for k in swap), rel=1e-12)
+
+
+def test_longitudinal_acceleration_is_eq1_with_air_drag(vehicle):
+    """Straight ahead, no slip: vx_dot = (sum Fx - 1/2 rho C_d A vx^2) / m (eq. 1)."""
+    model = VehicleModel(vehicle)
+    d, m = vehicle.driveline, vehicle.body.mass
+    u = (500.0, 400.0, 300.0, 200.0)
+    fz = model.wheel_loads(0.0, 0.0, 0.0, 0.0)
+    for vx in (10.0, 25.0):
+        out = model.derivatives((vx, 0.0, 0.0, 0.0, 0.0), u, 0.0, fz, 1.0)
+        drag = 0.5 * d.air_density * d.drag_area * vx * vx
+        assert out.xdot[0] == pytest.approx((sum(u) - drag) / m, rel=1e-12)
+
+
+def test_braking_moves_load_to_the_front_axle(vehicle):
+    """Longitudinal transfer m h a_x / L, half per wheel: braking (a_x < 0) loads the front."""
+    model = VehicleModel(vehicle)
+    b = vehicle.body
+    still = model.wheel_loads(0.0, 0.0, 0.0, 0.0)
+    braking = model.wheel_loads(0.0, 0.0, 0.0, -6.0)
+    per_wheel = 0.5 * b.mass * b.cg_height * 6.0 / b.wheelbase
+    expected = (still[0] + per_wheel, still[1] + per_wheel, still[2] - per_wheel,
+                still[3] - per_wheel)
+    assert braking == pytest.approx(expected, rel=1e-12)
+
+
+def test_a_lifted_wheel_carries_no_load_never_a_negative_one(vehicle):
+    model = VehicleModel(vehicle)
+    fz = model.wheel_loads(0.3, 0.0, 30.0, 0.0)          # far past two-wheel lift, to the right
+    assert fz[0] == 0.0 and fz[2] == 0.0 and fz[1] > 0.0 and fz[3] > 0.0
+    fz = model.wheel_loads(0.0, 0.0, 0.0, 40.0)          # wheelie
+    assert fz[0] == fz[1] == 0.0
