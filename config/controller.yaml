@@ -80,7 +80,12 @@ supervisor:
   # own reversal is ~2.5 rad/s^2; at 2.0 the MPC holds it back instead. 65 km/h fishhook true
   # max |LTR| L/R: 0.793/0.803 unlimited, 0.763/0.775 at 3.0, 0.720/0.733 at 2.0, 0.706/0.744
   # at 1.5 (right side worsens below 2); ISO 3888-2 controlled pass 50.0 -> 50.3 km/h.
-  rollover_yaw_ref_rate: 2.0   # rad/s^2, chosen
+  # On the issue-12 plant (compliant tyres: 31 % more roll, roll damping ratio 0.19), with the
+  # shared torque rate and mirrored tyres, L/R: 0.787/0.792 at 2.0, 0.760 (L) at 1.5,
+  # 0.734/0.737 at 1.0, 0.740/0.740 at 0.5, 0.746 (L) at 0.25: the motors are saturated from
+  # the reversal to the peak, so only a slower swing of the reference into the new turn lowers
+  # the roll overshoot.
+  rollover_yaw_ref_rate: 1.0   # rad/s^2, chosen
 
 prediction:
   # Eq. (15): n_predict Euler steps of the nonlinear model; 25 x 20 ms = 0.5 s look-ahead,

@@ -8,7 +8,7 @@ import math
 
 import pytest
 
-from fwid.daemon.core.allocation import passive_torques
+from fwid.daemon.core.allocation import motor_torque_limit, passive_torques
 from fwid.daemon.core.controller import (
     Commands,
     CommandState,
@@ -152,7 +152,13 @@ def test_solver_failure_shifts_the_previous_plan_then_falls_back_to_passive(
         if age <= tuning.mpc.plan_max_age:
             assert commands.state is CommandState.ACTIVE
             seen_shift = seen_shift or age >= 1
-            assert c.last_forces == pytest.approx(plan[min(age, len(plan) - 1)], abs=1e-9)
+            entry = plan[min(age, len(plan) - 1)]
+            for k in range(4):   # the entry sent, unless the motor's limit cuts it
+                limit = motor_torque_limit(m.wheel_speeds[k], vehicle)
+                if abs(commands.torques[k]) < limit:
+                    assert c.last_forces[k] == pytest.approx(entry[k], abs=1e-9)
+                else:
+                    assert abs(c.last_forces[k]) < abs(entry[k])
         else:
             assert commands.state is CommandState.PASSIVE
             assert commands.torques == passive_torques(m, vehicle)
