@@ -7,6 +7,7 @@
   robustness        fishhook 65 km/h and ISO 3888-2 with plant mismatch the controller is not told
   fmvss126          the FMVSS 126 series, both directions, passive and controlled (resumable)
   grid              the regression grid and the safety envelope (parallel, resumable)
+  campaign FILE     a robustness campaign on Dask: sampled cases, Parquet, report (resumable)
 """
 
 from __future__ import annotations
@@ -230,6 +231,12 @@ def cmd_grid(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_campaign(args: argparse.Namespace) -> int:
+    from fwid.offline.campaign.cli import run
+
+    return run(args.file, args.scheduler, args.workers, args.out, args.case)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="fwid-offline", formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -303,6 +310,20 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--out", type=Path, default=Path(out),
                        help="results.jsonl there is resumed: done points are not rerun")
         p.set_defaults(func=func)
+
+    camp = sub.add_parser("campaign", help="a robustness campaign on Dask (local cluster or "
+                                           "--scheduler), Parquet results and a report")
+    camp.add_argument("file", help="campaign YAML (or a name in config/campaigns/)")
+    camp.add_argument("--scheduler", default=None, metavar="tcp://HOST:8786",
+                      help="an existing Dask scheduler (default: a local cluster)")
+    camp.add_argument("--workers", type=int, default=None,
+                      help="local cluster worker processes, one thread each (default: cores)")
+    camp.add_argument("--out", type=Path, default=None,
+                      help="results directory, resumed if it holds this campaign's "
+                           "(default: reports/campaigns/NAME)")
+    camp.add_argument("--case", type=int, default=None, metavar="ID",
+                      help="run this one case here, in this process, and print its row")
+    camp.set_defaults(func=cmd_campaign)
     return parser
 
 

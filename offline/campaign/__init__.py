@@ -1,0 +1,1 @@
+"""Robustness campaigns on Dask (issue 15)."""

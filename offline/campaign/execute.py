@@ -1,0 +1,141 @@
+"""Run a campaign's unfinished cases on Dask, one case per task, streaming rows to the store.
+
+The cluster is a ``LocalCluster`` over this machine's cores (worker processes of one thread
+each, on 127.0.0.1, no dashboard) unless a scheduler address is given. At most as many cases
+are in flight as the cluster has threads, so a submitted case starts at once and its wall time
+counts from its submission: a case with no result within the campaign's ``time_limit_s`` is
+recorded as ``timeout``, cancelled, and its worker restarted by its nanny (a hung case cannot
+be stopped inside a worker's thread). A case whose task fails outright (a worker lost) is an
+``error`` row with the traceback. Every row is written the moment it arrives.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import time
+import traceback
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+from distributed import Client, Future, LocalCluster, wait
+
+from fwid.offline.campaign.case import Row, Runner, input_columns, run_case
+from fwid.offline.campaign.sampling import CampaignCase, case
+from fwid.offline.campaign.spec import Campaign
+from fwid.offline.campaign.store import ResultStore
+from fwid.offline.progress import ProgressBar
+
+POLL_S = 0.5
+
+
+def reproduce_command(file: str, case_id: int) -> str:
+    return f"fwid-offline campaign {file} --case {case_id}"
+
+
+@dataclass
+class Invocation:
+    cases_run: int
+    cases_done: int
+    cases_total: int
+    wall_time_s: float
+    threads: int
+    scheduler: str
+
+    def as_dict(self) -> dict[str, object]:
+        return dict(vars(self))
+
+
+@contextlib.contextmanager
+def connect(scheduler: str | None, workers: int | None) -> Iterator[Client]:
+    if scheduler is not None:
+        with Client(scheduler) as client:
+            yield client
+        return
+    with LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+                      processes=True, host="127.0.0.1", dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        yield client
+
+
+def _timeout_row(c: CampaignCase, command: str, limit: float, worker: str | None) -> Row:
+    return {**input_columns(c, command), "status": "timeout", "verdict": "error",
+            "worker": worker, "wall_time_s": limit,
+            "error": f"no result within the time limit of {limit:g} s: cancelled, worker "
+                     f"{worker or '(unknown)'} restarted"}
+
+
+def _failed_row(c: CampaignCase, command: str, future: Future) -> Row:
+    if future.status == "error":
+        error = future.exception()
+        text = "".join(traceback.format_exception(type(error), error, future.traceback()))
+    else:
+        text = f"the task was {future.status} (its worker or the scheduler went away)"
+    return {**input_columns(c, command), "status": "error", "verdict": "error",
+            "worker": None, "wall_time_s": None, "error": text}
+
+
+def _worker_of(client: Client, key: str) -> str | None:
+    for address, keys in client.processing().items():
+        if key in keys:
+            return address
+    return None
+
+
+def run_campaign(campaign: Campaign, file: str, store: ResultStore, client: Client,
+                 runner: Runner = run_case) -> Invocation:
+    """Run every case of ``campaign`` not yet in ``store``; returns this invocation's figures."""
+    total = campaign.case_count()
+    todo = [i for i in range(total) if i not in store.done()]
+    bar = ProgressBar(total, campaign.name, unit="cases")
+    bar(total - len(todo), "resuming" if len(todo) < total else "")
+    started = time.perf_counter()
+    running: dict[Future, tuple[CampaignCase, float]] = {}
+    pending = iter(todo)
+    finished = total - len(todo)
+    threads = 0
+
+    def record(row: Row) -> None:
+        nonlocal finished
+        store.write(row)
+        finished += 1
+        bar(finished, f"case {row['case_id']} {row['verdict']}")
+
+    while True:
+        threads = max(sum(client.nthreads().values()), 1)
+        while len(running) < threads and (case_id := next(pending, None)) is not None:
+            c = case(campaign, case_id)
+            command = reproduce_command(file, case_id)
+            future = client.submit(runner, campaign, c, command, pure=False,
+                                   key=f"case-{case_id}-{time.time_ns()}")
+            running[future] = (c, time.perf_counter())
+        if not running:
+            break
+        with contextlib.suppress(TimeoutError):
+            wait(list(running), timeout=POLL_S, return_when="FIRST_COMPLETED")
+        now = time.perf_counter()
+        for future, (c, submitted) in list(running.items()):
+            command = reproduce_command(file, c.case_id)
+            if future.status == "finished":
+                record(future.result())
+            elif future.status in ("error", "cancelled"):
+                record(_failed_row(c, command, future))
+            elif now - submitted > campaign.time_limit_s:
+                worker = _worker_of(client, future.key)
+                future.cancel()
+                if worker is not None:
+                    client.restart_workers([worker])
+                record(_timeout_row(c, command, campaign.time_limit_s, worker))
+            else:
+                continue
+            del running[future]
+    bar.finish()
+    return Invocation(len(todo), finished, total, time.perf_counter() - started, threads,
+                      client.scheduler.address if client.scheduler else "")
+
+
+def log_invocation(out: Path, invocation: Invocation) -> None:
+    with (out / "invocations.jsonl").open("a", encoding="utf-8") as log:
+        log.write(json.dumps(invocation.as_dict()) + "\n")
