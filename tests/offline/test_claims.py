@@ -42,13 +42,6 @@ def test_fishhook_65_controlled_has_no_two_wheel_lift(lockstep, direction):
     assert runs["passive"].max_true_ltr > controlled.max_true_ltr
 
 
-# Issue 12 made the plant more realistic (compliant tyres roll the body 31 % more, the roll
-# mode's damping ratio falls from 0.23 to 0.19, the controller's displacement-based roll now
-# misses the tyres' share): the controlled 65 km/h fishhook peaks at true |LTR| 0.851 left /
-# 0.815 right (0.720 / 0.733 on the quasi-static plant), still without wheel lift. Adapting
-# the controller to the richer plant is issue 13; LTR_max and the test stay as they are.
-@pytest.mark.xfail(strict=True, reason="issue 13: controlled fishhook 65 km/h true |LTR| "
-                   "0.851 left / 0.815 right > LTR_max 0.75 on the issue-12 plant")
 @pytest.mark.parametrize("direction", ["left", "right"])
 def test_fishhook_65_controlled_keeps_true_ltr_below_ltr_max(lockstep, tuning, direction):
     ltr_max = tuning.supervisor.ltr_max        # config/controller.yaml supervisor.ltr_max
