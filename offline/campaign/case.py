@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import socket
 import time
 import traceback
@@ -57,7 +58,7 @@ def run_case(campaign: Campaign, c: CampaignCase, command: str) -> Row:
     """The case's row; never raises for what the case does."""
     row = input_columns(c, command)
     started = time.perf_counter()
-    row["worker"] = socket.gethostname()
+    row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
     try:
         for mode in campaign.record.modes:
             result, _, metrics = run_one(run_spec(c, mode.value))

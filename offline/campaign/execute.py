@@ -2,11 +2,12 @@
 
 The cluster is a ``LocalCluster`` over this machine's cores (worker processes of one thread
 each, on 127.0.0.1, no dashboard) unless a scheduler address is given. At most as many cases
-are in flight as the cluster has threads, so a submitted case starts at once and its wall time
-counts from its submission: a case with no result within the campaign's ``time_limit_s`` is
+are in flight as the cluster has threads. Each task logs a Dask event when it starts executing
+on its worker; a case with no result ``time_limit_s`` after that (on this process's clock) is
 recorded as ``timeout``, cancelled, and its worker restarted by its nanny (a hung case cannot
-be stopped inside a worker's thread). A case whose task fails outright (a worker lost) is an
-``error`` row with the traceback. Every row is written the moment it arrives.
+be stopped inside a worker's thread). Time spent queued (a worker restarting, none joined yet)
+never counts. A case whose task fails outright (a worker lost) is an ``error`` row with the
+traceback. Every row is written the moment it arrives.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from distributed import Client, Future, LocalCluster, wait
+from distributed import Client, Future, LocalCluster, get_worker, wait
 
 from fwid.offline.campaign.case import Row, Runner, input_columns, run_case
 from fwid.offline.campaign.sampling import CampaignCase, case
@@ -29,6 +30,7 @@ from fwid.offline.campaign.store import ResultStore
 from fwid.offline.progress import ProgressBar
 
 POLL_S = 0.5
+STARTED = "fwid-campaign-started"     # the Dask event topic of the cases' starts
 
 
 def reproduce_command(file: str, case_id: int) -> str:
@@ -77,6 +79,12 @@ def _failed_row(c: CampaignCase, command: str, future: Future) -> Row:
             "worker": None, "wall_time_s": None, "error": text}
 
 
+def _reporting_start(runner: Runner, campaign: Campaign, c: CampaignCase, command: str) -> Row:
+    """The task: log its start (for the time limit), then run the case."""
+    get_worker().log_event(STARTED, c.case_id)
+    return runner(campaign, c, command)
+
+
 def _worker_of(client: Client, key: str) -> str | None:
     for address, keys in client.processing().items():
         if key in keys:
@@ -92,7 +100,13 @@ def run_campaign(campaign: Campaign, file: str, store: ResultStore, client: Clie
     bar = ProgressBar(total, campaign.name, unit="cases")
     bar(total - len(todo), "resuming" if len(todo) < total else "")
     started = time.perf_counter()
-    running: dict[Future, tuple[CampaignCase, float]] = {}
+    running: dict[Future, CampaignCase] = {}
+    started_at: dict[int, float] = {}     # case id -> when its (latest) start was heard of
+
+    def on_start(event: tuple[float, object]) -> None:
+        started_at[int(event[1])] = time.perf_counter()  # type: ignore[call-overload]
+
+    client.subscribe_topic(STARTED, on_start)
     pending = iter(todo)
     finished = total - len(todo)
     threads = 0
@@ -108,21 +122,22 @@ def run_campaign(campaign: Campaign, file: str, store: ResultStore, client: Clie
         while len(running) < threads and (case_id := next(pending, None)) is not None:
             c = case(campaign, case_id)
             command = reproduce_command(file, case_id)
-            future = client.submit(runner, campaign, c, command, pure=False,
+            future = client.submit(_reporting_start, runner, campaign, c, command, pure=False,
                                    key=f"case-{case_id}-{time.time_ns()}")
-            running[future] = (c, time.perf_counter())
+            running[future] = c
         if not running:
             break
         with contextlib.suppress(TimeoutError):
             wait(list(running), timeout=POLL_S, return_when="FIRST_COMPLETED")
         now = time.perf_counter()
-        for future, (c, submitted) in list(running.items()):
+        for future, c in list(running.items()):
             command = reproduce_command(file, c.case_id)
+            began = started_at.get(c.case_id)
             if future.status == "finished":
                 record(future.result())
             elif future.status in ("error", "cancelled"):
                 record(_failed_row(c, command, future))
-            elif now - submitted > campaign.time_limit_s:
+            elif began is not None and now - began > campaign.time_limit_s:
                 worker = _worker_of(client, future.key)
                 future.cancel()
                 if worker is not None:
@@ -131,6 +146,7 @@ def run_campaign(campaign: Campaign, file: str, store: ResultStore, client: Clie
             else:
                 continue
             del running[future]
+    client.unsubscribe_topic(STARTED)
     bar.finish()
     return Invocation(len(todo), finished, total, time.perf_counter() - started, threads,
                       client.scheduler.address if client.scheduler else "")
