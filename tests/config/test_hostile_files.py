@@ -162,7 +162,10 @@ def _run(program: str, option: str, path: Path) -> tuple[subprocess.CompletedPro
 @pytest.fixture(scope="module")
 def startup_time(tmp_path_factory) -> Callable[[str], float]:
     """Seconds a program takes to refuse a trivially wrong file (start-up and imports: about
-    0.4 s natively, 2 s in user-mode Linux); the hostile cases may take at most 1 s more."""
+    0.4 s natively, 2 s in user-mode Linux), printed beside each hostile case's time. Not
+    asserted: on a shared machine both vary by more than the difference; the in-process tests
+    above bound the loader itself (every case well under 1 s, where billion laughs took more
+    than 150 s)."""
     cache: dict[str, float] = {}
 
     def measure(program: str) -> float:
@@ -187,7 +190,7 @@ def test_fwid_daemon_exits_78_with_one_line(tmp_path, startup_time, content, exp
     lines = result.stderr.splitlines()
     assert len(lines) == 1, result.stderr[-2000:]
     check_line(lines[0], path, expected)
-    assert took < baseline + 1.0, (took, baseline)
+    print(f"exit 78 after {took:.2f} s (a trivially wrong file: {baseline:.2f} s)")
 
 
 @pytest.mark.parametrize(("case", "mutate"), [
@@ -205,7 +208,7 @@ def test_fwid_plant_exits_78_with_one_line(tmp_path, startup_time, case, mutate)
     lines = result.stderr.splitlines()
     assert len(lines) == 1 and str(path) in lines[0], result.stderr[-2000:]
     assert len(lines[0]) <= LINE_LIMIT
-    assert took < baseline + 1.0, (took, baseline)
+    print(f"exit 78 after {took:.2f} s (a trivially wrong file: {baseline:.2f} s)")
 
 
 @pytest.mark.parametrize(("argv", "expected"), [
