@@ -137,3 +137,14 @@ def test_the_qp_objective_is_eq25_evaluated_by_hand(vehicle, tuning):
         previous = u
     assert mt.weight_speed != mt.weight_yaw_rate   # else a swap would not show
     assert qp == pytest.approx(by_hand, rel=1e-9)
+
+
+@pytest.mark.parametrize(("roll", "rate", "ay"), [(0.05, 0.0, 0.0), (0.0, 0.3, 0.0),
+                                                   (0.0, 0.0, 6.0), (-0.04, 0.2, -7.5)])
+def test_the_qps_ltr_is_the_models_eq15(vehicle, tuning, roll, rate, ay):
+    """The constraint's LTR = c_phi phi + c_rate phi_dot + c_ay a_y is eq. (15) with the
+    geometric part, as the model and the supervisor compute it."""
+    model = VehicleModel(vehicle)
+    mpc = ModelPredictiveController(model, tuning.mpc)
+    assert mpc.c_phi * roll + mpc.c_rate * rate + mpc.c_ay * ay == pytest.approx(
+        model.load_transfer_ratio(roll, rate, ay), rel=1e-12, abs=1e-15)
