@@ -148,3 +148,13 @@ def test_the_qps_ltr_is_the_models_eq15(vehicle, tuning, roll, rate, ay):
     mpc = ModelPredictiveController(model, tuning.mpc)
     assert mpc.c_phi * roll + mpc.c_rate * rate + mpc.c_ay * ay == pytest.approx(
         model.load_transfer_ratio(roll, rate, ay), rel=1e-12, abs=1e-15)
+
+
+def test_the_force_increment_bound_is_the_torque_rate_over_one_step(vehicle, tuning):
+    """|u_j - u_(j-1)| <= torque_rate_max * step / r (kN in the QP), from the last command
+    for u_0 and growing by one step's reach per control step."""
+    mpc = ModelPredictiveController(VehicleModel(vehicle), tuning.mpc)
+    t = tuning.mpc
+    du = t.torque_rate_max * t.step / vehicle.tyre.effective_radius / KN
+    assert mpc.du == pytest.approx(du, rel=1e-12)
+    assert [row[0] for row in mpc.reach] == pytest.approx([(j + 1) * du for j in range(mpc.nc)])
