@@ -14,7 +14,11 @@ from pathlib import Path
 def classify(report: Path) -> tuple[int, list[tuple[str, str, str]]]:
     """(killed, [(status, mutant, diff) of every mutant not killed])."""
     killed, others = 0, []
-    for case in ET.parse(report).getroot().iter("testcase"):
+    try:
+        root = ET.parse(report).getroot()
+    except (OSError, ET.ParseError):   # mutmut was stopped before it wrote a report
+        return 0, []
+    for case in root.iter("testcase"):
         problem = next((e for e in case if e.tag in ("failure", "error", "skipped")), None)
         if problem is None or problem.get("message") == "ok_suspicious":
             killed += 1   # ok_suspicious: killed, but slower than the unmutated run
