@@ -27,6 +27,7 @@ from fwid.offline.campaign.case import Row, Runner, input_columns, run_case
 from fwid.offline.campaign.sampling import CampaignCase, case
 from fwid.offline.campaign.spec import Campaign
 from fwid.offline.campaign.store import ResultStore
+from fwid.offline.grid import source_commit
 from fwid.offline.progress import ProgressBar
 
 POLL_S = 0.5
@@ -45,6 +46,7 @@ class Invocation:
     wall_time_s: float
     threads: int
     scheduler: str
+    commit: str          # the code the client ran ('+dirty': files differ from the commit)
 
     def as_dict(self) -> dict[str, object]:
         return dict(vars(self))
@@ -149,7 +151,7 @@ def run_campaign(campaign: Campaign, file: str, store: ResultStore, client: Clie
     client.unsubscribe_topic(STARTED)
     bar.finish()
     return Invocation(len(todo), finished, total, time.perf_counter() - started, threads,
-                      client.scheduler.address if client.scheduler else "")
+                      client.scheduler.address if client.scheduler else "", source_commit())
 
 
 def log_invocation(out: Path, invocation: Invocation) -> None:

@@ -32,17 +32,20 @@ def rate_table(rows: list[Row]) -> str:
 
 
 def worst_table(rows: list[Row], parameters: list[str]) -> str:
+    """The worst cases with the parameters that vary in the campaign (fixed ones left out)."""
+    shown = [p for p in stats.varied(rows, parameters) if p != "speed_kph"]
     lines = []
     for r in stats.worst(rows, WORST):
-        inputs = ", ".join(f"{p}={float(r[p]):.4g}" for p in parameters)  # type: ignore[arg-type]
+        inputs = ", ".join(f"{p}={float(r[p]):.4g}" for p in shown)  # type: ignore[arg-type]
         speed = "file" if r["speed_kph"] is None else f"{r['speed_kph']:g}"
         lines.append([str(r["case_id"]), f"{r['manoeuvre']} {speed} km/h {r['direction']}",
                       str(r["verdict"]), str(r[f"{stats.mode_of(r)}_outcome"]),
                       _f(stats.metric(r, "max_true_ltr")),
-                      _f(stats.metric(r, "max_sideslip_deg"), 1), inputs,
+                      _f(stats.metric(r, "max_sideslip_deg"), 1),
+                      str(r.get(f"{stats.mode_of(r)}_cones_struck", "-")), inputs,
                       f"`{r['command']}`"])
     return markdown_table(["case", "run", "verdict", "outcome", "max abs LTR",
-                           "max abs beta deg", "parameters", "reproduce"], lines)
+                           "max abs beta deg", "cones", "parameters", "reproduce"], lines)
 
 
 def sensitivity_table(rows: list[Row], parameters: list[str]) -> str:

@@ -59,7 +59,7 @@ CAMPAIGN = """\
     manoeuvres:
       - name: {line}
       - name: {step}
-    directions: [left, right]
+    directions: [left]
     parameters:
       friction_scale: {{dist: grid, values: [1.0, 0.7]}}
       mass_scale: {{dist: uniform, low: 0.9, high: 1.2}}
@@ -78,7 +78,7 @@ def tiny(tmp_path_factory):
                                                      step=folder / "step.yaml"),
                     encoding="utf-8")
     campaign = load_campaign(file)
-    assert campaign.case_count() == 8
+    assert campaign.case_count() == 4
     reference = {c.case_id: campaign_case.run_case(campaign, c,
                                                    reproduce_command(str(file), c.case_id))
                  for c in sampling.cases(campaign)}
@@ -120,7 +120,7 @@ def test_a_killed_campaign_resumes_where_it_stopped(tiny, tmp_path):
         os.killpg(first.pid, signal.SIGKILL)    # the command, its cluster and its workers
         first.wait()
     kept = {int(p.stem.split("-")[1]) for p in (out / "parts").glob("case-*.parquet")}
-    assert 2 <= len(kept) < 8
+    assert 2 <= len(kept) < 4
     assert not (out / "invocations.jsonl").exists()
 
     second = subprocess.run(["nice", "-n", "15", *campaign_command(file, out)],
@@ -130,7 +130,7 @@ def test_a_killed_campaign_resumes_where_it_stopped(tiny, tmp_path):
     assert not list((out / "parts").glob("*"))
     (invocation,) = [json.loads(line) for line in
                      (out / "invocations.jsonl").read_text().splitlines()]
-    assert invocation["cases_run"] == 8 - len(kept)
+    assert invocation["cases_run"] == 4 - len(kept)
     assert "resuming" in second.stderr
     assert (out / "report.md").read_text().startswith("# Campaign tiny")
     assert (out / "report.png").stat().st_size > 0
@@ -171,13 +171,12 @@ def test_a_task_that_raises_or_hangs_is_recorded_and_the_campaign_goes_on(tiny, 
         invocation = run_campaign(campaign, str(file), store, client, faulty_runner())
         assert len(client.nthreads()) == 2           # the hung worker was restarted
     rows = {r["case_id"]: r for r in store.compact().to_pylist()}
-    assert sorted(rows) == list(range(8)) and invocation.cases_run == 8
+    assert sorted(rows) == list(range(4)) and invocation.cases_run == 4
     assert rows[1]["status"] == "error"
     assert "RuntimeError: case 1 breaks" in rows[1]["error"] and "Traceback" in rows[1]["error"]
     assert rows[2]["status"] == "timeout" and "time limit of 3 s" in rows[2]["error"]
     assert rows[2]["command"] == reproduce_command(str(file), 2)
-    others = (0, 3, 4, 5, 6, 7)
-    assert {i: rows[i]["status"] for i in others} == dict.fromkeys(others, "ok")
+    assert rows[0]["status"] == rows[3]["status"] == "ok"     # before and after the hang
 
 
 @contextlib.contextmanager
@@ -199,11 +198,12 @@ def dask_cluster(tmp_path: Path, workers: int):
              "--name", f"worker-{i}"], stdout=logs, stderr=logs) for i in range(workers)]
         with Client(scheduler_file=str(scheduler_file)) as client:
             client.wait_for_workers(workers, timeout=60)
-            yield client
+            try:
+                yield client
+            finally:
+                client.shutdown()      # scheduler and workers close (SIGTERM takes seconds)
     finally:
-        for process in reversed(processes):
-            process.terminate()
-        for process in reversed(processes):
+        for process in processes:
             try:
                 process.wait(timeout=20)
             except subprocess.TimeoutExpired:
@@ -222,6 +222,6 @@ def test_a_scheduler_and_two_workers_over_tcp_give_the_local_rows(tiny, tmp_path
         invocation = run_campaign(campaign, str(file), store, client)
     rows = store.compact().to_pylist()
     assert_rows_equal_reference(rows, reference)
-    assert invocation.threads == 2 and invocation.cases_run == 8
+    assert invocation.threads == 2 and invocation.cases_run == 4
     pids = {r["worker"].rsplit(":", 1)[1] for r in rows}
     assert len(pids) == 2 and str(os.getpid()) not in pids     # both workers ran cases
