@@ -86,13 +86,15 @@ class ControlTick:
         self.outputs = OutputSignals(self.contract)
 
     # -- input ---------------------------------------------------------------------------------
-    def receive(self, frame_id: int, data: bytes, now: float) -> None:
-        """A classic data frame from the bus, received at ``now``."""
+    def receive(self, frame_id: int, data: bytes, now: float) -> bool:
+        """A classic data frame from the bus, received at ``now``; whether it passed the
+        contract check (the shell ticks only on a sync frame that did)."""
         frame = self.checker.check(frame_id, data)
         if frame.verdict.is_error and frame.name in self.store.states:
             self.events.warning(f"verdict-{frame.name}-{frame.verdict.value}", now,
                                 "%s frame: %s", frame.name, frame.verdict.value)
         self.store.feed(frame, now)
+        return frame.verdict.usable
 
     def receive_error_frame(self, arbitration_id: int, now: float) -> None:
         for name in error_classes(arbitration_id):
