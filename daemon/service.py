@@ -160,8 +160,11 @@ class DaemonService:
             if message.is_extended_id or message.is_remote_frame or message.is_fd:
                 self.control.store.unknown_frames += 1
                 continue
-            self.control.receive(message.arbitration_id, bytes(message.data), received_at)
-            if message.arbitration_id == stop_at_id:
+            usable = self.control.receive(message.arbitration_id, bytes(message.data),
+                                          received_at)
+            # Only an intact sync frame is the burst's end: a corrupt one on its identifier
+            # (a flood, a babbling node) must not make extra ticks.
+            if message.arbitration_id == stop_at_id and usable:
                 return received_at
         return None
 

@@ -344,3 +344,22 @@ def test_enobufs_beyond_the_budget_drops_the_frame_not_the_bus(caplog):
     assert retries_per_frame == pytest.approx(budget / 0.0002 + 1, abs=1.0)
     failures = [r for r in caplog.records if "failed" in r.getMessage()]
     assert len(failures) == 1 and not [r for r in caplog.records if "lost" in r.getMessage()]
+
+
+def test_a_corrupt_frame_on_the_sync_identifier_makes_no_tick():
+    """A flood of DRIVER frames with a bad CRC (cangen on the sync ID): the shell ticks on the
+    intact sync frames only, 10 ms apart, not on every corrupt one (5 ms floor). Found by the
+    soak: up to 17 commands per 100 ms during cangen -g 0 floods."""
+    harness = Harness(Schedule.SENSOR_SYNC)
+    vehicle = Vehicle(harness.clock, harness.channel)
+    for k in range(1, 30):
+        vehicle.at(START + 0.01 * k + 0.002, "DRIVER")
+    frame_id, payload = vehicle.encoder.encode("DRIVER", STEADY["DRIVER"])
+    corrupt = bytes([payload[0] ^ 0xFF]) + payload[1:]
+    for j in range(300):                         # one every 1 ms
+        heapq.heappush(vehicle.schedule, (START + 0.0005 + 0.001 * j, next(vehicle._order),
+                                          frame_id, corrupt))
+    harness.run(0.25)
+    ticks = harness.ticks[:20]
+    gaps = [round(b - a, 6) for a, b in itertools.pairwise(ticks)]
+    assert set(gaps) == {0.01}, gaps
