@@ -21,13 +21,16 @@ RSS_GROWTH_BOUND). Written to --out: soak.json and soak.png.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import math
 import os
 import random
+import shlex
 import signal
 import socket
+import struct
 import sys
 import tempfile
 import threading
@@ -43,7 +46,7 @@ from fwid.dbc.contract import COUNTER_MODULO, Contract, FrameEncoder, Verdict
 from fwid.dbc.crc8 import e2e_crc
 from fwid.diagnostics.decode import FastDecoder
 from fwid.diagnostics.live import LiveSource
-from fwid.rig.processes import Process, Rig, RigError, require_interface, wait_for_line
+from fwid.rig.processes import PLANT_PRIORITY, RigError, require_interface, wait_for_line
 from fwid.rig.tool_shell import ToolShell
 
 CONTRACT = Contract()
@@ -54,15 +57,20 @@ MAX_STEP = SETTINGS.safety.max_torque_rate * PERIOD       # N m per tick
 TORQUE_LSB = 1.0                                          # N m, the DBC's resolution
 WATCHDOG = 2.0                                            # s, the unit's WatchdogSec
 INPUT_TIMEOUT = SETTINGS.inputs.timeout_cycles * 0.010    # s, 10 cycles of the 10 ms inputs
-# A catch-up burst: more than BURST_MAX commands within BURST_WINDOW. Missed ticks are skipped,
-# never caught up (README, "Overruns"), and synced ticks are due at least half a period apart,
-# so 5 periods hold at most 5 due ticks, 6 with one late tick's send pushed into the window.
-BURST_WINDOW = 5 * PERIOD
-BURST_MAX = 6
+# A catch-up burst: more commands between two CTRL_DIAG frames than ticks between them. The
+# daemon sends CTRL_DIAG every diag_period (0.1 s) of its own clock and one command per tick;
+# missed ticks are skipped, never caught up (README, "Overruns"). Counted by order on the wire
+# and by alive counters (frames the monitor missed included), never by time stamps: under
+# user-mode Linux the guest's receive softirq runs below the SCHED_FIFO daemon and plant, so
+# frames sent apart are stamped together (seen: 128 commands in one second by time stamp,
+# 8 within 50 ms). Synced ticks may come half a period early once: a margin of 3.
+TICKS_PER_DIAG = round(SETTINGS.diag_period / PERIOD)
+BURST_MARGIN = 3
 RSS_WARMUP = 60.0        # s of a process's life before its RSS counts
 RSS_GROWTH_BOUND = 8.0                                    # MB per process after warm-up
 PLANT_RUN = 590.0        # s a plant runs before the soak restarts it (run_time bound 600 s)
 WHEELS = ("FL", "FR", "RL", "RR")
+SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)
 ID = {name: CONTRACT.messages[name].frame_id for name in
       ("MOTOR_TORQUE_CMD", "CTRL_STATUS", "CTRL_DIAG", "WHEEL_SPEEDS", "IMU")}
 FAULT_FLAGS = tuple(s.name for s in CONTRACT.messages["CTRL_STATUS"].data_signals
@@ -82,6 +90,8 @@ class WireFigures:
     lateness_ms: Counter[float] = field(default_factory=Counter)   # histogram, 0.1 ms bins
     overruns: int = 0
     diag_frames: int = 0
+    max_per_diag: float = 0.0
+    min_gap: float = math.inf
 
 
 class Monitor(threading.Thread):
@@ -95,8 +105,14 @@ class Monitor(threading.Thread):
         self.changes: list[tuple[float, int, frozenset[str]]] = []   # (t, state, flags)
         self.state: tuple[int, frozenset[str]] | None = None
         self.command_times: list[float] = []      # kept for the last 2 s only
-        self.bursts: list[tuple[float, int]] = []  # (t, commands in BURST_WINDOW)
+        self.bursts: list[tuple[float, int]] = []  # (second, commands in it) over the margin
+        self.since_diag = 0                # commands since the last CTRL_DIAG
+        self.last_diag_counter: int | None = None
+        self.bad_imu: list[float] = []   # first IMU frame failing a check, per episode
+        self.last_bad_imu = 0.0
+        self.imu_counter = 0             # the plant's last good IMU alive counter
         self.last_plant_frame = 0.0
+        self.plant_gaps: list[tuple[float, float]] = []   # (end, length) of silences > 0.5 s
         self.last_command: tuple[float, int, tuple[float, ...]] | None = None
         self.last_overrun_total: int | None = None
         self.stop_requested = False
@@ -106,7 +122,7 @@ class Monitor(threading.Thread):
     def run(self) -> None:
         filters = [{"can_id": i, "can_mask": 0x7FF, "extended": False}
                    for i in (ID["MOTOR_TORQUE_CMD"], ID["CTRL_STATUS"], ID["CTRL_DIAG"],
-                             ID["WHEEL_SPEEDS"])]
+                             ID["WHEEL_SPEEDS"], ID["IMU"])]
         while not self.stop_requested:
             try:
                 with LiveSource(self.channel, "socketcan", filters) as source:
@@ -126,9 +142,22 @@ class Monitor(threading.Thread):
 
     def _take(self, t: float, frame_id: int, data: bytes) -> None:
         if frame_id == ID["WHEEL_SPEEDS"]:
+            if self.last_plant_frame and t - self.last_plant_frame > 0.5:
+                self.plant_gaps.append((t, t - self.last_plant_frame))
+                del self.plant_gaps[:-1000]
             self.last_plant_frame = t
             return
         decoded = self.decoder.decode(frame_id, data)
+        if frame_id == ID["IMU"]:
+            # the plant's IMU frames always pass; a failing one is an injected fault's
+            if decoded.verdict.is_error:
+                if not self.bad_imu or t - self.last_bad_imu > 0.5:
+                    self.bad_imu.append(t)          # the first bad frame of an episode
+                    del self.bad_imu[:-100]
+                self.last_bad_imu = t
+            elif decoded.counter is not None:
+                self.imu_counter = decoded.counter
+            return
         if not decoded.verdict.usable:
             return      # injected frames (cangen) fail their CRC; the daemon's never do
         values = decoded.values
@@ -143,6 +172,16 @@ class Monitor(threading.Thread):
                           decoded.verdict in (Verdict.OK, Verdict.FIRST))
         elif frame_id == ID["CTRL_DIAG"]:
             self.wire.diag_frames += 1
+            if self.last_diag_counter is not None and decoded.verdict in (Verdict.OK,
+                                                                          Verdict.COUNTER_SKIPPED):
+                # (a missed CTRL_DIAG shows as a counter step of 2: twice the ticks)
+                diags = (decoded.counter - self.last_diag_counter) % COUNTER_MODULO or 1
+                self.wire.max_per_diag = max(self.wire.max_per_diag, self.since_diag / diags)
+                if self.since_diag > diags * TICKS_PER_DIAG + BURST_MARGIN:
+                    self.bursts.append((t, self.since_diag))
+                    del self.bursts[:-1000]
+            self.last_diag_counter = decoded.counter
+            self.since_diag = 0
             self.wire.lateness_ms[round(values["TICK_LATENESS_MAX"], 1)] += 1
             total = int(values["OVERRUN_TOTAL"])
             if self.last_overrun_total is not None:
@@ -178,10 +217,19 @@ class Monitor(threading.Thread):
         times.append(t)
         while times and times[0] < t - 2.0:
             times.pop(0)
-        within = sum(1 for x in times if x > t - BURST_WINDOW)
-        if trusted and within > BURST_MAX:
-            self.bursts.append((t, within))
-            del self.bursts[:-1000]
+        if trusted:
+            # commands sent, by the alive counter's progression (frames the monitor missed
+            # included; a new process or a reopened bus counts 1)
+            sent = 1
+            if last is not None and counter is not None and t - last[0] < 1.0:
+                sent = (counter - last[1]) % COUNTER_MODULO or COUNTER_MODULO
+            self.since_diag += sent
+            if len(times) >= 2:
+                wire.min_gap = min(wire.min_gap, t - times[-2])
+
+    def first_bad_imu(self, since: float) -> float | None:
+        with self.lock:
+            return next((t for t in self.bad_imu if t >= since), None)
 
     def states_between(self, start: float, end: float) -> list[tuple[float, int, frozenset[str]]]:
         """State changes in [start, end], with the state in force at ``start`` first."""
@@ -192,36 +240,82 @@ class Monitor(threading.Thread):
 
 
 # -- systemd's part ------------------------------------------------------------------------
-class Watchdog(threading.Thread):
-    """The notify socket: the time of the last WATCHDOG=1, and READY=1 seen."""
+class Watchdog:
+    """The notify socket, read as systemd does: the kernel's arrival time of the last
+    WATCHDOG=1 (SO_TIMESTAMPNS), so a soak process slow to look does not see a gap that the
+    daemon did not make."""
 
     def __init__(self) -> None:
-        super().__init__(daemon=True)
         self.address = f"@fwid-soak-{os.getpid()}-{uuid.uuid4().hex[:6]}"
         self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
         self.sock.bind("\0" + self.address[1:])
-        self.sock.settimeout(0.2)
+        self.sock.setblocking(False)
+        self.sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
         self.last_ping = time.time()
+        self.grace_until = 0.0          # no expiry before (the unit's start timeout runs)
         self.ready = 0
         self.longest_gap = 0.0
 
-    def run(self) -> None:
+    def poll(self) -> None:
         while True:
             try:
-                data = self.sock.recv(4096).decode(errors="replace").split("\n")
-            except TimeoutError:
-                continue
-            except OSError:
+                data, ancillary, _, _ = self.sock.recvmsg(4096, socket.CMSG_SPACE(16))
+            except BlockingIOError:
                 return
-            now = time.time()
-            if "WATCHDOG=1" in data:
-                self.longest_gap = max(self.longest_gap, now - self.last_ping)
-                self.last_ping = now
-            if "READY=1" in data:
+            arrived = time.time()
+            for level, kind, payload in ancillary:
+                if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS:
+                    sec, nsec = struct.unpack("@ll", payload[:16])
+                    arrived = sec + nsec * 1e-9
+            fields = data.decode(errors="replace").split("\n")
+            if "WATCHDOG=1" in fields:
+                if arrived > self.grace_until:
+                    self.longest_gap = max(self.longest_gap, arrived - self.last_ping)
+                self.last_ping = arrived
+            if "READY=1" in fields:
                 self.ready += 1
 
     def expired(self) -> bool:
-        return time.time() - self.last_ping > WATCHDOG
+        self.poll()
+        now = time.time()
+        return now > self.grace_until and now - self.last_ping > WATCHDOG
+
+
+class Spawned:
+    """A process started by the tool shell (the soak itself never forks while it measures:
+    forking its large process stalls user-mode Linux's one CPU, see rig/tool_shell.py)."""
+
+    def __init__(self, name: str, pid: int, log_path: Path) -> None:
+        self.name = name
+        self.pid = pid
+        self.log_path = log_path
+
+    def alive(self) -> bool:
+        try:
+            stat = Path(f"/proc/{self.pid}/stat").read_text()
+        except OSError:
+            return False
+        return stat[stat.rindex(")") + 2] != "Z"
+
+    def output(self) -> str:
+        return self.log_path.read_text(errors="replace") if self.log_path.exists() else ""
+
+    def signal(self, signum: int) -> None:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(self.pid, signum)
+
+    def stop(self, timeout: float = 3.0) -> None:
+        self.signal(signal.SIGTERM)
+        end = time.time() + timeout
+        while self.alive() and time.time() < end:
+            time.sleep(0.02)
+        if self.alive():
+            self.signal(signal.SIGKILL)
+
+    def wait_dead(self, timeout: float = 5.0) -> None:
+        end = time.time() + timeout
+        while self.alive() and time.time() < end:
+            time.sleep(0.01)
 
 
 # -- faults --------------------------------------------------------------------------------
@@ -254,20 +348,21 @@ class Soak:
         self.args = args
         self.channel = args.channel
         self.workdir = Path(tempfile.mkdtemp(prefix="fwid-soak-"))
-        self.rig = Rig(self.channel, self.workdir)
         self.tools = ToolShell()
         self.monitor = Monitor(self.channel)
         self.watchdog = Watchdog()
         self.random = random.Random(args.seed)
         self.t0 = time.time()
-        self.daemon: Process | None = None
-        self.plant: Process | None = None
+        self.daemon: Spawned | None = None
+        self.plant: Spawned | None = None
         self.plant_started = 0.0
+        self.plants = 0
         self.results: list[FaultResult] = []
         self.rss: list[tuple[float, int, float]] = []     # (t, daemon generation, MB)
         self.generation = 0
         self.restarts = 0
         self.last_kill = 0.0
+        self.guest_stalls = 0
         self.fault_windows: list[tuple[float, float]] = []
         self.manoeuvre = self.workdir / "soak_straight.yaml"
         self.manoeuvre.write_text("kind: straight_line\ndescription: soak, speed held\n"
@@ -275,21 +370,34 @@ class Soak:
                                   "run_time: 600.0\n")
 
     # processes
+    def spawn(self, name: str, argv: list[str], env: dict[str, str] | None = None) -> Spawned:
+        log_path = self.workdir / f"{name}.log"
+        pid_path = self.workdir / f"{name}.pid"
+        assignments = {"PYTHONUNBUFFERED": "1", **(env or {})}
+        command = shlex.join(["env", *(f"{k}={v}" for k, v in assignments.items()), *argv])
+        self.tools.run(f"{command} > {shlex.quote(str(log_path))} 2>&1 < /dev/null & "
+                       f"echo $! > {shlex.quote(str(pid_path))}")
+        return Spawned(name, int(pid_path.read_text()), log_path)
+
     def start_daemon(self) -> None:
-        os.environ["NOTIFY_SOCKET"] = self.watchdog.address
-        os.environ["WATCHDOG_USEC"] = str(int(WATCHDOG * 1e6))
         self.generation += 1
-        self.daemon = self.rig._start(f"daemon{self.generation}",
-                                      [sys.executable, "-m", "fwid.daemon.cli",
-                                       "--channel", self.channel])
-        os.environ.pop("WATCHDOG_USEC")
-        self.watchdog.last_ping = time.time() + 30.0     # grace for the start (start timeout)
-        if not wait_for_line(self.daemon, "loop running", 60):
+        self.watchdog.grace_until = time.time() + 60.0    # the start: TimeoutStartSec's job
+        self.daemon = self.spawn(f"daemon{self.generation}",
+                                 [sys.executable, "-m", "fwid.daemon.cli", "--channel",
+                                  self.channel],
+                                 {"NOTIFY_SOCKET": self.watchdog.address,
+                                  "WATCHDOG_USEC": str(int(WATCHDOG * 1e6))})
+        if not wait_for_line(self.daemon, "loop running", 60):   # type: ignore[arg-type]
             raise RigError("daemon did not start:\n" + self.daemon.output()[-2000:])
-        self.watchdog.last_ping = time.time()
+        self.watchdog.poll()                  # READY=1 came with the first WATCHDOG=1
+        self.watchdog.grace_until = 0.0
 
     def start_plant(self) -> None:
-        self.plant = self.rig.plant("--manoeuvre", str(self.manoeuvre))
+        self.plants += 1
+        self.plant = self.spawn(f"plant{self.plants}",
+                                [sys.executable, "-m", "fwid.plant_emulator.cli", "--channel",
+                                 self.channel, "--realtime-priority", str(PLANT_PRIORITY),
+                                 "--manoeuvre", str(self.manoeuvre)])
         self.plant_started = time.time()
 
     def wait_clean(self, since: float, timeout: float) -> float | None:
@@ -308,21 +416,32 @@ class Soak:
     def supervise(self) -> None:
         """systemd's watchdog: no ping for WatchdogSec -> SIGABRT, SIGKILL, start again."""
         if self.daemon is not None and self.watchdog.expired():
-            os.kill(self.daemon.popen.pid, signal.SIGABRT)
-            os.kill(self.daemon.popen.pid, signal.SIGKILL)
-            self.daemon.popen.wait(5)
+            self.daemon.signal(signal.SIGABRT)
+            self.daemon.signal(signal.SIGKILL)
+            self.daemon.wait_dead()
             self.restarts += 1
             self.last_kill = time.time()
+            silent_from = self.watchdog.last_ping
             print(f"[{self.rel(self.last_kill):7.1f} s] watchdog: no ping for "
-                  f"{self.last_kill - self.watchdog.last_ping:.1f} s, daemon killed and "
-                  "started again", flush=True)
+                  f"{self.last_kill - silent_from:.1f} s, daemon killed and started again"
+                  f"{self._plant_silence(silent_from)}", flush=True)
             self.start_daemon()
+
+    def _plant_silence(self, since: float) -> str:
+        """Whether the plant (another process) was silent at the same time: then the whole
+        guest stalled (user-mode Linux descheduled on a loaded host), not the daemon alone."""
+        time.sleep(0.3)
+        gaps = [g for t, g in self.monitor.plant_gaps if t >= since]
+        if gaps:
+            self.guest_stalls += 1
+            return f" (the plant was silent {max(gaps):.1f} s too: the guest stalled)"
+        return " (the plant kept sending: the daemon alone stalled)"
 
     def sample_rss(self) -> None:
         if self.daemon is None or not self.daemon.alive():
             return
         try:
-            status = Path(f"/proc/{self.daemon.popen.pid}/status").read_text()
+            status = Path(f"/proc/{self.daemon.pid}/status").read_text()
         except OSError:
             return
         for line in status.splitlines():
@@ -348,8 +467,15 @@ class Soak:
 
     def _check(self, kind: str, start: float, end: float, expected: str, *, state: int | None,
                flags: tuple[str, ...], detect_within: float, recover_within: float,
-               stays_active: bool = False, recover_from: float | None = None) -> FaultResult:
+               stays_active: bool = False, recover_from: float | None = None,
+               injected_on_imu: bool = False) -> FaultResult:
         recover_from = end if recover_from is None else recover_from
+        issued = start
+        if injected_on_imu:
+            # from the first injected frame on the bus, not from the command that sends it (a
+            # tool's first exec from hostfs takes up to a second)
+            time.sleep(0.05)
+            start = self.monitor.first_bad_imu(start) or start
         # the reaction needs a tick and the frame's way to the monitor: look once it is due
         time.sleep(max(0.0, start + min(detect_within, 1.0) + 0.05 - time.time()))
         recovered = self.wait_clean(recover_from, recover_within + 5.0)
@@ -368,13 +494,16 @@ class Soak:
         if stays_active:
             ok = ok and during <= {SystemState.ACTIVE}
         names = sorted(SystemState(s).name for s in during)
-        return FaultResult(kind, self.rel(start), self.rel(end), expected, detected, recovered,
-                           ok, note=f"states seen {names}")
+        note = f"states seen {names}"
+        if start != issued:
+            note += f"; first injected frame {(start - issued) * 1e3:.0f} ms after the command"
+        return FaultResult(kind, self.rel(issued), self.rel(end), expected, detected, recovered,
+                           ok, note=note)
 
     def _fault_plant_kill(self, start: float) -> FaultResult:
         assert self.plant is not None
-        os.kill(self.plant.popen.pid, signal.SIGKILL)
-        self.plant.popen.wait(5)
+        self.plant.signal(signal.SIGKILL)
+        self.plant.wait_dead()
         time.sleep(2.0)
         last = self.monitor.last_plant_frame
         restarted = time.time()
@@ -398,7 +527,7 @@ class Soak:
         end = time.time()
         return self._check("bad_crc_few", start, end, "2 bad CRCs: FAULT_E2E, stays ACTIVE",
                            state=SystemState.ACTIVE, flags=("FAULT_E2E",), detect_within=0.1,
-                           recover_within=2.0, stays_active=True)
+                           recover_within=2.0, stays_active=True, injected_on_imu=True)
 
     def _fault_bad_crc_flood(self, start: float) -> FaultResult:
         self._cangen_imu(imu_payload(0, valid_crc=False), 1.5)
@@ -406,7 +535,8 @@ class Soak:
         return self._check("bad_crc_flood", start, end,
                            "bad CRCs at 1 kHz for 1.5 s: FAILSAFE (FAULT_IMU), ACTIVE <= 2 s "
                            "after", state=SystemState.FAILSAFE, flags=("FAULT_IMU",),
-                           detect_within=0.2, recover_within=2.0)
+                           detect_within=0.2, recover_within=2.0,
+                           injected_on_imu=True)
 
     def _fault_counter_freeze(self, start: float) -> FaultResult:
         self._cangen_imu(imu_payload(self.random.randrange(16), valid_crc=True), 1.5)
@@ -414,21 +544,24 @@ class Soak:
         return self._check("counter_freeze", start, end,
                            "a frozen counter (valid CRC) at 1 kHz for 1.5 s: FAILSAFE "
                            "(FAULT_IMU), ACTIVE <= 2 s after", state=SystemState.FAILSAFE,
-                           flags=("FAULT_IMU",), detect_within=0.2, recover_within=2.0)
+                           flags=("FAULT_IMU",), detect_within=0.2, recover_within=2.0,
+                           injected_on_imu=True)
 
     def _fault_counter_jump(self, start: float) -> FaultResult:
-        frame = f"{ID['IMU']:03X}#{imu_payload(self.random.randrange(16), valid_crc=True)}"
+        jumped = (self.monitor.imu_counter + 8) % COUNTER_MODULO    # never the next one
+        frame = f"{ID['IMU']:03X}#{imu_payload(jumped, valid_crc=True)}"
         self.tools.run(f"cansend {self.channel} {frame}")
         end = time.time()
         return self._check("counter_jump", start, end,
                            "one frame with a jumped counter: FAULT_E2E, stays ACTIVE",
                            state=SystemState.ACTIVE, flags=("FAULT_E2E",), detect_within=0.1,
-                           recover_within=2.0, stays_active=True)
+                           recover_within=2.0, stays_active=True, injected_on_imu=True)
 
     def _fault_flood(self, start: float) -> FaultResult:
         self.tools.run(f"timeout 3 cangen {self.channel} -g 0 -I r -L 8 -D r")
         end = time.time()
         alive = self.daemon is not None and self.daemon.alive()
+        time.sleep(max(0.0, end + 1.0 - time.time()))
         bursts = [b for b in self.monitor.bursts if start <= b[0] <= end + 1.0]
         result = self._check("flood", start, end,
                              "cangen -g 0 for 3 s: the loop goes on, no command bursts, "
@@ -464,7 +597,7 @@ class Soak:
 
     def _sigstop(self, start: float, seconds: float) -> tuple[float, bool]:
         assert self.daemon is not None
-        pid = self.daemon.popen.pid
+        pid = self.daemon.pid
         restarts = self.restarts
         os.kill(pid, signal.SIGSTOP)
         end = start + seconds
@@ -481,7 +614,8 @@ class Soak:
         time.sleep(0.5)
         with self.monitor.lock:
             after = [t for t in self.monitor.command_times if t > resumed]
-        bursts = [b for b in self.monitor.bursts if resumed - 0.1 <= b[0] <= resumed + 0.5]
+        time.sleep(0.5)                      # the CTRL_DIAG intervals after the resume
+        bursts = [b for b in self.monitor.bursts if resumed <= b[0] <= resumed + 1.0]
         result = self._check("sigstop_short", start, resumed,
                              "SIGSTOP 0.5 s (< WatchdogSec): no restart, the missed ticks "
                              "skipped and counted (no burst), clean <= 1.5 s after",
@@ -512,14 +646,13 @@ class Soak:
 
     # the run
     def run(self) -> dict[str, object]:
-        self.watchdog.start()
         self.monitor.start()
         self.start_daemon()
         self.start_plant()
         if self.wait_clean(time.time(), 60.0) is None:
             raise RigError("never ACTIVE:\n" + self.daemon.output()[-2000:])
         end = self.t0 + 60.0 * self.args.minutes
-        kinds = list(self.KINDS)
+        kinds = list(self.args.kinds)
         self.random.shuffle(kinds)              # each kind once first, then at random
         next_fault = time.time() + self.random.uniform(*self.args.gap)
         next_rss = time.time()
@@ -536,7 +669,7 @@ class Soak:
             if now - self.plant_started > PLANT_RUN:
                 kind = "plant_kill"
             elif now >= next_fault and now < end - 20.0:
-                kind = kinds.pop(0) if kinds else self.random.choice(self.KINDS)
+                kind = kinds.pop(0) if kinds else self.random.choice(self.args.kinds)
             else:
                 time.sleep(0.1)
                 continue
@@ -562,7 +695,6 @@ class Soak:
         for process in (self.daemon, self.plant):
             if process is not None:
                 process.stop()
-        self.rig.stop_all()
         self.tools.close()
         wire = self.monitor.wire
         outside = [(t, g) for t, g in wire.gaps
@@ -593,7 +725,11 @@ class Soak:
             "longest_gap_outside_faults_ms": round(max((g for _, g in outside), default=0) * 1e3,
                                                    1),
             "command_bursts": len(self.monitor.bursts),
+            "max_commands_per_diag_interval": round(wire.max_per_diag, 1),
+            "min_command_gap_ms": round(wire.min_gap * 1e3, 2),
             "watchdog_restarts": self.restarts,
+            "watchdog_restarts_with_the_guest_stalled": self.guest_stalls,
+            "plant_silences_over_0_5_s": len(self.monitor.plant_gaps),
             "monitor_reopens": self.monitor.reopens,
             "faults": [asdict(r) for r in self.results],
             "rss_mb": self.rss,
@@ -630,8 +766,14 @@ def report(figures: dict[str, object]) -> None:
           f"{late['p50']} / p99 {late['p99']} / max {late['max']} ms ({late['over_5ms']} of "
           f"{late['windows']} windows >= 5 ms); command gaps > 15 ms outside fault windows "
           f"{figures['command_gaps_outside_faults']} (longest "
-          f"{figures['longest_gap_outside_faults_ms']} ms); bursts {figures['command_bursts']}")
-    print(f"watchdog restarts {figures['watchdog_restarts']}")
+          f"{figures['longest_gap_outside_faults_ms']} ms)")
+    print(f"catch-up bursts (more than {TICKS_PER_DIAG} + {BURST_MARGIN} commands between two "
+          f"CTRL_DIAG): {figures['command_bursts']}; most commands per CTRL_DIAG interval "
+          f"{figures['max_commands_per_diag_interval']}; closest two commands "
+          f"{figures['min_command_gap_ms']} ms apart (kernel time stamps)")
+    print(f"watchdog restarts {figures['watchdog_restarts']} (with the whole guest stalled: "
+          f"{figures['watchdog_restarts_with_the_guest_stalled']}); plant silences > 0.5 s "
+          f"{figures['plant_silences_over_0_5_s']} (plant kills and vcan0 deletions included)")
     print(f"\n{'t (s)':>8} {'fault':<15} {'detected':>9} {'recovered':>10} {'ok':>3}  expected")
     faults: list[dict[str, object]] = figures["faults"]   # type: ignore[assignment]
     for f in faults:
@@ -693,6 +835,8 @@ def main() -> int:
     parser.add_argument("--channel", default=os.environ.get("FWID_HIL_CHANNEL", "vcan0"))
     parser.add_argument("--gap", type=float, nargs=2, default=(15.0, 45.0), metavar=("MIN", "MAX"),
                         help="seconds between faults, drawn uniformly (default 15 45)")
+    parser.add_argument("--kinds", nargs="+", choices=Soak.KINDS, default=list(Soak.KINDS),
+                        help="the faults to draw from (default: the whole catalogue)")
     parser.add_argument("--out", type=Path, default=Path(tempfile.gettempdir()) / "fwid-soak")
     args = parser.parse_args()
     try:
