@@ -86,6 +86,12 @@ supervisor:
   # the reversal to the peak, so only a slower swing of the reference into the new turn lowers
   # the roll overshoot.
   rollover_yaw_ref_rate: 1.0   # rad/s^2, chosen
+  # Beyond the paper: the measured a_y the references read (eq. 13, 14, 16, 17) is low-passed.
+  # Raw, its noise reached the yaw reference through eq. (17)'s |a_y| bound and became torque
+  # chatter: 65 km/h fishhook, RMS tick-to-tick torque change in the 3 s hold 36.6 -> 25.2 N m
+  # at 0.05 s (true max |LTR| 0.735 either way; with weight_move 5: 17.0 -> 14.0 at 0.05 s,
+  # 14.3 at 0.1 s).
+  accel_filter_time: 0.05      # s, chosen
 
 prediction:
   # Eq. (15): n_predict Euler steps of the nonlinear model; 25 x 20 ms = 0.5 s look-ahead,
@@ -111,7 +117,11 @@ mpc:
   # Eq. (25) weights, squared; speed 0.5 m/s and yaw rate 0.02 rad/s cost the same (1).
   weight_speed: 4.0            # 1/(m/s)^2
   weight_yaw_rate: 2500.0      # 1/(rad/s)^2
-  weight_move: 0.5             # 1/kN^2 per force increment (the input term of eq. 25)
+  # Input term of eq. (25). 65 km/h fishhook, RMS tick-to-tick torque change in the 3 s hold
+  # at -134 deg (instrumented lockstep run, a_y filter off): 36.6 N m at 0.5, 23.6 at 2, 17.0
+  # at 5, true max |LTR| 0.735 / 0.737 / 0.740; but ISO 3888-2 (a_y filter on) fails at 45 km/h
+  # with 5 (passive passes) and at 50 km/h with 2 (2 cones; passes with 0.5), so it stays.
+  weight_move: 0.5             # 1/kN^2 per force increment
   # Small pull toward the driver's equal split so the four forces are unique (4 inputs track
   # 2 outputs) and torque vectoring is not used where it buys nothing.
   weight_driver_split: 0.05    # 1/kN^2

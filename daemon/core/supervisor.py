@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass
 
 from fwid.config.vehicle import GRAVITY, VehicleConfig
+from fwid.daemon.core.estimation.filters import LowPass
 from fwid.daemon.core.tuning import SupervisorTuning
 from fwid.daemon.core.vehicle_model import VehicleModel
 from fwid.dbc.enums import ControlMode
@@ -128,18 +129,24 @@ class Supervisor:
         self.speed_lag = 0.0   # eq. (18) first-order lag state
         self.yaw_ref: float | None = None   # last yaw-rate reference (rollover rate limit)
         self.yaw_ref_time = 0.0
+        self.ay_filter = LowPass(tuning.accel_filter_time)   # measured a_y in the references
 
     def reset(self) -> None:
-        """Forget the mode and the last yaw-rate reference (the eq. 18 lag restarts from zero
-        at every entry into rollover prevention anyway)."""
+        """Forget the mode, the last yaw-rate reference and the a_y filter (the eq. 18 lag
+        restarts from zero at every entry into rollover prevention anyway)."""
         self.modes.reset()
         self.yaw_ref = None
+        self.ay_filter.reset()
 
     def update(self, time: float, dt: float, vx: float, roll: float, roll_rate: float,
                yaw_rate: float, ay: float, delta: float, rear_slip: float, mu: float,
                accel_pedal: float, brake_pedal: float, ltr_predicted: float,
                suspension_valid: bool) -> References:
         t, model = self.tuning, self.model
+        # Beyond the paper: eq. (13), (14), (16), (17) read the measured a_y low-passed; raw,
+        # its noise reached the yaw reference through eq. (17)'s |a_y| bound (which binds on
+        # most rollover ticks) and the MPC turned it into torque chatter.
+        ay = self.ay_filter.update(ay, dt)
         margin = 0.0 if suspension_valid else t.ltr_margin_no_suspension
         ltr_max = t.ltr_max - margin
         previous = self.modes.mode

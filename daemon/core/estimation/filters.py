@@ -3,6 +3,24 @@
 from __future__ import annotations
 
 
+class LowPass:
+    """First-order low pass with time constant ``tau``, starting at its first input."""
+
+    def __init__(self, tau: float) -> None:
+        self.tau = tau
+        self.value: float | None = None
+
+    def update(self, x: float, dt: float) -> float:
+        if self.value is None:
+            self.value = x
+        else:
+            self.value += dt / (self.tau + dt) * (x - self.value)
+        return self.value
+
+    def reset(self) -> None:
+        self.value = None
+
+
 class FilteredDerivative:
     """Backward difference smoothed by a first-order low pass with time constant ``tau``."""
 

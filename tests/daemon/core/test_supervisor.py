@@ -324,3 +324,30 @@ def test_after_reset_the_rollover_reference_is_eq19_again(vehicle, tuning):
     got = sup.update(0.2, *args, -0.03, 0.0, 1.0, 0.0, 0.0, 0.9, True)
     assert got.yaw_rate_ref == expected.yaw_rate_ref < 0.0
     assert got.speed_cap == expected.speed_cap and got.mode is expected.mode
+
+
+def test_the_references_read_the_measured_lateral_accel_through_a_first_order_lag(
+        vehicle, tuning):
+    """A step of the measured a_y moves eq. (13)'s stable yaw rate (slip beyond beta_lim: the
+    reference is eq. 13 alone) as a first-order lag with accel_filter_time would, by hand:
+    a_k = a_{k-1} + dt / (T + dt) (a - a_{k-1}), starting at the first sample; reset() forgets
+    it."""
+    model = VehicleModel(vehicle)
+    t = dataclasses.replace(tuning.supervisor, min_dwell=0.0)
+    assert t.accel_filter_time > 0.0
+    sup = Supervisor(vehicle, model, t)
+    vx, delta, mu, dt, slip = 15.0, 0.05, 1.0, 0.01, -1.5 * t.beta_lim
+
+    def ref(time: float, ay: float) -> float:
+        refs = sup.update(time, dt, vx, 0.0, 0.0, 0.3, ay, delta, slip, mu, 0.0, 0.0, 0.0, True)
+        assert refs.mode is ControlMode.LATERAL_STABILITY and refs.slip_weight == 1.0
+        return refs.yaw_rate_ref
+
+    assert ref(0.0, 2.0) == pytest.approx(t.k_gamma_s * 2.0 / vx, rel=1e-12)
+    filtered = 2.0
+    for k in range(1, 6):
+        filtered += dt / (t.accel_filter_time + dt) * (6.0 - filtered)
+        assert ref(k * dt, 6.0) == pytest.approx(t.k_gamma_s * filtered / vx, rel=1e-12)
+    assert filtered < 5.0   # still lagging after 50 ms
+    sup.reset()
+    assert ref(1.0, 6.0) == pytest.approx(t.k_gamma_s * 6.0 / vx, rel=1e-12)
