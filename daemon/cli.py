@@ -36,7 +36,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    setup_logging(args.log_level)
+    setup_logging(args.log_level, background=True)   # the loop never waits for stderr
     # Imports after argument parsing keep --help fast.
     from fwid.daemon.core.controller import StabilityController
     from fwid.daemon.core.tuning import OperatingMode, load_tuning
