@@ -1,13 +1,13 @@
 """Run a campaign's unfinished cases on Dask, one case per task, streaming rows to the store.
 
 The cluster is a ``LocalCluster`` over this machine's cores (worker processes of one thread
-each, on 127.0.0.1, no dashboard) unless a scheduler address is given. At most as many cases
-are in flight as the cluster has threads. Each task logs a Dask event when it starts executing
-on its worker; a case with no result ``time_limit_s`` after that (on this process's clock) is
-recorded as ``timeout``, cancelled, and its worker restarted by its nanny (a hung case cannot
-be stopped inside a worker's thread). Time spent queued (a worker restarting, none joined yet)
-never counts. A case whose task fails outright (a worker lost) is an ``error`` row with the
-traceback. Every row is written the moment it arrives.
+each; every socket, the HTTP servers' too, on 127.0.0.1) unless a scheduler address is given.
+At most as many cases are in flight as the cluster has threads. Each task logs a Dask event
+when it starts executing on its worker; a case with no result ``time_limit_s`` after that (on
+this process's clock) is recorded as ``timeout``, cancelled, and its worker restarted by its
+nanny (a hung case cannot be stopped inside a worker's thread). Time spent queued (a worker
+restarting, none joined yet) never counts. A case whose task fails outright (a worker lost) is
+an ``error`` row with the traceback. Every row is written the moment it arrives.
 """
 
 from __future__ import annotations
@@ -59,7 +59,8 @@ def connect(scheduler: str | None, workers: int | None) -> Iterator[Client]:
             yield client
         return
     with LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                      processes=True, host="127.0.0.1", dashboard_address=None) as cluster, \
+                      processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                      worker_dashboard_address="127.0.0.1:0") as cluster, \
             Client(cluster) as client:
         yield client
 

@@ -7,7 +7,6 @@ processes' start-up, not the simulation, is most of the time here.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 import signal
@@ -23,6 +22,7 @@ import pytest
 from distributed import Client
 
 from fwid.offline.campaign import case as campaign_case
+from fwid.offline.campaign import cli as campaign_cli
 from fwid.offline.campaign import sampling
 from fwid.offline.campaign.execute import connect, reproduce_command, run_campaign
 from fwid.offline.campaign.spec import load_campaign
@@ -86,6 +86,20 @@ def tiny(tmp_path_factory):
     return file, campaign, reference
 
 
+def assert_loopback_only(client: Client) -> None:
+    """Every socket the scheduler and the workers listen on (HTTP servers too) is 127.0.0.1."""
+    def listening() -> set[str]:     # nested: pickled by value to the scheduler and workers
+        import psutil
+
+        return {c.laddr.ip for c in psutil.Process().net_connections("inet")
+                if c.status == psutil.CONN_LISTEN}
+
+    addresses = set(client.run_on_scheduler(listening))
+    for worker in client.run(listening).values():
+        addresses |= set(worker)
+    assert addresses == {"127.0.0.1"}
+
+
 def stable(row: dict) -> dict:
     return {k: v for k, v in row.items() if k not in VOLATILE}
 
@@ -100,38 +114,78 @@ def assert_rows_equal_reference(rows: list[dict], reference: dict[int, dict]) ->
         assert stable(row) == stable(reference[row["case_id"]])
 
 
-def campaign_command(file: Path, out: Path) -> list[str]:
-    return [str(BIN / "fwid-offline"), "campaign", str(file), "--workers", "1", "--out", str(out)]
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    """A ``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1 over TCP (no nanny:
+    nothing here restarts them, and each nanny is one more process to start)."""
+    workers = 2
+    folder = tmp_path_factory.mktemp("dask")
+    scheduler_file = folder / "scheduler.json"
+    logs = (folder / "dask.log").open("w")
+    processes = [subprocess.Popen(
+        ["nice", "-n", "15", str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", "0",
+         "--dashboard-address", "127.0.0.1:0", "--scheduler-file", str(scheduler_file)],
+        stdout=logs, stderr=logs)]
+    try:
+        deadline = time.monotonic() + 60
+        while not scheduler_file.exists():
+            assert processes[0].poll() is None and time.monotonic() < deadline
+            time.sleep(0.05)
+        processes += [subprocess.Popen(
+            ["nice", "-n", "15", str(BIN / "dask"), "worker", "--scheduler-file",
+             str(scheduler_file), "--host", "127.0.0.1", "--nthreads", "1",
+             "--dashboard-address", "127.0.0.1:0", "--no-nanny", "--name", f"worker-{i}"],
+            stdout=logs, stderr=logs)
+            for i in range(workers)]
+        with Client(scheduler_file=str(scheduler_file)) as client:
+            client.wait_for_workers(workers, timeout=60)
+            try:
+                yield client
+            finally:
+                client.shutdown()      # scheduler and workers close (SIGTERM takes seconds)
+    finally:
+        for process in processes:
+            try:
+                process.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
+        logs.close()
 
 
-def test_a_killed_campaign_resumes_where_it_stopped(tiny, tmp_path):
+def campaign_command(file: Path, out: Path, client: Client) -> list[str]:
+    return [str(BIN / "fwid-offline"), "campaign", str(file), "--out", str(out), "--scheduler",
+            client.scheduler.address]
+
+
+def test_a_killed_campaign_resumes_where_it_stopped(tiny, cluster, tmp_path, capsys):
+    """The command SIGKILLed once its first case is on disk, then run again to the end."""
     file, _, reference = tiny
     out = tmp_path / "out"
     with (tmp_path / "first.log").open("w") as log:
-        first = subprocess.Popen(["nice", "-n", "15", *campaign_command(file, out)],
+        first = subprocess.Popen(["nice", "-n", "15", *campaign_command(file, out, cluster)],
                                  stdout=log, stderr=log, start_new_session=True)
     try:
         deadline = time.monotonic() + 120
-        while len(list((out / "parts").glob("case-*.parquet"))) < 2:
+        while not list((out / "parts").glob("case-*.parquet")):
             assert first.poll() is None, (tmp_path / "first.log").read_text()
             assert time.monotonic() < deadline
             time.sleep(0.05)
     finally:
-        os.killpg(first.pid, signal.SIGKILL)    # the command, its cluster and its workers
+        os.killpg(first.pid, signal.SIGKILL)
         first.wait()
     kept = {int(p.stem.split("-")[1]) for p in (out / "parts").glob("case-*.parquet")}
-    assert 2 <= len(kept) < 4
+    assert 1 <= len(kept) < 4
     assert not (out / "invocations.jsonl").exists()
 
-    second = subprocess.run(["nice", "-n", "15", *campaign_command(file, out)],
-                            capture_output=True, text=True, timeout=300)
-    assert second.returncode == 0, second.stderr
+    # the rerun: the command's own function, in this process (one Python start-up fewer)
+    assert campaign_cli.run(str(file), cluster.scheduler.address, None, out, None) == 0
     assert_rows_equal_reference(results(out), reference)
     assert not list((out / "parts").glob("*"))
     (invocation,) = [json.loads(line) for line in
                      (out / "invocations.jsonl").read_text().splitlines()]
     assert invocation["cases_run"] == 4 - len(kept)
-    assert "resuming" in second.stderr
+    assert "resuming" in capsys.readouterr().err
     assert (out / "report.md").read_text().startswith("# Campaign tiny")
     assert (out / "report.png").stat().st_size > 0
 
@@ -167,9 +221,10 @@ def test_a_task_that_raises_or_hangs_is_recorded_and_the_campaign_goes_on(tiny, 
     file, campaign, _ = tiny
     campaign = replace(campaign, time_limit_s=3.0)
     store = ResultStore(tmp_path, file.read_text())
-    with connect(None, 2) as client:
+    with connect(None, 1) as client:               # the default: a LocalCluster, with nannies
+        assert_loopback_only(client)
         invocation = run_campaign(campaign, str(file), store, client, faulty_runner())
-        assert len(client.nthreads()) == 2           # the hung worker was restarted
+        assert len(client.nthreads()) == 1           # the hung worker was restarted
     rows = {r["case_id"]: r for r in store.compact().to_pylist()}
     assert sorted(rows) == list(range(4)) and invocation.cases_run == 4
     assert rows[1]["status"] == "error"
@@ -179,47 +234,15 @@ def test_a_task_that_raises_or_hangs_is_recorded_and_the_campaign_goes_on(tiny, 
     assert rows[0]["status"] == rows[3]["status"] == "ok"     # before and after the hang
 
 
-@contextlib.contextmanager
-def dask_cluster(tmp_path: Path, workers: int):
-    """``dask scheduler`` and ``dask worker`` processes on 127.0.0.1 over TCP."""
-    scheduler_file = tmp_path / "scheduler.json"
-    logs = (tmp_path / "dask.log").open("w")
-    processes = [subprocess.Popen(
-        ["nice", "-n", "15", str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", "0",
-         "--no-dashboard", "--scheduler-file", str(scheduler_file)], stdout=logs, stderr=logs)]
-    try:
-        deadline = time.monotonic() + 60
-        while not scheduler_file.exists():
-            assert processes[0].poll() is None and time.monotonic() < deadline
-            time.sleep(0.05)
-        processes += [subprocess.Popen(
-            ["nice", "-n", "15", str(BIN / "dask"), "worker", "--scheduler-file",
-             str(scheduler_file), "--host", "127.0.0.1", "--nthreads", "1", "--no-dashboard",
-             "--name", f"worker-{i}"], stdout=logs, stderr=logs) for i in range(workers)]
-        with Client(scheduler_file=str(scheduler_file)) as client:
-            client.wait_for_workers(workers, timeout=60)
-            try:
-                yield client
-            finally:
-                client.shutdown()      # scheduler and workers close (SIGTERM takes seconds)
-    finally:
-        for process in processes:
-            try:
-                process.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait()
-        logs.close()
-
-
-def test_a_scheduler_and_two_workers_over_tcp_give_the_local_rows(tiny, tmp_path):
+def test_a_scheduler_and_two_workers_over_tcp_give_the_local_rows(tiny, cluster, tmp_path):
     file, campaign, reference = tiny
     store = ResultStore(tmp_path / "out", file.read_text())
-    with dask_cluster(tmp_path, 2) as client:
-        info = client.scheduler_info()
-        addresses = [info["address"], *info["workers"]]
-        assert all(a.startswith("tcp://127.0.0.1:") for a in addresses), addresses
-        invocation = run_campaign(campaign, str(file), store, client)
+    info = cluster.scheduler_info()
+    addresses = [info["address"], *info["workers"]]
+    assert len(addresses) == 3
+    assert all(a.startswith("tcp://127.0.0.1:") for a in addresses), addresses
+    assert_loopback_only(cluster)
+    invocation = run_campaign(campaign, str(file), store, cluster)
     rows = store.compact().to_pylist()
     assert_rows_equal_reference(rows, reference)
     assert invocation.threads == 2 and invocation.cases_run == 4
