@@ -30,12 +30,14 @@ def classify(report: Path) -> tuple[int, list[tuple[str, str, str]]]:
 
 def module_report(module: str, report: Path, seconds: int) -> str:
     killed, others = classify(report)
-    total = killed + len(others)
+    untested = [o for o in others if o[0] in ("untested", "skipped")]
+    tested = [o for o in others if o not in untested]
+    total = killed + len(tested)
     share = killed / total if total else 0.0
-    survived = [o for o in others if o[0] == "bad_survived"]
+    survived = [o for o in tested if o[0] == "bad_survived"]
     lines = [f"{module}: {killed}/{total} killed ({share:.1%}), {len(survived)} survived, "
-             f"{len(others) - len(survived)} timeout/untested, {seconds} s"]
-    for status, name, diff in others:
+             f"{len(tested) - len(survived)} timed out, {len(untested)} not run, {seconds} s"]
+    for status, name, diff in tested:
         lines += ["", f"{name} [{status}]", diff.strip()]
     return "\n".join(lines) + "\n"
 
