@@ -143,8 +143,8 @@ def run_campaign(campaign: Campaign, file: str, store: ResultStore, client: Clie
             elif began is not None and now - began > campaign.time_limit_s:
                 worker = _worker_of(client, future.key)
                 future.cancel()
-                if worker is not None:
-                    client.restart_workers([worker])
+                if worker is not None:     # one that does not come back leaves fewer threads
+                    client.restart_workers([worker], raise_for_error=False)
                 record(_timeout_row(c, command, campaign.time_limit_s, worker))
             else:
                 continue
