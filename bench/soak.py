@@ -183,9 +183,13 @@ class Monitor(threading.Thread):
             self.last_diag_counter = decoded.counter
             self.since_diag = 0
             self.wire.lateness_ms[round(values["TICK_LATENESS_MAX"], 1)] += 1
-            total = int(values["OVERRUN_TOTAL"])
+            total = int(values["OVERRUN_TOTAL"])             # mod 1024, per process
             if self.last_overrun_total is not None:
-                self.wire.overruns += (total - self.last_overrun_total) % 1024
+                delta = total - self.last_overrun_total
+                if delta < 0:
+                    # wrapped at 1024, or a new daemon process counting from 0 again
+                    delta = delta + 1024 if self.last_overrun_total - total > 512 else total
+                self.wire.overruns += delta
             self.last_overrun_total = total
 
     def _command(self, t: float, counter: int | None, torques: tuple[float, ...],
