@@ -8,7 +8,7 @@ import math
 
 import pytest
 
-from fwid.daemon.core.allocation import motor_torque_limit, passive_torques
+from fwid.daemon.core.allocation import forces_to_torques, motor_torque_limit, passive_torques
 from fwid.daemon.core.controller import (
     Commands,
     CommandState,
@@ -118,6 +118,10 @@ def test_internal_fault_gives_passive_and_core_fault(vehicle, tuning, recording)
     c.mpc.load = broken
     commands, status = c.step(recording[10])
     assert status.core_fault and commands.torques == passive_torques(recording[10], vehicle)
+    assert (status.mode, status.ltr_predicted, status.yaw_rate_ref, status.speed_ref) == (
+        ControlMode.PASSIVE, 0.0, 0.0, 0.0)
+    assert status.solver_status is SolverStatus.ERROR and status.solver_iterations == 0
+    assert status.solver_fallback and not status.inputs_degraded
     fault = status.fault
     assert fault is not None and fault.text == "RuntimeError: injected"
     assert fault.where.endswith(", in broken") and "controller.py" in fault.stack[0]
@@ -252,3 +256,70 @@ def test_outputs_are_immutable(vehicle, tuning, recording):
             setattr(value, name, None)
     assert fault.where == "" and fault.text == "RuntimeError: x"
     assert CoreFault("KeyError", "", ()).text == "KeyError"
+
+
+def _capturing_solver(c: StabilityController) -> list:
+    solutions: list = []
+    solve = c.mpc.solve
+
+    def capture():
+        solutions.append(solve())
+        return solutions[-1]
+
+    c.mpc.solve = capture
+    return solutions
+
+
+def test_the_first_planned_force_goes_to_eq20_with_the_planned_wheel_acceleration(
+        vehicle, tuning, recording, monkeypatch):
+    """u_0 of the plan, with the wheel acceleration the plan implies ((vx_1 - vx) / step / r),
+    is what forces_to_torques turns into the command (before the torque-rate limit)."""
+    import fwid.daemon.core.controller as controller_module
+
+    c = StabilityController(vehicle, tuning)
+    for m in recording[:10]:
+        c.step(m)
+    solutions = _capturing_solver(c)
+    calls = []
+
+    def spy(forces, fz, wheel_speeds, wheel_accel, vehicle_config):
+        calls.append((forces, fz, wheel_speeds, wheel_accel))
+        return forces_to_torques(forces, fz, wheel_speeds, wheel_accel, vehicle_config)
+
+    monkeypatch.setattr(controller_module, "forces_to_torques", spy)
+    m = recording[10]
+    status = c.step(m)[1]
+    (solution,) = solutions
+    assert status.solver_status is SolverStatus.SOLVED and not status.solver_fallback
+    accel = (solution.predicted_vx[0] - status.vx) / tuning.mpc.step
+    assert calls == [(solution.plan[0], status.fz, m.wheel_speeds,
+                      accel / vehicle.tyre.effective_radius)]
+
+
+def test_the_supervisor_gets_the_estimated_roll_roll_rate_and_speed(vehicle, tuning, recording):
+    c = StabilityController(vehicle, tuning)
+    seen = []
+    update = c.supervisor.update
+
+    def spy(*args):
+        seen.append(args)
+        return update(*args)
+
+    c.supervisor.update = spy
+    for m in recording[:20]:
+        status = c.step(m)[1]
+    _, _, vx, roll, roll_rate, yaw_rate, *_ = seen[-1]
+    assert (vx, roll, roll_rate) == (status.vx, status.roll, status.roll_rate)
+    assert yaw_rate == pytest.approx(recording[19].yaw_rate, abs=0.05)
+
+
+def test_stage_timings_come_from_the_timer_only(vehicle, tuning, recording):
+    ticks = iter(range(1000))
+    c = StabilityController(vehicle, tuning, timer=lambda: float(next(ticks)))
+    status = c.step(recording[10])[1]
+    assert status.solver_status is SolverStatus.SOLVED and status.timings == (1.0,) * 4
+    slow = dataclasses.replace(recording[11], wheel_speeds=(0.1,) * 4, time=recording[11].time)
+    c.reset()
+    assert c.step(slow)[1].timings == (1.0, 0.0, 0.0, 0.0)   # below min_speed: estimation only
+    untimed = StabilityController(vehicle, tuning).step(recording[10])[1]
+    assert untimed.timings == (0.0, 0.0, 0.0, 0.0)
