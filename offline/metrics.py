@@ -15,13 +15,13 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from fwid.config.vehicle import VehicleConfig
+from fwid.dbc.enums import ControlMode, ManoeuvrePhase, SystemState
 from fwid.offline import fmvss126
 from fwid.offline.fmvss126 import Fmvss126Score
 from fwid.offline.trace import BusTrace
 from fwid.offline.truth import TruthTrace
 
-RUN_PHASE = 2                    # MANOEUVRE_PHASE value of the manoeuvre proper
-MODE_NAMES = ("PASSIVE", "NORMAL", "LATERAL_STABILITY", "ROLLOVER_PREVENTION")
+MODE_NAMES = tuple(mode.name for mode in ControlMode)   # CTRL_STATUS.CONTROL_MODE
 STABLE_SIDESLIP_DEG = 10.0       # |beta| beyond this counts as a loss of stability (chosen)
 
 
@@ -55,7 +55,7 @@ class RunMetrics:
 def _window(trace: BusTrace) -> tuple[float, float]:
     t = trace.time("RIG_TRUTH_EVENTS")
     phase = trace.signal("RIG_TRUTH_EVENTS", "MANOEUVRE_PHASE")
-    running = t[phase == RUN_PHASE]
+    running = t[phase == ManoeuvrePhase.RUN]
     if len(running) == 0:
         return float(t[0]), float(t[-1])
     return float(running[0]), float(running[-1])
@@ -117,9 +117,9 @@ def compute_metrics(trace: BusTrace, summary: dict, vehicle: VehicleConfig, kind
         max_path_deviation=float(summary["max_path_deviation"]),
         peak_torque=float(np.max(np.abs(torques), initial=0.0)),
         rms_torque=float(np.sqrt(np.mean(torques ** 2))) if torques.size else 0.0,
-        mode_time={name: float(np.count_nonzero(modes == i)) * status_period
-                   for i, name in enumerate(MODE_NAMES)},
-        failsafe_time=float(np.count_nonzero(states == 3)) * status_period,
+        mode_time={mode.name: float(np.count_nonzero(modes == mode)) * status_period
+                   for mode in ControlMode},
+        failsafe_time=float(np.count_nonzero(states == SystemState.FAILSAFE)) * status_period,
         verdict=verdict,
         rule=rule,
         fmvss126=score,

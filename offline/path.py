@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fwid.offline.metrics import RUN_PHASE
+from fwid.dbc.enums import ManoeuvrePhase
 from fwid.offline.trace import BusTrace
 
 
@@ -39,6 +39,6 @@ def course_path(trace: BusTrace) -> tuple[np.ndarray, np.ndarray]:
     t, x, y = vehicle_path(trace)
     events_t = trace.time("RIG_TRUTH_EVENTS")
     phase = trace.signal("RIG_TRUTH_EVENTS", "MANOEUVRE_PHASE")
-    running = events_t[phase == RUN_PHASE]
+    running = events_t[phase == ManoeuvrePhase.RUN]
     start = float(np.interp(running[0], t, x)) if len(running) else 0.0
     return x - start, y
