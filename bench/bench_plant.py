@@ -39,7 +39,7 @@ def bench(name: str, speed: float, seconds: float) -> None:
     print(f"{name:>12} {speed:5.0f} km/h: {seconds:.0f} s simulated in {wall:.2f} s wall, "
           f"real-time factor {seconds / wall:5.1f}x (CPU time: {seconds / cpu:5.1f}x); "
           f"1 ms step median {1e6 * statistics.median(step_times):.1f} us, "
-          f"p99 {1e6 * p99:.1f} us")  # fmt: skip
+          f"p99 {1e6 * p99:.1f} us")
 
 
 if __name__ == "__main__":

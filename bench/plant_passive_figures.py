@@ -80,10 +80,10 @@ def main() -> None:
     vehicle, settings = load_vehicle(), load_plant_settings()
     angle = reference_steer_angle(vehicle, settings)
     print(f"0.3 g handwheel angle (SIS, 80 km/h, 13.5 deg/s): {math.degrees(angle):.1f} deg; "
-          f"fishhook amplitude 6.5x = {math.degrees(6.5 * angle):.1f} deg")  # fmt: skip
+          f"fishhook amplitude 6.5x = {math.degrees(6.5 * angle):.1f} deg")
     print("\nPassive fishhook")
     print(f"{'km/h':>5} {'dir':>5} {'max|LTR|':>9} {'2-wheel lift':>12} {'lift s':>7} "
-          f"{'height mm':>9} {'tip-up':>6} {'max roll deg':>12}")  # fmt: skip
+          f"{'height mm':>9} {'tip-up':>6} {'max roll deg':>12}")
     rows, traces = [], {}
     for speed in (50, 55, 60, 65, 70):
         for direction in ("left", "right"):
@@ -96,7 +96,7 @@ def main() -> None:
             print(f"{speed:>5} {direction:>5} {s['max_abs_ltr']:>9.3f} "
                   f"{'yes' if s['two_wheel_lift'] else 'no':>12} {s['two_wheel_lift_time']:>7.2f} "
                   f"{1000 * s['max_lift_height']:>9.1f} {'yes' if s['tip_up'] else 'no':>6} "
-                  f"{s['max_abs_roll_deg']:>12.2f}")  # fmt: skip
+                  f"{s['max_abs_roll_deg']:>12.2f}")
     plot(rows, traces, out / "passive_fishhook.png")
     print("\nPassive ISO 3888-2 (throttle released at the gate)")
     for direction in ("left", "right"):

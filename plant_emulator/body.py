@@ -137,7 +137,7 @@ class Body:
                 fx, fy = _add_within_friction(
                     fx, fy, self.damping_x * weight * (omega[i] * radius - vcx),
                     -self.damping_y * weight * vcy, *tyre.friction_limits(fz, mu),
-                )  # fmt: skip
+                )
             self.wheel_fx[i], self.wheel_fy[i] = fx, fy
             # Rolling-resistance moment, smoothed through standstill over 5 cm/s of rim speed.
             rim = omega[i] * radius

@@ -42,7 +42,7 @@ class Plant:
         self.settings = settings
         self.body = Body(vehicle, settings)
         self.motors = Motors(vehicle.motor, settings.integration_step,
-                             settings.mismatch.motor_lag_scale)  # fmt: skip
+                             settings.mismatch.motor_lag_scale)
         self.sensors = Sensors(settings, seed)
         self.record = RunRecord()
         self.rejected: Counter[str] = Counter()
@@ -100,7 +100,7 @@ class Plant:
             self.time, h, body.loads, body.load_transfer_ratio, body.body_roll,
             self.sideslip, body.lat_accel, body.suspension.lift_heights, timeout,
             body.rolled_over,
-        )  # fmt: skip
+        )
 
     def _update_driver(self) -> None:
         if self.manoeuvre is None:
@@ -139,7 +139,7 @@ class Plant:
     def driver_request_torques(self) -> tuple[float, float, float, float]:
         """The passive vehicle's command: the pedals' requested force split equally."""
         force = requested_force(self.vehicle, self.driver, self.body.vx,
-                                self.settings.brake_fade_speed)  # fmt: skip
+                                self.settings.brake_fade_speed)
         return equal_split_torques(self.vehicle, force)
 
     # --- outputs ----------------------------------------------------------------------------
@@ -157,7 +157,7 @@ class Plant:
         # The IMU at the sprung CoG sees the roll axis acceleration minus h*phi'' (sensors.py).
         lat = body.lat_accel - body.roll_lever * susp.roll_accel * math.cos(susp.roll)
         long_f, lat_f = imu_specific_force(body.long_accel, lat, susp.heave_accel, susp.roll,
-                                           susp.pitch)  # fmt: skip
+                                           susp.pitch)
         d = self.driver
         return {
             "WHEEL_SPEEDS": {f"WHEEL_SPEED_{w}": m(f"WHEEL_SPEED_{w}", body.omega[i])
@@ -181,7 +181,7 @@ class Plant:
                 "BRAKE_PEDAL": d.brake_pedal,
                 "CTRL_ENABLE_REQ": 1.0 if self.controller_enable else 0.0,
             },
-        }  # fmt: skip
+        }
 
     def truth_signals(self) -> dict[str, dict[str, float]]:
         """RIG_TRUTH_MOTION and RIG_TRUTH_EVENTS, true values in SI units."""

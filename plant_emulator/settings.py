@@ -19,7 +19,7 @@ SENSOR_SIGNALS = (
     "SUSP_DISP_FL", "SUSP_DISP_FR", "SUSP_DISP_RL", "SUSP_DISP_RR",
     "YAW_RATE", "LAT_ACCEL", "LONG_ACCEL", "ROLL_RATE",
     "STEER_WHEEL_ANGLE", "STEER_WHEEL_RATE",
-)  # fmt: skip
+)
 
 
 @dataclass(frozen=True)

@@ -79,7 +79,7 @@ class Suspension:
         b, s, mm = vehicle.body, vehicle.suspension, settings.mismatch
         self.mass = b.mass * mm.mass_scale
         unsprung = (s.unsprung_mass_front, s.unsprung_mass_front, s.unsprung_mass_rear,
-                    s.unsprung_mass_rear)  # fmt: skip
+                    s.unsprung_mass_rear)
         self.unsprung = unsprung
         self.sprung_mass = self.mass - sum(unsprung)
         self.roll_lever = b.cg_above_roll_axis + mm.cg_height_offset  # h
@@ -184,7 +184,7 @@ class Suspension:
         roll_accel = (coupling * (fy0 + fy1 + fy2 + fy3) / m + ms * GRAVITY * lever * sin_p
                       + y0 * f0 + y1 * f1 + y2 * f2 + y3 * f3) / (
             self.roll_inertia - coupling * coupling / m
-        )  # fmt: skip
+        )
         lat = (fy0 + fy1 + fy2 + fy3 + coupling * roll_accel) / m
         long_accel = (sum_fx - drag) / m
         body_fx = ms * long_accel + drag  # the links' longitudinal force on the body
@@ -194,7 +194,7 @@ class Suspension:
         m0, m1, m2, m3 = self.unsprung
         l0, l1, l2, l3 = self.link_lever
         j0, j1, j2, j3 = (fy0 - m0 * lat) * l0, (fy1 - m1 * lat) * l1, (fy2 - m2 * lat) * l2, \
-            (fy3 - m3 * lat) * l3  # fmt: skip
+            (fy3 - m3 * lat) * l3
         u0, u1, u2, u3 = self.unsprung_lever
         loads, (g0, g1, g2, g3) = self.loads, self.static_loads
         wv[0] += h * (loads[0] - g0 - f0 + j0 + u0 * lat + long_wheel) / m0

@@ -123,13 +123,13 @@ def test_springs_bars_and_dampers_make_up_table_1_roll_stiffness_and_damping(veh
     # The corner dampers alone give 79 % of C; the bars' damping is the rest.
     b, sp = vehicle.body, vehicle.suspension
     dampers = (sp.heave_damping_front * b.track_front**2 + sp.heave_damping_rear
-               * b.track_rear**2) / 2  # fmt: skip
+               * b.track_rear**2) / 2
     assert 0.7 < dampers / c < 0.9
 
 
 def test_ride_and_roll_modes_match_the_linear_model(vehicle, settings):
     plant, reference = _by_frequency(_plant_modes(vehicle, settings)), \
-        _by_frequency(_reference_modes(vehicle))  # fmt: skip
+        _by_frequency(_reference_modes(vehicle))
     assert len(plant) == len(reference) == 7
     print("\nmode  Hz (plant / reference)   damping ratio (plant / reference)")
     for (f, z), (fr, zr) in zip(plant, reference, strict=True):
