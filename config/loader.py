@@ -33,6 +33,7 @@ import re
 import sys
 import types
 import typing
+from collections.abc import Hashable
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -52,7 +53,10 @@ MAX_INT_DIGITS = 20          # 2**64 has 20 digits
 MAX_KEY_LENGTH = 64
 MAX_MESSAGE = 300            # characters of a printed configuration error
 
-T = TypeVar("T")
+if typing.TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
+T = TypeVar("T", bound="DataclassInstance")
 
 _STR = "tag:yaml.org,2002:str"
 
@@ -112,7 +116,7 @@ class ConfigLoader(yaml.SafeLoader):
     Pure Python on purpose: the C parser composes the whole document in C, where the nesting,
     size and alias bounds below could not be checked while reading."""
 
-    yaml_implicit_resolvers: typing.ClassVar[dict] = {}
+    yaml_implicit_resolvers: typing.ClassVar[dict] = {}  # type: ignore[misc]  # per class in PyYAML
     yaml_constructors: typing.ClassVar[dict] = {}
     yaml_multi_constructors: typing.ClassVar[dict] = {}
 
@@ -135,7 +139,8 @@ class ConfigLoader(yaml.SafeLoader):
             node = super().compose_node(parent, index)
             size = self._sizes.get(id(node))
             if size is None:
-                raise ComposerError(None, None, "recursive alias", event.start_mark)
+                raise ComposerError(None, None, "recursive alias",
+                                    event.start_mark)  # type: ignore[arg-type]  # C Mark
             self._count(size, event)
             return node
         self._depth += 1
@@ -156,10 +161,10 @@ class ConfigLoader(yaml.SafeLoader):
                                 event.start_mark)
 
     # Construction: string keys, each once.
-    def construct_mapping(self, node: Any, deep: bool = False) -> dict[str, Any]:
+    def construct_mapping(self, node: Any, deep: bool = False) -> dict[Hashable, Any]:
         if not isinstance(node, MappingNode):
             raise ConstructorError(None, None, "expected a mapping", node.start_mark)
-        mapping: dict[str, Any] = {}
+        mapping: dict[Hashable, Any] = {}
         first_line: dict[str, int] = {}
         for key_node, value_node in node.value:
             if not (isinstance(key_node, ScalarNode) and key_node.tag == _STR):
@@ -229,13 +234,13 @@ ConfigLoader.add_implicit_resolver(
                    |[-+]?\.(?:inf|Inf|INF)
                    |\.(?:nan|NaN|NAN))$""", re.X),
     list("-+0123456789."))
-ConfigLoader.add_constructor("tag:yaml.org,2002:null", yaml.SafeLoader.construct_yaml_null)
+ConfigLoader.add_constructor("tag:yaml.org,2002:null", yaml.SafeLoader.construct_yaml_null)  # type: ignore[type-var]  # stub
 ConfigLoader.add_constructor("tag:yaml.org,2002:bool", ConfigLoader.construct_bool)
 ConfigLoader.add_constructor("tag:yaml.org,2002:int", ConfigLoader.construct_int)
 ConfigLoader.add_constructor("tag:yaml.org,2002:float", ConfigLoader.construct_float)
-ConfigLoader.add_constructor(_STR, yaml.SafeLoader.construct_yaml_str)
-ConfigLoader.add_constructor("tag:yaml.org,2002:seq", yaml.SafeLoader.construct_yaml_seq)
-ConfigLoader.add_constructor("tag:yaml.org,2002:map", yaml.SafeLoader.construct_yaml_map)
+ConfigLoader.add_constructor(_STR, yaml.SafeLoader.construct_yaml_str)  # type: ignore[type-var]  # stub
+ConfigLoader.add_constructor("tag:yaml.org,2002:seq", yaml.SafeLoader.construct_yaml_seq)  # type: ignore[type-var]  # stub
+ConfigLoader.add_constructor("tag:yaml.org,2002:map", yaml.SafeLoader.construct_yaml_map)  # type: ignore[type-var]  # stub
 ConfigLoader.add_constructor(None, ConfigLoader.construct_unknown)
 
 
@@ -324,7 +329,7 @@ def _join(prefix: str, name: str) -> str:
 def _convert(hint: Any, value: Any, metadata: Any, source: str, key: str) -> Any:
     origin = typing.get_origin(hint)
     if dataclasses.is_dataclass(hint):
-        return build(hint, value, source, key)
+        return build(typing.cast(type, hint), value, source, key)
     if isinstance(hint, type) and issubclass(hint, enum.Enum):
         choices = [member.value for member in hint]
         if isinstance(value, list | dict) or value not in choices:
