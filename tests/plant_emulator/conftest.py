@@ -4,14 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from fwid.config.vehicle import VehicleConfig, load_vehicle
 from fwid.dbc.enums import CommandState
 from fwid.plant_emulator.settings import PlantSettings, load_plant_settings
-
-
-@pytest.fixture(scope="session")
-def vehicle() -> VehicleConfig:
-    return load_vehicle()
 
 
 @pytest.fixture(scope="session")

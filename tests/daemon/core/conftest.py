@@ -11,17 +11,12 @@ from typing import Protocol
 
 import pytest
 
-from fwid.config.vehicle import VehicleConfig, load_vehicle
+from fwid.config.vehicle import VehicleConfig
 from fwid.daemon.core.controller import Commands, StabilityController, Status
 from fwid.daemon.core.measurements import WHEELS, InputValidity, Measurements
 from fwid.daemon.core.tuning import ControllerTuning, load_tuning
 
 ALL_VALID = InputValidity()
-
-
-@pytest.fixture(scope="session")
-def vehicle() -> VehicleConfig:
-    return load_vehicle()
 
 
 @pytest.fixture(scope="session")
