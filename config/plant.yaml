@@ -63,3 +63,9 @@ mismatch:
   tyre_longitudinal_stiffness_scale: 1.0 # lambda_Kxk of MF 5.2
   sensor_noise_scale: 1.0
   motor_lag_scale: 1.0
+  motor_torque_limit_scale: 1.0          # times vehicle.motor.peak_torque (a derated inverter)
+  motor_power_limit_scale: 1.0           # times vehicle.motor.peak_power
+  yaw_rate_bias: 0.0                     # rad/s, added to sensors.bias (the controller's not told)
+  roll_rate_bias: 0.0                    # rad/s
+  lat_accel_bias: 0.0                    # m/s^2
+  steer_angle_bias: 0.0                  # rad of handwheel angle

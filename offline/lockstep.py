@@ -11,6 +11,7 @@ analysis serves both. Beside it, the plant's true motion at every 1 ms step
 
 from __future__ import annotations
 
+import random
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -31,6 +32,8 @@ from fwid.plant_emulator.reference import reference_steer_angle
 from fwid.plant_emulator.settings import Mismatch, PlantSettings, load_plant_settings
 
 MAX_RUN_TIME = 120.0   # s of simulated time: a manoeuvre that never finishes is cut here
+LATEST_TICK = 0.009    # s after the sensor burst: the tick must come before the next 10 ms burst
+MAX_FRAME_LOSS = 0.5
 
 
 @dataclass(frozen=True)
@@ -42,12 +45,19 @@ class RunSpec:
     seed: int = 0
     mismatch: Mismatch = field(default_factory=Mismatch)
     tick_delay: float = 0.001            # s from the sensor frames to the control tick
+    tick_jitter: float = 0.0             # s, each tick a further uniform 0..tick_jitter later
+    frame_loss: float = 0.0              # probability that a frame, either way, never arrives
     amplitude_factor: float | None = None  # x the 0.3 g angle, instead of the file's
     amplitude_deg: float | None = None     # handwheel amplitude instead of the file's factor
 
     def __post_init__(self) -> None:
         if self.amplitude_factor is not None and self.amplitude_deg is not None:
             raise ValueError("give at most one of amplitude_factor and amplitude_deg")
+        if self.tick_delay < 0.0 or self.tick_jitter < 0.0 \
+                or self.tick_delay + self.tick_jitter > LATEST_TICK:
+            raise ValueError(f"tick_delay + tick_jitter must be 0..{LATEST_TICK} s")
+        if not 0.0 <= self.frame_loss <= MAX_FRAME_LOSS:
+            raise ValueError(f"frame_loss must be 0..{MAX_FRAME_LOSS}")
 
     @property
     def label(self) -> str:
@@ -62,6 +72,30 @@ def amplitude_label(factor: float | None, degrees: float | None) -> str:
     if factor is not None:
         return f"{factor:.4g}A"
     return f"{degrees:.4g}deg" if degrees is not None else ""
+
+
+class BusFaults:
+    """Seeded tick jitter and frame loss between the plant and the control tick.
+
+    The generator is drawn from only when a knob is non-zero, so a nominal run is bit-identical
+    with or without this class; jitter lands on whole plant integration steps like the delay.
+    """
+
+    def __init__(self, spec: RunSpec) -> None:
+        self.tick_jitter = spec.tick_jitter
+        self.frame_loss = spec.frame_loss
+        self.lost_frames = 0
+        self._rng = random.Random(f"bus:{spec.seed}")
+
+    def jitter(self) -> float:
+        return self._rng.uniform(0.0, self.tick_jitter) if self.tick_jitter > 0.0 else 0.0
+
+    def delivered(self) -> bool:
+        """Whether the next frame arrives (False: lost, and counted)."""
+        if self.frame_loss > 0.0 and self._rng.random() < self.frame_loss:
+            self.lost_frames += 1
+            return False
+        return True
 
 
 @dataclass
@@ -119,7 +153,9 @@ def run_lockstep(spec: RunSpec, configs: Configs,
     period = control.period
     input_ids = set(control.input_ids)
     frames: list[can.Message] = []
-    next_tick = spec.tick_delay
+    bus = BusFaults(spec)
+    nominal_tick = spec.tick_delay
+    next_tick = nominal_tick + bus.jitter()
     started = time.perf_counter()
     while not plant.finished() and plant.time < MAX_RUN_TIME:
         target = min(endpoint.next_due(), next_tick)
@@ -128,17 +164,23 @@ def run_lockstep(spec: RunSpec, configs: Configs,
             truth.sample()
         now = plant.time
         for frame_id, data in endpoint.frames_due():
+            if not bus.delivered():
+                continue
             frames.append(_message(now, frame_id, data))
             if frame_id in input_ids:
                 control.receive(frame_id, data, now)
         if now >= next_tick - step / 2:
             out, _ = control.tick(now)
             for frame_id, data in out:
+                if not bus.delivered():
+                    continue
                 frames.append(_message(now, frame_id, data))
                 endpoint.receive(frame_id, data)
-            next_tick += period
+            nominal_tick += period
+            next_tick = nominal_tick + bus.jitter()
             control.stats.ticks += 1
             if progress is not None and control.stats.ticks % 100 == 0:
                 progress(now)
     wall = time.perf_counter() - started
-    return RunResult(spec, frames, plant.summary(), plant.time, wall, truth.trace())
+    summary = {**plant.summary(), "lost_frames": bus.lost_frames}
+    return RunResult(spec, frames, summary, plant.time, wall, truth.trace())

@@ -15,9 +15,10 @@ from fwid.config.vehicle import MotorParameters
 class Motors:
     """Four motor torque states (N m at the wheel, FL FR RL RR)."""
 
-    def __init__(self, params: MotorParameters, step: float, lag_scale: float = 1.0) -> None:
-        self.peak_torque = params.peak_torque
-        self.peak_power = params.peak_power
+    def __init__(self, params: MotorParameters, step: float, lag_scale: float = 1.0,
+                 torque_scale: float = 1.0, power_scale: float = 1.0) -> None:
+        self.peak_torque = params.peak_torque * torque_scale
+        self.peak_power = params.peak_power * power_scale
         self.time_constant = params.time_constant * lag_scale
         self._blend = 1.0 - math.exp(-step / self.time_constant)
         self.torque = [0.0, 0.0, 0.0, 0.0]

@@ -41,8 +41,9 @@ class Plant:
         self.vehicle = vehicle
         self.settings = settings
         self.body = Body(vehicle, settings)
-        self.motors = Motors(vehicle.motor, settings.integration_step,
-                             settings.mismatch.motor_lag_scale)
+        mismatch = settings.mismatch
+        self.motors = Motors(vehicle.motor, settings.integration_step, mismatch.motor_lag_scale,
+                             mismatch.motor_torque_limit_scale, mismatch.motor_power_limit_scale)
         self.sensors = Sensors(settings, seed)
         self.record = RunRecord()
         self.rejected: Counter[str] = Counter()

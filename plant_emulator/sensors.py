@@ -31,9 +31,11 @@ class Sensors:
     """Adds bias and seeded Gaussian noise to true signal values."""
 
     def __init__(self, settings: PlantSettings, seed: int) -> None:
-        scale = settings.mismatch.sensor_noise_scale
-        self.noise = {k: v * scale for k, v in settings.sensors.noise.items()}
+        mismatch = settings.mismatch
+        self.noise = {k: v * mismatch.sensor_noise_scale for k, v in settings.sensors.noise.items()}
         self.bias = dict(settings.sensors.bias)
+        for name, offset in mismatch.sensor_bias().items():
+            self.bias[name] = self.bias.get(name, 0.0) + offset
         self._rng = random.Random(seed)
 
     def measure(self, name: str, value: float) -> float:

@@ -33,6 +33,18 @@ class Mismatch:
     tyre_longitudinal_stiffness_scale: float = field(default=1.0, metadata=bounds(0.3, 2.0))
     sensor_noise_scale: float = field(default=1.0, metadata=bounds(0.0, 10.0))
     motor_lag_scale: float = field(default=1.0, metadata=bounds(0.1, 10.0))
+    motor_torque_limit_scale: float = field(default=1.0, metadata=bounds(0.1, 2.0))  # x T_peak
+    motor_power_limit_scale: float = field(default=1.0, metadata=bounds(0.1, 2.0))   # x P_peak
+    # Sensor offsets added to plant.yaml's sensors.bias (SI units, as the DBC signal after decoding)
+    yaw_rate_bias: float = field(default=0.0, metadata=bounds(-0.2, 0.2))          # rad/s
+    roll_rate_bias: float = field(default=0.0, metadata=bounds(-0.2, 0.2))         # rad/s
+    lat_accel_bias: float = field(default=0.0, metadata=bounds(-2.0, 2.0))         # m/s^2
+    steer_angle_bias: float = field(default=0.0, metadata=bounds(-0.35, 0.35))     # rad, handwheel
+
+    def sensor_bias(self) -> dict[str, float]:
+        """The bias knobs by the DBC signal they offset."""
+        return {"YAW_RATE": self.yaw_rate_bias, "ROLL_RATE": self.roll_rate_bias,
+                "LAT_ACCEL": self.lat_accel_bias, "STEER_WHEEL_ANGLE": self.steer_angle_bias}
 
 
 @dataclass(frozen=True)

@@ -6,9 +6,11 @@ the per-case time limit. Every check the loader makes on the other configuration
 (unknown or missing keys, types, bounds, one-line errors, exit 78); on top of them each
 distribution must use the fields of its kind only and stay inside its knob's bounds.
 
-Parameters (the plant's mismatch knobs the controller is not told about, plus one bus delay):
-every field of :class:`~fwid.plant_emulator.settings.Mismatch` and ``tick_delay`` (s from the
-sensor frames to the control tick, :class:`~fwid.offline.lockstep.RunSpec`).
+Parameters (the plant's mismatch knobs the controller is not told about, plus the bus): every
+field of :class:`~fwid.plant_emulator.settings.Mismatch` (masses, CoG, friction, tyre stiffness,
+sensor noise and bias, motor lag and torque/power limits) and the bus knobs of
+:class:`~fwid.offline.lockstep.RunSpec`: ``tick_delay`` (s from the sensor frames to the control
+tick), ``tick_jitter`` (s, a further uniform delay per tick) and ``frame_loss`` (probability).
 """
 
 from __future__ import annotations
@@ -21,19 +23,21 @@ from pathlib import Path
 
 from fwid.config.loader import bounds, load_file
 from fwid.config.vehicle import CONFIG_DIR
+from fwid.offline.lockstep import LATEST_TICK, MAX_FRAME_LOSS, RunSpec
 from fwid.plant_emulator.manoeuvres import MANOEUVRE_DIR
 from fwid.plant_emulator.settings import Mismatch
 
 CAMPAIGN_DIR = CONFIG_DIR / "campaigns"
 MAX_CASES = 1_000_000
-TICK_DELAY = (0.0, 0.009)     # s: the tick must come before the next 10 ms sensor burst
+BUS_KNOBS = {"tick_delay": (0.0, LATEST_TICK), "tick_jitter": (0.0, LATEST_TICK),
+             "frame_loss": (0.0, MAX_FRAME_LOSS)}   # RunSpec's fields, see offline/lockstep.py
 
 
 def knob_bounds() -> dict[str, tuple[float, float]]:
     """Every parameter a campaign may vary, with its inclusive bounds."""
     knobs = {f.name: (float(f.metadata["min"]), float(f.metadata["max"]))
              for f in dataclasses.fields(Mismatch)}
-    knobs["tick_delay"] = TICK_DELAY
+    knobs.update(BUS_KNOBS)
     return knobs
 
 
@@ -144,6 +148,11 @@ class Campaign:
             if low < knobs[name][0] or high > knobs[name][1]:
                 return (f"parameters.{name}: {low:g}..{high:g} leaves the parameter's bounds "
                         f"{knobs[name][0]:g}..{knobs[name][1]:g}")
+        latest = sum(self.parameters[k].support()[1] if k in self.parameters else default
+                     for k, default in (("tick_delay", RunSpec.tick_delay), ("tick_jitter", 0.0)))
+        if latest > LATEST_TICK:
+            return (f"parameters.tick_delay + tick_jitter: up to {latest:g} s, past the latest "
+                    f"tick {LATEST_TICK:g} s after the sensor burst")
         if self.case_count() > MAX_CASES:
             return f"samples: {self.case_count()} cases (at most {MAX_CASES})"
         return None

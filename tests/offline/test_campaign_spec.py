@@ -123,6 +123,11 @@ def test_a_case_id_out_of_range_is_refused(campaign):
     (("values: [1.0, 0.8, 0.5]", "values: []"), "friction_scale.values: expected at least one"),
     (("samples: 3", "samples: 3\nsample: 4"), "sample: unknown key"),
     (("seed: 42", "seed: 1:30"), "seed: expected an integer, got '1:30'"),
+    (("motor_lag_scale: {dist: fixed, value: 2.0}",
+      "tick_jitter: {dist: uniform, low: 0.0, high: 0.0085}"),
+     "parameters.tick_delay + tick_jitter: up to 0.0095 s, past the latest tick 0.009 s"),
+    (("motor_lag_scale: {dist: fixed, value: 2.0}", "frame_loss: {dist: fixed, value: 0.6}"),
+     "parameters.frame_loss: 0.6..0.6 leaves the parameter's bounds 0..0.5"),
 ])
 def test_a_wrong_file_is_one_line_naming_the_key(tmp_path, change, message):
     path = write(tmp_path, BASE.replace(*change))
