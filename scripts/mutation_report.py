@@ -1,6 +1,6 @@
 """Turn one mutmut junit report into a text report (scripts/mutation), or sum the reports.
 
-    mutation_report.py MODULE REPORT.xml SECONDS   -> killed share, then each survivor's diff
+    mutation_report.py MODULE REPORT.xml SECONDS COMMIT -> killed share, each survivor's diff
     mutation_report.py --summary DIRECTORY         -> one line per module and the total
 """
 
@@ -28,7 +28,7 @@ def classify(report: Path) -> tuple[int, list[tuple[str, str, str]]]:
     return killed, others
 
 
-def module_report(module: str, report: Path, seconds: int) -> str:
+def module_report(module: str, report: Path, seconds: int, commit: str) -> str:
     killed, others = classify(report)
     untested = [o for o in others if o[0] in ("untested", "skipped")]
     tested = [o for o in others if o not in untested]
@@ -36,7 +36,8 @@ def module_report(module: str, report: Path, seconds: int) -> str:
     share = killed / total if total else 0.0
     survived = [o for o in tested if o[0] == "bad_survived"]
     lines = [f"{module}: {killed}/{total} killed ({share:.1%}), {len(survived)} survived, "
-             f"{len(tested) - len(survived)} timed out, {len(untested)} not run, {seconds} s"]
+             f"{len(tested) - len(survived)} timed out, {len(untested)} not run, {seconds} s, "
+             f"commit {commit}"]
     for status, name, diff in tested:
         lines += ["", f"{name} [{status}]", diff.strip()]
     return "\n".join(lines) + "\n"
@@ -61,8 +62,8 @@ def main(argv: list[str]) -> int:
     if argv[:1] == ["--summary"]:
         sys.stdout.write(summary(Path(argv[1])))
     else:
-        module, report, seconds = argv
-        sys.stdout.write(module_report(module, Path(report), int(seconds)))
+        module, report, seconds, commit = argv
+        sys.stdout.write(module_report(module, Path(report), int(seconds), commit))
     return 0
 
 
