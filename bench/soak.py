@@ -110,6 +110,7 @@ class Monitor(threading.Thread):
         self.last_diag_counter: int | None = None
         self.bad_imu: list[float] = []   # first IMU frame failing a check, per episode
         self.last_bad_imu = 0.0
+        self.bad_imu_frames = 0          # every IMU frame failing a check: injected ones
         self.imu_counter = 0             # the plant's last good IMU alive counter
         self.last_plant_frame = 0.0
         self.plant_gaps: list[tuple[float, float]] = []   # (end, length) of silences > 0.5 s
@@ -155,6 +156,7 @@ class Monitor(threading.Thread):
                     self.bad_imu.append(t)          # the first bad frame of an episode
                     del self.bad_imu[:-100]
                 self.last_bad_imu = t
+                self.bad_imu_frames += 1
             elif decoded.counter is not None:
                 self.imu_counter = decoded.counter
             return
@@ -368,6 +370,7 @@ class Soak:
         self.last_kill = 0.0
         self.guest_stalls = 0
         self.fault_windows: list[tuple[float, float]] = []
+        self.bad_imu_before = 0     # the monitor's count of failing IMU frames as a fault began
         self.manoeuvre = self.workdir / "soak_straight.yaml"
         self.manoeuvre.write_text("kind: straight_line\ndescription: soak, speed held\n"
                                   "entry_speed_kph: 60.0\nsettle_time: 1.0\nthrottle: hold\n"
@@ -460,6 +463,7 @@ class Soak:
     def fault(self, kind: str) -> FaultResult:
         start = time.time()
         restarts = self.restarts
+        self.bad_imu_before = self.monitor.bad_imu_frames
         handler = getattr(self, f"_fault_{kind}")
         result = handler(start)
         self.fault_windows.append((start, time.time()))
@@ -501,6 +505,12 @@ class Soak:
         note = f"states seen {names}"
         if start != issued:
             note += f"; first injected frame {(start - issued) * 1e3:.0f} ms after the command"
+        if injected_on_imu:
+            injected = self.monitor.bad_imu_frames - self.bad_imu_before
+            note += f"; {injected} injected frames seen"
+            if injected == 0:   # the rig failed to inject (a starved tool), not the daemon
+                ok = False
+                note += " (NOT INJECTED: nothing to react to)"
         return FaultResult(kind, self.rel(issued), self.rel(end), expected, detected, recovered,
                            ok, note=note)
 
@@ -521,9 +531,11 @@ class Soak:
         result.start = self.rel(start)
         return result
 
-    def _cangen_imu(self, payload: str, seconds: float) -> None:
-        self.tools.run(f"timeout {seconds} cangen {self.channel} -I {ID['IMU']:03X} -L 8 "
-                       f"-D {payload} -g 1")
+    def _cangen_imu(self, payload: str, frames: int) -> None:
+        """``frames`` frames 1 ms apart. A count, not ``timeout``: on a loaded host the tool's
+        start-up from hostfs took all of a 1.5 s timeout and the fault was never injected."""
+        self.tools.run(f"timeout {frames / 100:.0f} cangen {self.channel} -I {ID['IMU']:03X} "
+                       f"-L 8 -D {payload} -g 1 -n {frames}")
 
     def _fault_bad_crc_few(self, start: float) -> FaultResult:
         frame = f"{ID['IMU']:03X}#{imu_payload(0, valid_crc=False)}"
@@ -534,7 +546,7 @@ class Soak:
                            recover_within=2.0, stays_active=True, injected_on_imu=True)
 
     def _fault_bad_crc_flood(self, start: float) -> FaultResult:
-        self._cangen_imu(imu_payload(0, valid_crc=False), 1.5)
+        self._cangen_imu(imu_payload(0, valid_crc=False), 1500)
         end = time.time()
         return self._check("bad_crc_flood", start, end,
                            "bad CRCs at 1 kHz for 1.5 s: FAILSAFE (FAULT_IMU), ACTIVE <= 2 s "
@@ -543,7 +555,7 @@ class Soak:
                            injected_on_imu=True)
 
     def _fault_counter_freeze(self, start: float) -> FaultResult:
-        self._cangen_imu(imu_payload(self.random.randrange(16), valid_crc=True), 1.5)
+        self._cangen_imu(imu_payload(self.random.randrange(16), valid_crc=True), 1500)
         end = time.time()
         return self._check("counter_freeze", start, end,
                            "a frozen counter (valid CRC) at 1 kHz for 1.5 s: FAILSAFE "
