@@ -823,12 +823,13 @@ def plot(figures: dict[str, object], path: Path) -> None:
         return
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
     rss: list[tuple[float, int, float]] = figures["rss_mb"]   # type: ignore[assignment]
-    for generation in sorted({g for _, g, _ in rss}):
+    generations = sorted({g for _, g, _ in rss})
+    for generation in generations:
         series = [(t, mb) for t, g, mb in rss if g == generation]
-        top.plot([t / 60 for t, _ in series], [mb for _, mb in series], label=f"process "
-                 f"{generation}")
+        top.plot([t / 60 for t, _ in series], [mb for _, mb in series])
     top.set_ylabel("daemon RSS (MB)")
-    top.legend(fontsize=7)
+    top.set_title(f"one line per daemon process ({len(generations)}: each watchdog restart "
+                  "starts another)", fontsize=9)
     faults: list[dict[str, object]] = figures["faults"]   # type: ignore[assignment]
     for index, kind in enumerate(Soak.KINDS):
         times = [f["start"] / 60 for f in faults if f["kind"] == kind]
