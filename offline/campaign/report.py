@@ -86,6 +86,29 @@ def write_report(campaign: Campaign, rows: list[Row], out: Path) -> Path:
     return path
 
 
+def verdict_map(ax, group: list[Row], manoeuvre: str) -> None:
+    """One marker per (entry speed, road mu) cell, coloured by its failure share: many cases
+    share a cell, so one dot per case would hide all but the last one drawn."""
+    cells: dict[tuple[float, float], list[str]] = {}
+    for r in group:
+        if r["verdict"] in ("pass", "fail"):
+            key = (stats.nominal_speed(r), stats.friction_of(r))
+            cells.setdefault(key, []).append(str(r["verdict"]))   # type: ignore[arg-type]
+    keys = sorted(cells)
+    shares = [cells[k].count("fail") / len(cells[k]) for k in keys]
+    marks = ax.scatter([k[0] for k in keys], [k[1] for k in keys], c=shares, cmap="RdYlGn_r",
+                       vmin=0.0, vmax=1.0, s=260, marker="s", edgecolors="black",
+                       linewidths=0.4)
+    if len(keys) <= 60:
+        for (speed, mu), verdicts in zip(keys, (cells[k] for k in keys), strict=True):
+            ax.annotate(f"{verdicts.count('fail')}/{len(verdicts)}", (speed, mu), fontsize=7,
+                        ha="center", va="center")
+    ax.figure.colorbar(marks, ax=ax, label="failed share of the cell's cases")
+    ax.margins(0.12)
+    ax.set(title=f"{manoeuvre}: failed / judged by entry speed and road mu",
+           xlabel="entry speed km/h", ylabel="road mu (plant friction_scale)")
+
+
 def plot(rows: list[Row], parameters: list[str], path: Path) -> Path:
     import matplotlib
 
@@ -98,15 +121,7 @@ def plot(rows: list[Row], parameters: list[str], path: Path) -> Path:
                              squeeze=False)
     for (scatter, bars), manoeuvre in zip(axes, manoeuvres, strict=True):
         group = [r for r in stats.ok_rows(rows) if r["manoeuvre"] == manoeuvre]
-        for verdict, colour in (("pass", "tab:green"), ("fail", "tab:red"),
-                                ("n/a", "tab:grey")):
-            chosen = [r for r in group if r["verdict"] == verdict]
-            scatter.scatter([stats.metric(r, "entry_speed_kph") for r in chosen],
-                            [float(r.get("friction_scale") or 1.0) for r in chosen],  # type: ignore
-                            s=14, c=colour, label=verdict, alpha=0.7)
-        scatter.set(title=f"{manoeuvre}: verdict by entry speed and road mu",
-                    xlabel="entry speed km/h", ylabel="road mu (plant friction_scale)")
-        scatter.legend(fontsize=8)
+        verdict_map(scatter, group, manoeuvre)
         names = list(sens.get(manoeuvre, {}))
         for k, response in enumerate(stats.RESPONSES):
             bars.barh([i + 0.4 * k for i in range(len(names))],

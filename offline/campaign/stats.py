@@ -110,6 +110,12 @@ def sensitivities(rows: list[Row], parameters: list[str]
     return result
 
 
+def nominal_speed(row: Row) -> float:
+    """km/h: the campaign's entry speed for the case, or the manoeuvre file's as measured."""
+    given = row["speed_kph"]
+    return metric(row, "entry_speed_kph") if given is None else float(given)  # type: ignore
+
+
 def friction_of(row: Row) -> float:
     """The case's road friction, in steps of 0.05 (the nominal 1.0 where not a parameter)."""
     value = row.get("friction_scale")
@@ -129,8 +135,7 @@ def envelope(rows: list[Row]) -> list[EnvelopeLine]:
     cells: dict[tuple[str, float], dict[float, list[str]]] = defaultdict(lambda: defaultdict(list))
     for r in ok_rows(rows):
         if r["verdict"] in ("pass", "fail"):
-            speed = metric(r, "entry_speed_kph") if r["speed_kph"] is None else r["speed_kph"]
-            cells[(str(r["manoeuvre"]), friction_of(r))][float(speed)].append(  # type: ignore
+            cells[(str(r["manoeuvre"]), friction_of(r))][nominal_speed(r)].append(
                 str(r["verdict"]))
     lines = []
     for (manoeuvre, friction), by_speed in sorted(cells.items()):

@@ -76,6 +76,15 @@ def test_envelope_is_the_highest_speed_every_case_passes_up_to_and_the_spread():
     assert ("straight_line", 1.0) not in lines
 
 
+def test_cells_group_by_the_campaign_speed_not_the_measured_entry_speed():
+    measured = {**row(0, speed=60.0), "active_entry_speed_kph": 59.7}
+    from_file = {**row(1, speed=None), "active_entry_speed_kph": 64.2}
+    assert stats.nominal_speed(measured) == 60.0
+    assert stats.nominal_speed(from_file) == 64.2
+    lines = stats.envelope([measured, {**row(2, speed=60.0), "active_entry_speed_kph": 60.3}])
+    assert [(e.cases, e.all_pass_up_to) for e in lines] == [(2, 60.0)]
+
+
 def test_report_has_every_section_and_its_plot(tmp_path):
     campaign = Campaign("c", 1, 1, (ManoeuvreEntry("fishhook"),), parameters={
         "friction_scale": Distribution(Kind.GRID, values=(1.0, 0.5)),
