@@ -36,6 +36,12 @@ estimation:
   # mu is only updated when d(a_y,model)/d(mu) exceeds this (m/s^2 per unit mu): below ~0.4 g
   # of lateral tyre use the tyres are linear and carry no information on mu.
   mu_excitation: 1.0                    # m/s^2, chosen
+  # Second measurement of the same EKF: the yaw acceleration (filtered derivative of the gyro)
+  # against eq. (3)'s M_z / I_z, the front/rear split of the axle forces that a_y alone leaves
+  # open (daemon/core/estimation/lateral.py).
+  yaw_accel_filter_time: 0.02           # s, chosen: 0.025 deg/s quantisation, 0.1 deg/s noise
+  yaw_accel_noise: 0.5                  # rad/s^2, chosen: derivative noise + yaw-moment error
+  mu_yaw_excitation: 1.0                # rad/s^2 per unit mu, chosen
 
 supervisor:
   min_speed: 3.0               # m/s, chosen: below it the commands are the passive split

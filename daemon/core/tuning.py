@@ -37,6 +37,9 @@ class EstimationTuning:
     mu_min: float = field(metadata=bounds(0.05, 1.5))
     mu_max: float = field(metadata=bounds(0.05, 2.0))
     mu_excitation: float = field(metadata=bounds(0.0, 20.0))
+    yaw_accel_filter_time: float = field(metadata=bounds(0.001, 0.5))
+    yaw_accel_noise: float = field(metadata=bounds(0.01, 50.0))
+    mu_yaw_excitation: float = field(metadata=bounds(0.0, 50.0))
 
     def validate(self) -> str | None:
         if self.mu_min >= self.mu_max:

@@ -39,6 +39,7 @@ class Linearisation:
     lateral_accel: float
     lateral_forces: Quad
     lateral_accel_d_mu: float   # d(sum of lateral forces / mass) / d mu, for the estimator
+    yaw_accel_d_mu: float       # d(yaw moment / I_z) / d mu, for the estimator
 
 
 class VehicleModel:
@@ -177,7 +178,7 @@ class VehicleModel:
         d_fy = [0.0, 0.0, 0.0]
         d_mz = [0.0, 0.0, 0.0]
         b_fx, b_fy, b_mz = [0.0] * 4, [0.0] * 4, [0.0] * 4
-        d_fy_mu = 0.0
+        d_fy_mu = d_mz_mu = 0.0
         for i, (vwx, vwy, alpha) in enumerate(self._slip_angles(vx, vy, r, cd, sd)):
             kappa, dkappa_dfx = tyre.slip_from_force(u[i], fz[i], mu, derivative=True)
             side = self.side[i]
@@ -198,7 +199,9 @@ class VehicleModel:
             mz += px * fyv - py * fxv
             # mu moves Fy directly and through the slip that carries the given Fx.
             dkappa_dmu = tyre.slip_mu_derivative(kappa, u[i], dkappa_dfx, fz[i], mu)
-            d_fy_mu += (dfy_dmu + dfy_dkappa * dkappa_dmu) * c
+            dfy_mu = dfy_dmu + dfy_dkappa * dkappa_dmu
+            d_fy_mu += dfy_mu * c
+            d_mz_mu += (px * c + py * s) * dfy_mu
             for j in range(3):
                 dfy = dfy_dalpha * (vwx * dvwy[j] - vwy * dvwx[j]) * inv
                 d_fx[j] -= dfy * s
@@ -237,4 +240,5 @@ class VehicleModel:
             lateral_accel=sum_fy / m,
             lateral_forces=(fys[0], fys[1], fys[2], fys[3]),
             lateral_accel_d_mu=d_fy_mu / m,
+            yaw_accel_d_mu=d_mz_mu / self.yaw_inertia,
         )

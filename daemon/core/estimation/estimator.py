@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass
 
 from fwid.config.vehicle import GRAVITY, VehicleConfig
+from fwid.daemon.core.estimation.filters import FilteredDerivative
 from fwid.daemon.core.estimation.lateral import SideslipFrictionEkf
 from fwid.daemon.core.estimation.roll import RollEstimator
 from fwid.daemon.core.estimation.velocity import LongitudinalVelocityEstimator
@@ -51,6 +52,7 @@ class StateEstimator:
         self.velocity = LongitudinalVelocityEstimator(vehicle, model.tyre, tuning)
         self.lateral = SideslipFrictionEkf(tuning, vehicle.road_friction,
                                            abs(vehicle.tyre.pdy1))
+        self.yaw_accel = FilteredDerivative(tuning.yaw_accel_filter_time)   # of the gyro
 
     def reset(self) -> None:
         self.forces.reset()
@@ -58,6 +60,7 @@ class StateEstimator:
         self.roll.reset()
         self.velocity.reset()
         self.lateral.reset()
+        self.yaw_accel.reset()
 
     def update(self, m: Measurements, dt: float) -> VehicleEstimate:
         delta = m.steering_wheel_angle / self.vehicle.driveline.steering_ratio
@@ -79,11 +82,12 @@ class StateEstimator:
         vx = self.velocity.update(m.wheel_speeds, wheel_accels, fx, fz, ekf.mu, delta, ekf.vy,
                                   m.yaw_rate, ax, dt)
         ekf.predict(ay_kin, vx, m.yaw_rate, dt)
+        yaw_accel = self.yaw_accel.update(m.yaw_rate, dt)
         fy: Quad = (0.0, 0.0, 0.0, 0.0)
         if vx > _MIN_SPEED_FOR_SLIP:
             x_pred: State = (vx, ekf.vy, m.yaw_rate, roll, m.roll_rate)
             prior = self.model.linearise(x_pred, fx, delta, fz, ekf.mu)
-            ekf.correct(ay_kin, ax, prior)
+            ekf.correct(ay_kin, yaw_accel, ax, prior)
             fy = prior.lateral_forces   # at the prior vy: one model evaluation per tick
             state: State = (vx, ekf.vy, m.yaw_rate, roll, m.roll_rate)
         else:

@@ -23,20 +23,26 @@ from fwid.daemon.core.tuning import load_tuning
 
 
 def run_estimator(to_measurements, manoeuvre: str, friction_scale: float = 1.0,
-                  suspension: bool = True):
+                  suspension: bool = True, entry_speed_kph: float | None = None):
+    """Errors against the plant's truth; a manoeuvre scaled by the 0.3 g angle takes it from
+    the dry road (as the grid does: on mu 0.3 the car never reaches 0.3 g). ``mu_steered`` counts
+    from 0.3 s after the handwheel first passes 10 deg (before it mu is unobservable)."""
     from fwid.plant_emulator.plant import Plant
     from fwid.plant_emulator.reference import load_scaled_manoeuvre
     from fwid.plant_emulator.settings import load_plant_settings
 
     vehicle = load_vehicle()
-    settings = load_plant_settings()
-    settings = dataclasses.replace(settings, mismatch=dataclasses.replace(
-        settings.mismatch, friction_scale=friction_scale))
+    dry = load_plant_settings()
+    settings = dataclasses.replace(dry, mismatch=dataclasses.replace(
+        dry.mismatch, friction_scale=friction_scale))
     controller = StabilityController(vehicle, load_tuning())
-    plant = Plant(vehicle, settings, load_scaled_manoeuvre(manoeuvre, vehicle, settings), seed=3)
+    plant = Plant(vehicle, settings, load_scaled_manoeuvre(
+        manoeuvre, vehicle, dry, entry_speed_kph=entry_speed_kph), seed=3)
     validity = InputValidity(suspension=suspension)
-    errors: dict[str, list[float]] = {k: [] for k in ("vx", "vy", "roll", "fz", "ltr", "mu")}
+    errors: dict[str, list[float]] = {k: [] for k in ("vx", "vy", "roll", "fz", "ltr", "mu",
+                                                      "mu_steered")}
     spin = 0.0
+    steered_from = np.inf
     while not plant.finished():
         plant.step(0.01)   # the plant is the passive vehicle (commands not applied)
         m = to_measurements(plant.time, plant.sensor_signals(), validity)
@@ -51,10 +57,14 @@ def run_estimator(to_measurements, manoeuvre: str, friction_scale: float = 1.0,
         errors["fz"].extend(np.subtract(s.fz, plant.body.loads))
         errors["ltr"].append(s.ltr_now - events["TRUE_LTR"])
         errors["mu"].append(s.mu - events["TRUE_MU"])
+        if abs(m.steering_wheel_angle) > np.radians(10.0):
+            steered_from = min(steered_from, plant.time + 0.3)
+        if plant.time >= steered_from:
+            errors["mu_steered"].append(s.mu - events["TRUE_MU"])
         wheel_min = min(m.wheel_speeds) * vehicle.tyre.effective_radius
         spin = max(spin, wheel_min - motion["TRUE_VX"])
-    rms = {k: float(np.sqrt(np.mean(np.square(v)))) for k, v in errors.items()}
-    peak = {k: float(np.max(np.abs(v))) for k, v in errors.items()}
+    rms = {k: float(np.sqrt(np.mean(np.square(v)))) for k, v in errors.items() if v}
+    peak = {k: float(np.max(np.abs(v))) for k, v in errors.items() if v}
     return rms, peak, spin
 
 
@@ -88,6 +98,19 @@ def test_fishhook_without_suspension_sensors_degrades_gracefully(to_measurements
     assert rms["fz"] < 600.0
     assert rms["ltr"] < 0.09
     assert rms["vx"] < 0.08
+
+
+def test_low_friction_fishhook_finds_the_road_friction_and_the_sign_of_vy(to_measurements):
+    """mu 0.3 road, the fishhook at 35 km/h (its steer saturates the tyres at once; the grid's
+    regressions were there). With the lateral acceleration as its only measurement the EKF kept
+    mu near 0.8 and explained the small a_y by a vy of the wrong sign (-0.9 against +0.7 m/s in
+    the controlled run); the yaw acceleration fixes the front/rear split. Measured (seed 3,
+    passive): mu RMS 0.013 from 0.3 s after the steer starts, vy RMS 0.075 m/s, max 0.35; with
+    a_y alone 0.58 and 0.24 m/s, max 0.50."""
+    rms, peak, _ = run_estimator(to_measurements, "fishhook", friction_scale=0.3,
+                                 entry_speed_kph=35.0)
+    assert rms["mu_steered"] < 0.1
+    assert rms["vy"] < 0.2 and peak["vy"] < 0.5
 
 
 def test_vx_robust_to_all_wheels_spinning_on_low_mu(to_measurements):

@@ -60,6 +60,20 @@ def test_lateral_accel_mu_sensitivity(vehicle, x, u, delta):
     assert lin.lateral_accel_d_mu == pytest.approx(fd, rel=1e-7, abs=1e-8)
 
 
+@pytest.mark.parametrize(("x", "u", "delta"), POINTS)
+def test_yaw_accel_mu_sensitivity(vehicle, x, u, delta):
+    """d (M_z / I_z) / d mu (the estimator's second measurement) against the central
+    difference of eq. (3) in the model."""
+    model = VehicleModel(vehicle)
+    fz = (5200.0, 7400.0, 4300.0, 6100.0)
+    lin = model.linearise(x, u, delta, fz, 0.8)
+    h = 1e-6
+    fd = (model.derivatives(x, u, delta, fz, 0.8 + h).xdot[2]
+          - model.derivatives(x, u, delta, fz, 0.8 - h).xdot[2]) / (2 * h)
+    assert abs(fd) > 1e-3   # the points exercise it
+    assert lin.yaw_accel_d_mu == pytest.approx(fd, rel=1e-7, abs=1e-8)
+
+
 def test_wheel_loads_balance_weight_and_roll_moment(vehicle):
     """Loads sum to the weight; (right - left) t / 2 equals the roll moment K phi + C phi_dot
     plus the geometric and unsprung moment a_y (m_s h_rc + m_u r)."""
