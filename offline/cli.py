@@ -223,8 +223,11 @@ def cmd_grid(args: argparse.Namespace) -> int:
     (args.out / "grid.md").write_text(report + "\n", encoding="utf-8")
     c = envelope.counts(records)
     print(f"\n{c['points']} points ({c['runs']} runs), {c['regressions']} regressions, "
-          f"{c['non_monotone']} non-monotone points\n")
+          f"{c['non_monotone']} non-monotone points, {c['false_alarms']} rollover false alarms"
+          "\n")
     print(envelope.envelope_table(records))
+    print()
+    print(envelope.prediction_table(records))
     print()
     print(envelope.series_verdict_table(records))
     print(f"\nreport: {args.out / 'grid.md'}\nplots: {plots['envelope']}, {plots['series']}")

@@ -12,8 +12,11 @@ verdicts, as markdown tables. Input: the grid's lines (``offline/grid.py``), key
 
 from __future__ import annotations
 
+import math
 from collections import defaultdict
 from dataclasses import dataclass, field
+
+import numpy as np
 
 from fwid.offline import fmvss126
 from fwid.offline.grid import GridPoint
@@ -192,7 +195,8 @@ def point_list(items: list[tuple[dict, str]]) -> str:
 def counts(records: dict[str, dict]) -> dict[str, int]:
     return {"points": len(records), "runs": sum(len(r["modes"]) for r in records.values()),
             "regressions": len(regressions(records)),
-            "non_monotone": len(non_monotone(records))}
+            "non_monotone": len(non_monotone(records)),
+            "false_alarms": len(false_alarms(records))}
 
 
 def commits(records: dict[str, dict]) -> dict[str, int]:
@@ -201,6 +205,36 @@ def commits(records: dict[str, dict]) -> dict[str, int]:
     for record in records.values():
         out[record.get("commit", "unknown")] += 1
     return dict(out)
+
+
+def false_alarms(records: dict[str, dict]) -> list[dict]:
+    """Controlled runs that entered ROLLOVER_PREVENTION with the true |LTR| never above 0.6."""
+    return [r for r in records.values() if r["modes"]["active"].get("rollover_false_alarm")]
+
+
+def prediction_table(records: dict[str, dict]) -> str:
+    """Per line: false alarms, rollover mode entered, and the LTR prediction's error against the
+    LTR that happened one look-ahead later (RMS over each run; the passive runs show the
+    prediction alone, the controlled ones with the intervention changing what happens)."""
+    header = ["manoeuvre", "direction", "road mu", "controlled runs in rollover mode",
+              "false alarms (true max abs LTR <= 0.6)",
+              "prediction RMS error passive: median / max", "controlled: median / max"]
+    rows = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for (man, direction, mu), line in lines(records).items():
+        active = [r["modes"]["active"] for r in line]
+        entered = sum(1 for m in active if m.get("rollover_time", 0.0) > 0.0)
+        alarms = [point(r) for r in line if r["modes"]["active"].get("rollover_false_alarm")]
+        where = ", ".join(f"{p.amplitude_factor:.4g}A" if p.amplitude_factor is not None
+                          else f"{p.speed_kph:g}" for p in alarms)
+        cells = []
+        for mode in MODES:
+            errors = [r["modes"][mode].get("ltr_prediction_rms_error", math.nan) for r in line]
+            errors = [e for e in errors if e is not None and math.isfinite(e)]
+            cells.append(f"{float(np.median(errors)):.3f} / {max(errors):.3f}" if errors
+                         else "-")
+        rows.append(f"| {man} | {direction} | {mu:g} | {entered} of {len(line)} | "
+                    f"{len(alarms)}{f' ({where})' if where else ''} | {cells[0]} | {cells[1]} |")
+    return "\n".join(rows)
 
 
 def series_report(records: dict[str, dict], plot_name: str) -> str:
@@ -222,13 +256,15 @@ def grid_report(records: dict[str, dict], invocations: list[dict], plots: dict[s
     return "\n\n".join([
         "# Regression grid: passive against controlled (offline lockstep)",
         f"**{c['points']} points** ({c['runs']} runs), **{c['regressions']} regressions**, "
-        f"**{c['non_monotone']} non-monotone points**. Ran on: {ran}. Wall time "
+        f"**{c['non_monotone']} non-monotone points**, **{c['false_alarms']} rollover false "
+        f"alarms**. Ran on: {ran}. Wall time "
         f"{wall:.0f} s over {len(invocations)} invocation(s) "
         f"({', '.join(str(i['processes']) for i in invocations)} processes).",
         "## Safety envelope", envelope_table(records),
         f"![safety envelope]({plots['envelope']})",
         series_report(records, plots["series"]),
         "## Regressions (controlled fails, passive passes)", point_list(regress),
+        "## LTR prediction: false alarms and error", prediction_table(records),
         "## Non-monotone points (a pass above the line's first failure)",
         point_list(non_monotone(records)),
         "## How the grid is made", (grid_doc or "").strip(), (__doc__ or "").strip()])

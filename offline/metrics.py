@@ -23,6 +23,7 @@ from fwid.offline.truth import TruthTrace
 
 MODE_NAMES = tuple(mode.name for mode in ControlMode)   # CTRL_STATUS.CONTROL_MODE
 STABLE_SIDESLIP_DEG = 10.0       # |beta| beyond this counts as a loss of stability (chosen)
+FALSE_ALARM_LTR = 0.6            # issue 13: rollover mode in a run whose true |LTR| stays below
 
 
 @dataclass(frozen=True)
@@ -47,6 +48,11 @@ class RunMetrics:
     verdict: str                     # "pass", "fail" or "n/a"
     rule: str                        # what the verdict checked
     fmvss126: Fmvss126Score | None = None    # sine with dwell scored from truth
+    # The LTR prediction (CTRL_STATUS.LTR_PREDICTED at t) against the true LTR at t + its
+    # look-ahead, over the manoeuvre (nan without a look-ahead or samples).
+    ltr_prediction_rms_error: float = math.nan
+    ltr_prediction_max_error: float = math.nan   # largest |predicted - happened|
+    rollover_false_alarm: bool = False   # ROLLOVER_PREVENTION entered, true |LTR| <= 0.6
 
     def as_dict(self) -> dict[str, object]:
         return asdict(self)
@@ -78,8 +84,31 @@ def outcome(summary: dict) -> str:
     return "+".join(events) or "stable"
 
 
+def ltr_prediction_errors(trace: BusTrace, window: tuple[float, float], lookahead: float
+                          ) -> np.ndarray:
+    """Predicted LTR at each status time t in the window minus the true LTR at t + lookahead
+    (only where t + lookahead is still in the recording)."""
+    status_t = trace.time("CTRL_STATUS")
+    truth_t = trace.time("RIG_TRUTH_EVENTS")
+    ahead = status_t + lookahead
+    keep = _in(status_t, window) & (ahead <= truth_t[-1])
+    predicted = trace.signal("CTRL_STATUS", "LTR_PREDICTED")[keep]
+    happened = np.interp(ahead[keep], truth_t, trace.signal("RIG_TRUTH_EVENTS", "TRUE_LTR"))
+    return predicted - happened
+
+
+def false_alarm(modes: np.ndarray, max_true_ltr: float) -> bool:
+    """Issue 13's false alarm: ROLLOVER_PREVENTION entered (``modes``: CTRL_STATUS.CTRL_MODE
+    over the manoeuvre) in a run whose true |LTR| never exceeds 0.6."""
+    return bool(np.any(modes == ControlMode.ROLLOVER_PREVENTION)) and \
+        max_true_ltr <= FALSE_ALARM_LTR
+
+
 def compute_metrics(trace: BusTrace, summary: dict, vehicle: VehicleConfig, kind: str,
-                    truth: TruthTrace | None = None) -> RunMetrics:
+                    truth: TruthTrace | None = None,
+                    ltr_lookahead: float | None = None) -> RunMetrics:
+    """``ltr_lookahead``: the LTR prediction's look-ahead in s (n_predict x step), for its
+    error; None leaves the error figures nan."""
     window = _window(trace)
     motion_t = trace.time("RIG_TRUTH_MOTION")
     vx = trace.signal("RIG_TRUTH_MOTION", "TRUE_VX")
@@ -99,6 +128,8 @@ def compute_metrics(trace: BusTrace, summary: dict, vehicle: VehicleConfig, kind
     vx_start, vx_end = np.interp(window, motion_t, vx)
     score = fmvss126.score(truth) if kind == "sine_with_dwell" and truth is not None else None
     verdict, rule = judge(kind, summary, score)
+    errors = (ltr_prediction_errors(trace, window, ltr_lookahead) if ltr_lookahead is not None
+              else np.empty(0))
     return RunMetrics(
         max_true_ltr=float(summary["max_abs_ltr"]),
         max_predicted_ltr=float(np.max(np.abs(trace.signal("CTRL_STATUS", "LTR_PREDICTED")
@@ -123,6 +154,10 @@ def compute_metrics(trace: BusTrace, summary: dict, vehicle: VehicleConfig, kind
         verdict=verdict,
         rule=rule,
         fmvss126=score,
+        ltr_prediction_rms_error=float(np.sqrt(np.mean(errors ** 2))) if errors.size
+        else math.nan,
+        ltr_prediction_max_error=float(np.max(np.abs(errors))) if errors.size else math.nan,
+        rollover_false_alarm=false_alarm(modes, float(summary["max_abs_ltr"])),
     )
 
 

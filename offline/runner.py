@@ -104,8 +104,9 @@ def run_one(spec: RunSpec, progress: Callable[[float], None] | None = None
     result = run_lockstep(spec, cfg, progress)
     trace = BusTrace(result.frames)
     kind = load_manoeuvre(spec.manoeuvre).spec.kind
+    prediction = cfg.tuning.prediction
     return result, trace, compute_metrics(trace, result.plant_summary, cfg.vehicle, kind,
-                                          result.truth)
+                                          result.truth, prediction.n_predict * prediction.step)
 
 
 def verdict_title(case: Case, metrics: dict[str, RunMetrics]) -> str:

@@ -93,7 +93,7 @@ def test_regressions_and_non_monotone_points():
     assert reach["passive"].highest_pass == 32.5 and reach["passive"].passes_above == [37.5]
     assert reach["active"].text == "30 (passes again at 35)"
     assert envelope.counts(recs) == {"points": 5, "runs": 10, "regressions": 2,
-                                     "non_monotone": 2}
+                                     "non_monotone": 2, "false_alarms": 0}
     listed = envelope.point_list([(r, "active") for r in envelope.regressions(recs)])
     assert ("`fwid-offline run fishhook --speed-kph 32.5 --direction left --mu-scale 1 "
             "--amplitude-deg 133.854 --mode both`") in listed
@@ -148,3 +148,18 @@ def test_cli_grid_writes_the_report_and_the_plots(tmp_path, monkeypatch, capsys)
     monkeypatch.setattr(grid, "run_point", must_not_run)
     assert main(["grid", "--out", str(tmp_path), "--report-only"]) == 0
     assert "fishhook|left|mu1|32.5|133.9deg" in (tmp_path / "grid.md").read_text()
+
+
+def test_false_alarms_and_prediction_errors_are_counted_per_line():
+    recs = records_of([(fishhook(v), "pass", "pass") for v in (30.0, 32.5, 35.0)])
+    lines_of = list(recs.values())
+    figures = [  # (rollover time, false alarm, passive RMS error, controlled RMS error)
+        (0.0, False, 0.05, 0.04), (0.4, True, 0.20, 0.30), (1.5, False, 0.10, float("nan"))]
+    for record, (rollover, alarm, passive, active) in zip(lines_of, figures, strict=True):
+        record["modes"]["passive"]["ltr_prediction_rms_error"] = passive
+        record["modes"]["active"].update(rollover_time=rollover, rollover_false_alarm=alarm,
+                                         ltr_prediction_rms_error=active)
+    assert [envelope.point(r).speed_kph for r in envelope.false_alarms(recs)] == [32.5]
+    row = envelope.prediction_table(recs).splitlines()[2]
+    assert row == ("| fishhook | left | 1 | 2 of 3 | 1 (32.5) | 0.100 / 0.200 | "
+                   "0.170 / 0.300 |")

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from fwid.config.vehicle import load_vehicle
+from fwid.dbc.enums import ControlMode
 from fwid.offline.lockstep import RunSpec
-from fwid.offline.metrics import MODE_NAMES
+from fwid.offline.metrics import MODE_NAMES, false_alarm, ltr_prediction_errors
 from fwid.offline.path import course_path
 from fwid.plant_emulator.courses import COURSES
 from fwid.plant_emulator.settings import Mismatch
@@ -145,3 +146,38 @@ def test_fmvss126_from_truth_agrees_with_the_bus_yaw_rate_where_it_does_not_clip
     assert from_bus.peak_yaw_rate_dps == pytest.approx(score.peak_yaw_rate_dps, rel=0.02)
     assert from_bus.ratio_1s == pytest.approx(score.ratio_1s, abs=0.02)
     assert from_bus.ratio_175s == pytest.approx(score.ratio_175s, abs=0.02)
+
+
+class _Trace:
+    """Just the two time series ltr_prediction_errors reads (a unit test of one function)."""
+
+    def __init__(self, t, predicted, true_ltr):
+        self.series = {"CTRL_STATUS": (t, predicted), "RIG_TRUTH_EVENTS": (t, true_ltr)}
+
+    def time(self, message):
+        return self.series[message][0]
+
+    def signal(self, message, _name):
+        return self.series[message][1]
+
+
+def test_ltr_prediction_error_compares_with_the_ltr_that_happened_later():
+    t = np.arange(0.0, 10.0, 0.01)
+    true_ltr = 0.8 * np.sin(2.0 * t)
+    perfect = _Trace(t, 0.8 * np.sin(2.0 * (t + 0.5)), true_ltr)
+    errors = ltr_prediction_errors(perfect, (1.0, 9.0), 0.5)
+    assert np.max(np.abs(errors)) < 1e-3
+    # Only status times whose t + look-ahead is still recorded: 1.0 .. 9.0 s, every 10 ms.
+    assert len(errors) == pytest.approx(801, abs=1)
+    # A prediction that only repeats the present misses by 0.8 |sin(2 t) - sin(2 t + 1)|,
+    # at most 1.6 sin(0.5).
+    now = ltr_prediction_errors(_Trace(t, true_ltr, true_ltr), (1.0, 9.0), 0.5)
+    assert np.max(np.abs(now)) == pytest.approx(1.6 * math.sin(0.5), rel=1e-3)
+
+
+def test_a_false_alarm_is_rollover_mode_with_the_true_ltr_never_above_0_6():
+    rollover = np.array([ControlMode.NORMAL, ControlMode.ROLLOVER_PREVENTION])
+    normal = np.array([ControlMode.NORMAL, ControlMode.LATERAL_STABILITY])
+    assert false_alarm(rollover, 0.6)
+    assert not false_alarm(rollover, 0.601)
+    assert not false_alarm(normal, 0.1)
