@@ -57,9 +57,17 @@ def slip_weight(rear_slip: float, beta_act: float, beta_lim: float) -> float:
     return (b - beta_act) / (beta_lim - beta_act)
 
 
-def stable_yaw_rate(ay: float, vx: float, delta: float, k_gamma_s: float, mu: float) -> float:
-    """Eq. (13)."""
-    return math.copysign(k_gamma_s * min(abs(ay), usable_lateral_accel(mu)) / vx, delta)
+def stable_yaw_rate(ay: float, vx: float, driver_yaw_rate: float, k_gamma_s: float,
+                    mu: float) -> float:
+    """Eq. (13), never above the driver's own yaw rate (eq. 9) and in its direction.
+
+    Beyond the paper: eq. (13) alone is k |a_y| / vx with the sign of delta, whatever the driver
+    asks; with the handwheel back at zero (FMVSS 126 after COS: delta ~ 0, a_y still large) it
+    asked the MPC to keep the car yawing in the direction of the handwheel's noise, and the car
+    was held at 0.3 rad/s (yaw ratio 38 % at COS + 1 s, 10.5A). The stable yaw rate is the most
+    the measured a_y supports, a bound on the driver's wish, not a second wish."""
+    bound = k_gamma_s * min(abs(ay), usable_lateral_accel(mu)) / vx
+    return math.copysign(min(bound, abs(driver_yaw_rate)), driver_yaw_rate)
 
 
 def permitted_lateral_accel(ltr_desired: float, steady_roll: float, ay: float, mu: float,
@@ -180,7 +188,7 @@ class Supervisor:
                 step = t.rollover_yaw_ref_rate * dt
                 yaw_ref = max(previous_ref - step, min(previous_ref + step, yaw_ref))
         elif mode is ControlMode.LATERAL_STABILITY:
-            yaw_s = stable_yaw_rate(ay, vx, delta, t.k_gamma_s, mu)
+            yaw_s = stable_yaw_rate(ay, vx, yaw_d, t.k_gamma_s, mu)
             yaw_ref = (1.0 - k_beta) * yaw_d + k_beta * yaw_s                      # eq. (11)
             if abs(rear_slip) > t.beta_lim and abs(yaw_ref) > _MIN_YAW_RATE:       # eq. (14)
                 speed_cap = abs(ay / yaw_ref)

@@ -72,9 +72,17 @@ def test_eq12_and_eq13(vehicle):
     assert slip_weight(math.radians(2), b_act, b_lim) == 0.0
     assert slip_weight(math.radians(-4.5), b_act, b_lim) == pytest.approx(0.5)
     assert slip_weight(math.radians(7), b_act, b_lim) == 1.0
-    assert stable_yaw_rate(-5.0, 20.0, -0.1, 0.85, 1.0) == pytest.approx(-0.85 * 5.0 / 20.0)
-    assert stable_yaw_rate(12.0, 20.0, 0.1, 0.85, 1.0) == pytest.approx(
+    assert stable_yaw_rate(-5.0, 20.0, -0.5, 0.85, 1.0) == pytest.approx(-0.85 * 5.0 / 20.0)
+    assert stable_yaw_rate(12.0, 20.0, 0.5, 0.85, 1.0) == pytest.approx(
         0.85 * 0.85 * GRAVITY / 20.0)
+
+
+def test_eq13_never_asks_for_more_yaw_than_the_driver():
+    """Handwheel back at zero with the car still turning (FMVSS 126 after COS): the driver's
+    eq. (9) yaw rate is ~0, so is the stable one, whatever a_y and the sign of delta's noise."""
+    assert stable_yaw_rate(6.0, 20.0, 0.05, 0.85, 1.0) == 0.05
+    assert stable_yaw_rate(6.0, 20.0, -1e-4, 0.85, 1.0) == -1e-4
+    assert stable_yaw_rate(6.0, 20.0, 0.0, 0.85, 1.0) == 0.0
 
 
 def test_eq10_speed_rate_hand_computed(vehicle):
@@ -280,14 +288,14 @@ def test_eq11_and_eq14_in_lateral_stability_hand_computed(vehicle, tuning):
     model = VehicleModel(vehicle)
     t = dataclasses.replace(tuning.supervisor, min_dwell=0.0)
     sup = Supervisor(vehicle, model, t)
-    vx, delta, mu, ay = 15.0, 0.05, 1.0, 5.0
+    vx, delta, mu, ay = 15.0, 0.08, 1.0, 5.0   # eq. (9) 0.39 rad/s, above eq. (13)'s 0.28
     for rear_slip, capped in ((0.5 * (t.beta_act + t.beta_lim), False), (1.5 * t.beta_lim, True)):
         refs = sup.update(0.0, 0.01, vx, 0.0, 0.0, 0.3, ay, delta, -rear_slip, mu, 0.0, 0.0, 0.0,
                           True)
         assert refs.mode is ControlMode.LATERAL_STABILITY
         k = slip_weight(rear_slip, t.beta_act, t.beta_lim)
         yaw_d = desired_yaw_rate(vx, delta, vehicle.body.wheelbase, t.understeer_quad, mu)
-        yaw_s = stable_yaw_rate(ay, vx, delta, t.k_gamma_s, mu)
+        yaw_s = stable_yaw_rate(ay, vx, yaw_d, t.k_gamma_s, mu)
         expected = (1.0 - k) * yaw_d + k * yaw_s
         assert refs.yaw_rate_ref == pytest.approx(expected, rel=1e-12)
         assert refs.slip_weight == k
@@ -336,7 +344,7 @@ def test_the_references_read_the_measured_lateral_accel_through_a_first_order_la
     t = dataclasses.replace(tuning.supervisor, min_dwell=0.0)
     assert t.accel_filter_time > 0.0
     sup = Supervisor(vehicle, model, t)
-    vx, delta, mu, dt, slip = 15.0, 0.05, 1.0, 0.01, -1.5 * t.beta_lim
+    vx, delta, mu, dt, slip = 15.0, 0.1, 1.0, 0.01, -1.5 * t.beta_lim  # eq. (9) above (13)
 
     def ref(time: float, ay: float) -> float:
         refs = sup.update(time, dt, vx, 0.0, 0.0, 0.3, ay, delta, slip, mu, 0.0, 0.0, 0.0, True)
