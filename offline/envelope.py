@@ -237,6 +237,27 @@ def prediction_table(records: dict[str, dict]) -> str:
     return "\n".join(rows)
 
 
+def _median_max(values: list[float | None]) -> str:
+    finite = [v for v in values if v is not None and math.isfinite(v)]
+    return f"{float(np.median(finite)):.1f} / {max(finite):.1f}" if finite else "-"
+
+
+def smoothness_table(records: dict[str, dict]) -> str:
+    """Per line, the controlled runs' torque smoothness in the handwheel holds
+    (``offline.metrics.torque_smoothness``): median and worst over the line's points."""
+    header = ["manoeuvre", "direction", "road mu",
+              "RMS tick-to-tick change N m: median / max", "RMS above 2 Hz N m: median / max"]
+    rows = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for (man, direction, mu), line in lines(records).items():
+        if man == "iso3888_2":
+            continue   # no handwheel hold
+        active = [r["modes"]["active"] for r in line]
+        rows.append(f"| {man} | {direction} | {mu:g} | "
+                    f"{_median_max([m.get('hold_torque_step_rms') for m in active])} | "
+                    f"{_median_max([m.get('hold_torque_rms_above_2hz') for m in active])} |")
+    return "\n".join(rows)
+
+
 def series_report(records: dict[str, dict], plot_name: str) -> str:
     series = {k: r for k, r in records.items() if point(r).manoeuvre == SERIES}
     return "\n\n".join([
@@ -265,6 +286,7 @@ def grid_report(records: dict[str, dict], invocations: list[dict], plots: dict[s
         series_report(records, plots["series"]),
         "## Regressions (controlled fails, passive passes)", point_list(regress),
         "## LTR prediction: false alarms and error", prediction_table(records),
+        "## Torque smoothness in the handwheel holds (controlled)", smoothness_table(records),
         "## Non-monotone points (a pass above the line's first failure)",
         point_list(non_monotone(records)),
         "## How the grid is made", (grid_doc or "").strip(), (__doc__ or "").strip()])

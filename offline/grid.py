@@ -137,6 +137,8 @@ def run_point(point: GridPoint) -> dict:
             "rollover_false_alarm": m.rollover_false_alarm,
             "ltr_prediction_rms_error": m.ltr_prediction_rms_error,
             "ltr_prediction_max_error": m.ltr_prediction_max_error,
+            "hold_torque_step_rms": m.hold_torque_step_rms,
+            "hold_torque_rms_above_2hz": m.hold_torque_rms_above_2hz,
             "fmvss126": m.fmvss126.as_dict() if m.fmvss126 is not None else None,
             "wall_time": result.wall_time[mode],
             "real_time_factor": result.real_time_factor[mode],

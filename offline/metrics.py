@@ -24,6 +24,14 @@ from fwid.offline.truth import TruthTrace
 MODE_NAMES = tuple(mode.name for mode in ControlMode)   # CTRL_STATUS.CONTROL_MODE
 STABLE_SIDESLIP_DEG = 10.0       # |beta| beyond this counts as a loss of stability (chosen)
 FALSE_ALARM_LTR = 0.6            # issue 13: rollover mode in a run whose true |LTR| stays below
+# A handwheel hold (the fishhook's and the sine with dwell's dwell, a step steer's plateau): the
+# angle at least HOLD_MIN_ANGLE off centre and within HOLD_TOLERANCE of its value
+# HOLD_LOOKBACK earlier (chosen: the bus angle is quantised to 0.1 deg).
+HOLD_MIN_ANGLE = math.radians(5.0)
+HOLD_TOLERANCE = math.radians(1.0)
+HOLD_LOOKBACK = 0.1              # s
+OSCILLATION_HZ = 2.0             # issue 13: no oscillation above this in the commanded torques
+MIN_SEGMENT = 0.5                # s: shorter holds give no spectrum
 
 
 @dataclass(frozen=True)
@@ -53,6 +61,9 @@ class RunMetrics:
     ltr_prediction_rms_error: float = math.nan
     ltr_prediction_max_error: float = math.nan   # largest |predicted - happened|
     rollover_false_alarm: bool = False   # ROLLOVER_PREVENTION entered, true |LTR| <= 0.6
+    # Torque smoothness in the handwheel holds (``torque_smoothness``), N m; nan without a hold.
+    hold_torque_step_rms: float = math.nan      # RMS tick-to-tick change of the sent torques
+    hold_torque_rms_above_2hz: float = math.nan  # RMS of their content above 2 Hz
 
     def as_dict(self) -> dict[str, object]:
         return asdict(self)
@@ -97,6 +108,43 @@ def ltr_prediction_errors(trace: BusTrace, window: tuple[float, float], lookahea
     return predicted - happened
 
 
+def hold_mask(trace: BusTrace, times: np.ndarray) -> np.ndarray:
+    """True where the handwheel is held (see HOLD_MIN_ANGLE)."""
+    angle = trace.at("STEERING", "STEER_WHEEL_ANGLE", times)
+    earlier = trace.at("STEERING", "STEER_WHEEL_ANGLE", times - HOLD_LOOKBACK)
+    return (np.abs(angle) >= HOLD_MIN_ANGLE) & (np.abs(angle - earlier) <= HOLD_TOLERANCE)
+
+
+def torque_smoothness(times: np.ndarray, torques: np.ndarray, hold: np.ndarray
+                      ) -> tuple[float, float]:
+    """(RMS of the tick-to-tick change, RMS of the content above OSCILLATION_HZ) of the four
+    commanded torques (``torques``: 4 x n at ``times``) over the holds, pooled over the wheels.
+    The second is Parseval over each hold of at least MIN_SEGMENT with its linear trend
+    removed (a slow ramp of the torque is not an oscillation)."""
+    pairs = hold[1:] & hold[:-1]
+    steps = np.diff(torques, axis=1)[:, pairs]
+    step_rms = float(np.sqrt(np.mean(steps ** 2))) if steps.size else math.nan
+    power, samples = 0.0, 0
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], hold.astype(np.int8), [0]))))
+    for start, end in zip(edges[::2], edges[1::2], strict=True):
+        t = times[start:end]
+        if len(t) < 4 or t[-1] - t[0] < MIN_SEGMENT:
+            continue
+        dt = float(np.median(np.diff(t)))
+        freqs = np.fft.rfftfreq(len(t), dt)
+        for x in torques[:, start:end]:
+            residual = x - np.polyval(np.polyfit(t, x, 1), t)
+            spectrum = np.abs(np.fft.rfft(residual)) ** 2
+            weight = np.full(len(freqs), 2.0)   # one-sided: DC and Nyquist once
+            weight[0] = 1.0
+            if len(t) % 2 == 0:
+                weight[-1] = 1.0
+            power += float(np.sum((weight * spectrum)[freqs > OSCILLATION_HZ])) / len(t)
+            samples += len(t)
+    high_rms = math.sqrt(power / samples) if samples else math.nan
+    return step_rms, high_rms
+
+
 def false_alarm(modes: np.ndarray, max_true_ltr: float) -> bool:
     """Issue 13's false alarm: ROLLOVER_PREVENTION entered (``modes``: CTRL_STATUS.CTRL_MODE
     over the manoeuvre) in a run whose true |LTR| never exceeds 0.6."""
@@ -123,8 +171,11 @@ def compute_metrics(trace: BusTrace, summary: dict, vehicle: VehicleConfig, kind
     modes = trace.signal("CTRL_STATUS", "CTRL_MODE")[in_run]
     states = trace.signal("CTRL_STATUS", "SYSTEM_STATE")[in_run]
     cmd_t = trace.time("MOTOR_TORQUE_CMD")
+    in_window = _in(cmd_t, window)
     torques = np.stack([trace.signal("MOTOR_TORQUE_CMD", f"TORQUE_CMD_{w}")
-                        for w in ("FL", "FR", "RL", "RR")])[:, _in(cmd_t, window)]
+                        for w in ("FL", "FR", "RL", "RR")])[:, in_window]
+    step_rms, high_rms = torque_smoothness(cmd_t[in_window], torques,
+                                           hold_mask(trace, cmd_t[in_window]))
     vx_start, vx_end = np.interp(window, motion_t, vx)
     score = fmvss126.score(truth) if kind == "sine_with_dwell" and truth is not None else None
     verdict, rule = judge(kind, summary, score)
@@ -158,6 +209,8 @@ def compute_metrics(trace: BusTrace, summary: dict, vehicle: VehicleConfig, kind
         else math.nan,
         ltr_prediction_max_error=float(np.max(np.abs(errors))) if errors.size else math.nan,
         rollover_false_alarm=false_alarm(modes, float(summary["max_abs_ltr"])),
+        hold_torque_step_rms=step_rms,
+        hold_torque_rms_above_2hz=high_rms,
     )
 
 

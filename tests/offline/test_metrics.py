@@ -11,7 +11,12 @@ import pytest
 from fwid.config.vehicle import load_vehicle
 from fwid.dbc.enums import ControlMode
 from fwid.offline.lockstep import RunSpec
-from fwid.offline.metrics import MODE_NAMES, false_alarm, ltr_prediction_errors
+from fwid.offline.metrics import (
+    MODE_NAMES,
+    false_alarm,
+    ltr_prediction_errors,
+    torque_smoothness,
+)
 from fwid.offline.path import course_path
 from fwid.plant_emulator.courses import COURSES
 from fwid.plant_emulator.settings import Mismatch
@@ -181,3 +186,33 @@ def test_a_false_alarm_is_rollover_mode_with_the_true_ltr_never_above_0_6():
     assert false_alarm(rollover, 0.6)
     assert not false_alarm(rollover, 0.601)
     assert not false_alarm(normal, 0.1)
+
+
+def test_torque_smoothness_against_the_analytic_sine():
+    """A 5 Hz, 100 N m oscillation on a 300 N m/s ramp, 2 s at 100 Hz: tick-to-tick RMS
+    sqrt(3^2 + (200 sin(pi 5 0.01))^2 / 2), content above 2 Hz 100 / sqrt(2) (the ramp is
+    removed); a 1 Hz swing has (almost) none above 2 Hz. Pairs across a gap in the hold and
+    holds shorter than 0.5 s are left out."""
+    def signal(n: int) -> tuple[np.ndarray, np.ndarray]:
+        t = np.arange(n) * 0.01
+        # a cosine over whole periods is orthogonal to the removed linear trend (a sine is not)
+        return t, np.tile(300.0 * t + 100.0 * np.cos(2 * np.pi * 5.0 * t), (4, 1))
+
+    t, torques = signal(201)   # 200 steps: whole periods
+    step = torque_smoothness(t, torques, np.ones(201, dtype=bool))[0]
+    assert step == pytest.approx(math.sqrt(9.0 + (200 * math.sin(math.pi * 0.05)) ** 2 / 2),
+                                 rel=1e-9)
+    t, torques = signal(200)   # 200 samples: whole periods
+    hold = np.ones(200, dtype=bool)
+    step, high = torque_smoothness(t, torques, hold)
+    assert high == pytest.approx(100.0 / math.sqrt(2.0), rel=1e-3)
+    slow = np.tile(100.0 * np.cos(2 * np.pi * 1.0 * t), (4, 1))
+    assert torque_smoothness(t, slow, hold)[1] < 5.0
+    gap = hold.copy()
+    gap[100] = False               # two holds of 1.0 and 0.99 s
+    short = hold & (t < 0.3)       # one hold of 0.3 s: steps, no spectrum
+    jump = torques.copy()
+    jump[:, 100:] += 1000.0        # a step exactly where the hold is interrupted
+    assert torque_smoothness(t, jump, gap)[0] == pytest.approx(step, rel=0.05)
+    assert math.isnan(torque_smoothness(t, torques, short)[1])
+    assert all(math.isnan(x) for x in torque_smoothness(t, torques, np.zeros(200, bool)))
