@@ -21,6 +21,7 @@ import numpy as np
 from fwid.offline import fmvss126
 from fwid.offline.grid import GridPoint
 from fwid.offline.grid import __doc__ as grid_doc
+from fwid.offline.metrics import FALSE_ALARM_LTR
 
 MODES = ("passive", "active")
 MODE_LABEL = {"passive": "passive", "active": "controlled"}
@@ -212,20 +213,34 @@ def false_alarms(records: dict[str, dict]) -> list[dict]:
     return [r for r in records.values() if r["modes"]["active"].get("rollover_false_alarm")]
 
 
+def needless(record: dict) -> bool:
+    """Rollover mode entered where the passive car's true |LTR| never exceeds 0.6 (the false
+    alarm judged against what would have happened without the controller: a controlled run kept
+    below 0.6 by a warranted intervention is a false alarm by the run's own LTR)."""
+    return record["modes"]["active"].get("rollover_time", 0.0) > 0.0 and \
+        record["modes"]["passive"]["max_true_ltr"] <= FALSE_ALARM_LTR
+
+
+def _where(items: list[dict]) -> str:
+    points = [point(r) for r in items]
+    where = ", ".join(f"{p.amplitude_factor:.4g}A" if p.amplitude_factor is not None
+                      else f"{p.speed_kph:g}" for p in points)
+    return f"{len(points)}{f' ({where})' if where else ''}"
+
+
 def prediction_table(records: dict[str, dict]) -> str:
-    """Per line: false alarms, rollover mode entered, and the LTR prediction's error against the
-    LTR that happened one look-ahead later (RMS over each run; the passive runs show the
-    prediction alone, the controlled ones with the intervention changing what happens)."""
+    """Per line: rollover mode entered, false alarms (by the controlled run's own LTR and by the
+    passive car's), and the LTR prediction's error against the LTR that happened one look-ahead
+    later (RMS over each run; the passive runs show the prediction alone, the controlled ones
+    with the intervention changing what happens)."""
     header = ["manoeuvre", "direction", "road mu", "controlled runs in rollover mode",
-              "false alarms (true max abs LTR <= 0.6)",
+              "false alarms: own true max abs LTR <= 0.6", "passive car's <= 0.6",
               "prediction RMS error passive: median / max", "controlled: median / max"]
     rows = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for (man, direction, mu), line in lines(records).items():
         active = [r["modes"]["active"] for r in line]
         entered = sum(1 for m in active if m.get("rollover_time", 0.0) > 0.0)
-        alarms = [point(r) for r in line if r["modes"]["active"].get("rollover_false_alarm")]
-        where = ", ".join(f"{p.amplitude_factor:.4g}A" if p.amplitude_factor is not None
-                          else f"{p.speed_kph:g}" for p in alarms)
+        alarms = [r for r in line if r["modes"]["active"].get("rollover_false_alarm")]
         cells = []
         for mode in MODES:
             errors = [r["modes"][mode].get("ltr_prediction_rms_error", math.nan) for r in line]
@@ -233,7 +248,8 @@ def prediction_table(records: dict[str, dict]) -> str:
             cells.append(f"{float(np.median(errors)):.3f} / {max(errors):.3f}" if errors
                          else "-")
         rows.append(f"| {man} | {direction} | {mu:g} | {entered} of {len(line)} | "
-                    f"{len(alarms)}{f' ({where})' if where else ''} | {cells[0]} | {cells[1]} |")
+                    f"{_where(alarms)} | {_where([r for r in line if needless(r)])} | "
+                    f"{cells[0]} | {cells[1]} |")
     return "\n".join(rows)
 
 

@@ -155,13 +155,15 @@ def test_false_alarms_and_prediction_errors_are_counted_per_line():
     lines_of = list(recs.values())
     figures = [  # (rollover time, false alarm, passive RMS error, controlled RMS error)
         (0.0, False, 0.05, 0.04), (0.4, True, 0.20, 0.30), (1.5, False, 0.10, float("nan"))]
-    for record, (rollover, alarm, passive, active) in zip(lines_of, figures, strict=True):
-        record["modes"]["passive"]["ltr_prediction_rms_error"] = passive
+    passive_ltr = (0.5, 0.7, 0.6)   # the third: rollover mode the passive car did not need
+    for record, (rollover, alarm, passive, active), ltr in zip(lines_of, figures, passive_ltr,
+                                                                strict=True):
+        record["modes"]["passive"].update(ltr_prediction_rms_error=passive, max_true_ltr=ltr)
         record["modes"]["active"].update(rollover_time=rollover, rollover_false_alarm=alarm,
                                          ltr_prediction_rms_error=active)
     assert [envelope.point(r).speed_kph for r in envelope.false_alarms(recs)] == [32.5]
     row = envelope.prediction_table(recs).splitlines()[2]
-    assert row == ("| fishhook | left | 1 | 2 of 3 | 1 (32.5) | 0.100 / 0.200 | "
+    assert row == ("| fishhook | left | 1 | 2 of 3 | 1 (32.5) | 1 (35) | 0.100 / 0.200 | "
                    "0.170 / 0.300 |")
     for record, (step, high) in zip(lines_of, ((10.0, 1.0), (30.0, 4.0), (20.0, None)),
                                     strict=True):
