@@ -8,6 +8,7 @@ processes' start-up, not the simulation, is most of the time here.
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -101,7 +102,10 @@ def assert_loopback_only(client: Client) -> None:
 
 
 def stable(row: dict) -> dict:
-    return {k: v for k, v in row.items() if k not in VOLATILE}
+    """The row without its volatile columns; a figure a run does not have (nan: no handwheel
+    hold in a lane change) compares equal to nan, not unequal as nan == nan is."""
+    return {k: "nan" if isinstance(v, float) and math.isnan(v) else v
+            for k, v in row.items() if k not in VOLATILE}
 
 
 def results(out: Path) -> list[dict]:
