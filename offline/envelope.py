@@ -12,12 +12,16 @@ verdicts, as markdown tables. Input: the grid's lines (``offline/grid.py``), key
 
 from __future__ import annotations
 
+import math
 from collections import defaultdict
 from dataclasses import dataclass, field
+
+import numpy as np
 
 from fwid.offline import fmvss126
 from fwid.offline.grid import GridPoint
 from fwid.offline.grid import __doc__ as grid_doc
+from fwid.offline.metrics import FALSE_ALARM_LTR
 
 MODES = ("passive", "active")
 MODE_LABEL = {"passive": "passive", "active": "controlled"}
@@ -192,7 +196,8 @@ def point_list(items: list[tuple[dict, str]]) -> str:
 def counts(records: dict[str, dict]) -> dict[str, int]:
     return {"points": len(records), "runs": sum(len(r["modes"]) for r in records.values()),
             "regressions": len(regressions(records)),
-            "non_monotone": len(non_monotone(records))}
+            "non_monotone": len(non_monotone(records)),
+            "false_alarms": len(false_alarms(records))}
 
 
 def commits(records: dict[str, dict]) -> dict[str, int]:
@@ -201,6 +206,72 @@ def commits(records: dict[str, dict]) -> dict[str, int]:
     for record in records.values():
         out[record.get("commit", "unknown")] += 1
     return dict(out)
+
+
+def false_alarms(records: dict[str, dict]) -> list[dict]:
+    """Controlled runs that entered ROLLOVER_PREVENTION with the true |LTR| never above 0.6."""
+    return [r for r in records.values() if r["modes"]["active"].get("rollover_false_alarm")]
+
+
+def needless(record: dict) -> bool:
+    """Rollover mode entered where the passive car's true |LTR| never exceeds 0.6 (the false
+    alarm judged against what would have happened without the controller: a controlled run kept
+    below 0.6 by a warranted intervention is a false alarm by the run's own LTR)."""
+    return record["modes"]["active"].get("rollover_time", 0.0) > 0.0 and \
+        record["modes"]["passive"]["max_true_ltr"] <= FALSE_ALARM_LTR
+
+
+def _where(items: list[dict]) -> str:
+    points = [point(r) for r in items]
+    where = ", ".join(f"{p.amplitude_factor:.4g}A" if p.amplitude_factor is not None
+                      else f"{p.speed_kph:g}" for p in points)
+    return f"{len(points)}{f' ({where})' if where else ''}"
+
+
+def prediction_table(records: dict[str, dict]) -> str:
+    """Per line: rollover mode entered, false alarms (by the controlled run's own LTR and by the
+    passive car's), and the LTR prediction's error against the LTR that happened one look-ahead
+    later (RMS over each run; the passive runs show the prediction alone, the controlled ones
+    with the intervention changing what happens)."""
+    header = ["manoeuvre", "direction", "road mu", "controlled runs in rollover mode",
+              "false alarms: own true max abs LTR <= 0.6", "passive car's <= 0.6",
+              "prediction RMS error passive: median / max", "controlled: median / max"]
+    rows = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for (man, direction, mu), line in lines(records).items():
+        active = [r["modes"]["active"] for r in line]
+        entered = sum(1 for m in active if m.get("rollover_time", 0.0) > 0.0)
+        alarms = [r for r in line if r["modes"]["active"].get("rollover_false_alarm")]
+        cells = []
+        for mode in MODES:
+            errors = [r["modes"][mode].get("ltr_prediction_rms_error", math.nan) for r in line]
+            errors = [e for e in errors if e is not None and math.isfinite(e)]
+            cells.append(f"{float(np.median(errors)):.3f} / {max(errors):.3f}" if errors
+                         else "-")
+        rows.append(f"| {man} | {direction} | {mu:g} | {entered} of {len(line)} | "
+                    f"{_where(alarms)} | {_where([r for r in line if needless(r)])} | "
+                    f"{cells[0]} | {cells[1]} |")
+    return "\n".join(rows)
+
+
+def _median_max(values: list[float | None]) -> str:
+    finite = [v for v in values if v is not None and math.isfinite(v)]
+    return f"{float(np.median(finite)):.1f} / {max(finite):.1f}" if finite else "-"
+
+
+def smoothness_table(records: dict[str, dict]) -> str:
+    """Per line, the controlled runs' torque smoothness in the handwheel holds
+    (``offline.metrics.torque_smoothness``): median and worst over the line's points."""
+    header = ["manoeuvre", "direction", "road mu",
+              "RMS tick-to-tick change N m: median / max", "RMS above 2 Hz N m: median / max"]
+    rows = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for (man, direction, mu), line in lines(records).items():
+        if man == "iso3888_2":
+            continue   # no handwheel hold
+        active = [r["modes"]["active"] for r in line]
+        rows.append(f"| {man} | {direction} | {mu:g} | "
+                    f"{_median_max([m.get('hold_torque_step_rms') for m in active])} | "
+                    f"{_median_max([m.get('hold_torque_rms_above_2hz') for m in active])} |")
+    return "\n".join(rows)
 
 
 def series_report(records: dict[str, dict], plot_name: str) -> str:
@@ -222,13 +293,16 @@ def grid_report(records: dict[str, dict], invocations: list[dict], plots: dict[s
     return "\n\n".join([
         "# Regression grid: passive against controlled (offline lockstep)",
         f"**{c['points']} points** ({c['runs']} runs), **{c['regressions']} regressions**, "
-        f"**{c['non_monotone']} non-monotone points**. Ran on: {ran}. Wall time "
+        f"**{c['non_monotone']} non-monotone points**, **{c['false_alarms']} rollover false "
+        f"alarms**. Ran on: {ran}. Wall time "
         f"{wall:.0f} s over {len(invocations)} invocation(s) "
         f"({', '.join(str(i['processes']) for i in invocations)} processes).",
         "## Safety envelope", envelope_table(records),
         f"![safety envelope]({plots['envelope']})",
         series_report(records, plots["series"]),
         "## Regressions (controlled fails, passive passes)", point_list(regress),
+        "## LTR prediction: false alarms and error", prediction_table(records),
+        "## Torque smoothness in the handwheel holds (controlled)", smoothness_table(records),
         "## Non-monotone points (a pass above the line's first failure)",
         point_list(non_monotone(records)),
         "## How the grid is made", (grid_doc or "").strip(), (__doc__ or "").strip()])
