@@ -124,6 +124,16 @@ class DaemonProcess:
     def output(self) -> str:
         return self.log_path.read_text(errors="replace")
 
+    def wait_for_output(self, text: str, timeout: float) -> bool:
+        """Whether ``text`` reaches the log within ``timeout``: the daemon's log lines go
+        through a writer thread, so one can land after a datagram sent at the same tick."""
+        end = time.monotonic() + timeout
+        while text not in self.output():
+            if time.monotonic() > end:
+                return False
+            time.sleep(0.05)
+        return True
+
     def state(self) -> str:
         """The process state letter from /proc (R, S, T for stopped, ...)."""
         stat = Path(f"/proc/{self.popen.pid}/stat").read_text()

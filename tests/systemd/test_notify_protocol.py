@@ -189,7 +189,7 @@ def test_ready_once_and_status_active_once_inputs_are_valid(abstract_notify_list
                 active = datagram
         assert active is not None, daemon.output() + plant.output()
         print(f"STATUS {active.status()!r} {active.at - ready.at:.2f} s after READY=1")
-        assert "inputs valid" in daemon.output()
+        assert daemon.wait_for_output("inputs valid", timeout=5.0), daemon.output()
 
         after = listener.collect(6 * INTERVAL)
         assert len(_pings(after)) >= 4, after
