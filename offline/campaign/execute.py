@@ -15,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import tempfile
 import time
 import traceback
 from collections.abc import Iterator
@@ -58,9 +59,13 @@ def connect(scheduler: str | None, workers: int | None) -> Iterator[Client]:
         with Client(scheduler) as client:
             yield client
         return
-    with LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                      processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                      worker_dashboard_address="127.0.0.1:0") as cluster, \
+    # A scratch directory of its own: in the shared /tmp/dask-scratch-space, another cluster's
+    # clean-up removed this one's directories (seen: "Failed to remove ... scheduler-...").
+    with tempfile.TemporaryDirectory(prefix="fwid-dask-") as scratch, \
+            LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+                         processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                         worker_dashboard_address="127.0.0.1:0",
+                         local_directory=scratch) as cluster, \
             Client(cluster) as client:
         yield client
 
