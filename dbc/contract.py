@@ -1,9 +1,10 @@
-"""Encode and check frames against the DBC contract.
+"""Encode and check frames against the DBC contract (version 2).
 
 Every message carries ``CRC8`` (byte 0) and ``ALIVE_COUNTER`` (low nibble of byte 1), see
-:mod:`dbc.crc8`. :class:`FrameEncoder` fills both; :class:`FrameChecker` verifies DLC, CRC,
-counter progression and signal ranges and returns physical values in SI units with a verdict.
-Decoding never raises on bus data.
+:mod:`dbc.crc8`; a secured message adds the freshness value and the MAC (:mod:`dbc.secoc`).
+:class:`FrameEncoder` fills all of them; :class:`FrameChecker` verifies DLC, MAC and freshness
+(when it has the direction's key), CRC, counter progression and signal ranges and returns
+physical values in SI units with a verdict. Decoding never raises on bus data.
 """
 
 from __future__ import annotations
@@ -18,12 +19,22 @@ import cantools
 
 from fwid.dbc import DBC_PATH
 from fwid.dbc.crc8 import e2e_crc
+from fwid.dbc.secoc import (
+    DIRECTION_OF_SENDER,
+    PDU_BYTES,
+    SECOC_SIGNALS,
+    SECURED_LENGTH,
+    AuthVerdict,
+    Signer,
+    Verifier,
+)
 from fwid.dbc.units import si_factor
 
 CRC_SIGNAL = "CRC8"
 COUNTER_SIGNAL = "ALIVE_COUNTER"
 COUNTER_MODULO = 16
 E2E_SIGNALS = (CRC_SIGNAL, COUNTER_SIGNAL)
+PROTOCOL_SIGNALS = E2E_SIGNALS + SECOC_SIGNALS
 
 
 class Verdict(enum.Enum):
@@ -37,6 +48,11 @@ class Verdict(enum.Enum):
     BAD_DLC = "bad_dlc"
     OUT_OF_RANGE = "out_of_range"
     UNKNOWN_ID = "unknown_id"
+    # Authentication (secured messages, checked before everything but the DLC):
+    BAD_MAC = "bad_mac"
+    STALE_FRESHNESS = "stale_freshness"
+    COUNTER_JUMP = "counter_jump"
+    FRESHNESS_SYNC = "freshness_sync"
 
     @property
     def usable(self) -> bool:
@@ -44,9 +60,24 @@ class Verdict(enum.Enum):
         return self in (Verdict.OK, Verdict.FIRST, Verdict.COUNTER_SKIPPED)
 
     @property
+    def is_auth(self) -> bool:
+        """Refused by authentication: not the sender's frame, or not a new one."""
+        return self in AUTH_VERDICTS.values()
+
+    @property
     def is_error(self) -> bool:
-        """Counts against the message's error counter."""
-        return self not in (Verdict.OK, Verdict.FIRST)
+        """Counts against the message's error counter. An authentication refusal does not:
+        a frame without a valid MAC or with an old freshness value says nothing about the
+        genuine sender, and counting it would let any bus writer invalidate an input."""
+        return self not in (Verdict.OK, Verdict.FIRST) and not self.is_auth
+
+
+AUTH_VERDICTS = {
+    AuthVerdict.BAD_MAC: Verdict.BAD_MAC,
+    AuthVerdict.STALE_FRESHNESS: Verdict.STALE_FRESHNESS,
+    AuthVerdict.COUNTER_JUMP: Verdict.COUNTER_JUMP,
+    AuthVerdict.SYNCING: Verdict.FRESHNESS_SYNC,
+}
 
 
 @dataclass(frozen=True)
@@ -75,10 +106,26 @@ class MessageSpec:
     sender: str
     signals: tuple[SignalSpec, ...]
     comment: str
+    is_fd: bool = False
+
+    @property
+    def secured(self) -> bool:
+        """Carries a freshness value and a MAC (a SecOC-style secured PDU)."""
+        return any(s.name in SECOC_SIGNALS for s in self.signals)
+
+    @property
+    def direction(self) -> str | None:
+        """Whose key secures it (None for a message that is not secured)."""
+        return DIRECTION_OF_SENDER[self.sender] if self.secured else None
+
+    @property
+    def pdu_length(self) -> int:
+        """Bytes of the E2E-protected PDU (the whole payload of a message not secured)."""
+        return PDU_BYTES if self.secured else self.length
 
     @property
     def data_signals(self) -> tuple[SignalSpec, ...]:
-        return tuple(s for s in self.signals if s.name not in E2E_SIGNALS)
+        return tuple(s for s in self.signals if s.name not in PROTOCOL_SIGNALS)
 
     def signal(self, name: str) -> SignalSpec:
         return next(s for s in self.signals if s.name == name)
@@ -93,6 +140,8 @@ class DecodedFrame:
     out_of_range: tuple[str, ...] = ()
     counter: int | None = None
     lost_frames: int = 0
+    freshness: int | None = None     # the secured message's freshness value
+    verified: bool = False           # the MAC and freshness were checked (and passed)
 
 
 def load_database(path: str | Path = DBC_PATH) -> cantools.database.can.Database:
@@ -134,8 +183,9 @@ def _message_spec(message: cantools.database.Message) -> MessageSpec:
             name=s.name,
             unit=s.unit or "",
             si_factor=si_factor(s.unit),
-            minimum=_required(s.minimum, f"{message.name}.{s.name} minimum"),
-            maximum=_required(s.maximum, f"{message.name}.{s.name} maximum"),
+            minimum=_bound(s.minimum, s.name, 0.0, f"{message.name}.{s.name} minimum"),
+            maximum=_bound(s.maximum, s.name, float((1 << s.length) - 1),
+                           f"{message.name}.{s.name} maximum"),
             choices={int(k): str(v) for k, v in s.choices.items()} if s.choices else None,
             length=s.length,
         )
@@ -144,6 +194,12 @@ def _message_spec(message: cantools.database.Message) -> MessageSpec:
     names = {s.name for s in signals}
     if not set(E2E_SIGNALS) <= names:
         raise ValueError(f"{message.name}: lacks {CRC_SIGNAL}/{COUNTER_SIGNAL}")
+    secoc = names & set(SECOC_SIGNALS)
+    if secoc and (secoc != set(SECOC_SIGNALS) or message.length != SECURED_LENGTH
+                  or not message.is_fd or message.senders[0] not in DIRECTION_OF_SENDER):
+        raise ValueError(f"{message.name}: a secured message is a {SECURED_LENGTH}-byte CAN FD "
+                         f"frame with {' and '.join(SECOC_SIGNALS)} from "
+                         f"{' or '.join(DIRECTION_OF_SENDER)}")
     return MessageSpec(
         name=message.name,
         frame_id=message.frame_id,
@@ -153,14 +209,24 @@ def _message_spec(message: cantools.database.Message) -> MessageSpec:
         sender=message.senders[0],
         signals=signals,
         comment=message.comment or "",
+        is_fd=bool(message.is_fd),
     )
 
 
-class FrameEncoder:
-    """Encodes SI values into payloads, filling the alive counter and the CRC."""
+def _bound(value: float | None, signal: str, default: float, what: str) -> float:
+    """A signal's DBC limit; the freshness value and the MAC span their whole field."""
+    if signal in SECOC_SIGNALS:
+        return default if value is None else float(value)
+    return _required(value, what)
 
-    def __init__(self, contract: Contract) -> None:
+
+class FrameEncoder:
+    """Encodes SI values into payloads, filling the alive counter and the CRC, and for a
+    secured message the freshness value and the MAC with ``signers[direction]``."""
+
+    def __init__(self, contract: Contract, signers: Mapping[str, Signer] | None = None) -> None:
         self._contract = contract
+        self._signers = dict(signers or {})
         self._counters: dict[str, int] = {}
 
     def encode(self, name: str, values_si: Mapping[str, float]) -> tuple[int, bytes]:
@@ -170,7 +236,8 @@ class FrameEncoder:
         counter = self._counters.get(name, -1) + 1
         counter %= COUNTER_MODULO
         self._counters[name] = counter
-        physical: dict[str, float] = {CRC_SIGNAL: 0, COUNTER_SIGNAL: counter}
+        physical: dict[str, float] = {name: 0 for name in PROTOCOL_SIGNALS}
+        physical[COUNTER_SIGNAL] = counter
         for signal in spec.data_signals:
             value = values_si.get(signal.name)
             if value is None:
@@ -180,30 +247,64 @@ class FrameEncoder:
                 raise ValueError(f"{name}: {signal.name} is not finite")
             physical[signal.name] = min(max(value, signal.minimum), signal.maximum)
         message = self._contract.database.get_message_by_name(name)
-        payload = bytearray(message.encode(physical, scaling=True, strict=False))
+        payload = bytearray(message.encode(
+            {k: v for k, v in physical.items() if k in self._names(spec)}, scaling=True,
+            strict=False))[:spec.pdu_length]
         payload[0] = e2e_crc(spec.data_id, payload)
-        return spec.frame_id, bytes(payload)
+        if spec.direction is None:
+            return spec.frame_id, bytes(payload)
+        signer = self._signers.get(spec.direction)
+        if signer is None:
+            raise ValueError(f"{name}: a secured message needs the {spec.direction} key")
+        return spec.frame_id, signer.secure(spec.data_id, bytes(payload))
+
+    @staticmethod
+    def _names(spec: MessageSpec) -> set[str]:
+        return {s.name for s in spec.signals}
 
 
 class FrameChecker:
-    """Checks received frames; keeps the last counter of each message for progression."""
+    """Checks received frames; keeps the last counter of each message for progression.
 
-    def __init__(self, contract: Contract) -> None:
+    With ``verifiers`` (direction -> :class:`dbc.secoc.Verifier`) a secured message of that
+    direction is authenticated first (MAC, then freshness window; refusals are the
+    ``bad_mac``/``stale_freshness``/``counter_jump``/``freshness_sync`` verdicts) and needs
+    ``now``; without its direction's verifier it is only E2E-checked and ``verified`` is False.
+    """
+
+    def __init__(self, contract: Contract,
+                 verifiers: Mapping[str, Verifier] | None = None) -> None:
         self._contract = contract
+        self._verifiers = dict(verifiers or {})
         self._last_counter: dict[int, int] = {}
 
     def reset(self) -> None:
-        """Forget counters (after a bus reconnect every message starts afresh)."""
+        """Forget counters and freshness references (after a bus reconnect every message
+        starts afresh and resynchronises)."""
         self._last_counter.clear()
+        for verifier in self._verifiers.values():
+            verifier.restart()
 
-    def check(self, frame_id: int, data: bytes | bytearray) -> DecodedFrame:
+    def check(self, frame_id: int, data: bytes | bytearray, now: float | None = None
+              ) -> DecodedFrame:
         spec = self._contract.by_id.get(frame_id)
         if spec is None:
             return DecodedFrame(frame_id, None, Verdict.UNKNOWN_ID)
         if len(data) != spec.length:
             return DecodedFrame(frame_id, spec.name, Verdict.BAD_DLC)
-        if e2e_crc(spec.data_id, data) != data[0]:
-            return DecodedFrame(frame_id, spec.name, Verdict.BAD_CRC)
+        freshness = None
+        verifier = self._verifiers.get(spec.direction) if spec.direction else None
+        if spec.secured:
+            freshness = int.from_bytes(data[PDU_BYTES:PDU_BYTES + 8], "little")
+        if verifier is not None:
+            if now is None:
+                raise ValueError("checking a secured frame needs its receive time")
+            auth = verifier.verify(spec.data_id, spec.cycle_time, bytes(data), now)
+            if auth is not AuthVerdict.AUTHENTIC:
+                return DecodedFrame(frame_id, spec.name, AUTH_VERDICTS[auth],
+                                    freshness=freshness)
+        if e2e_crc(spec.data_id, data[:spec.pdu_length]) != data[0]:
+            return DecodedFrame(frame_id, spec.name, Verdict.BAD_CRC, freshness=freshness)
         counter = data[1] & 0x0F
         verdict, lost = self._counter_verdict(frame_id, counter)
         message = self._contract.database.get_message_by_frame_id(frame_id)
@@ -219,7 +320,7 @@ class FrameChecker:
         if out_of_range and verdict.usable:
             verdict = Verdict.OUT_OF_RANGE
         return DecodedFrame(frame_id, spec.name, verdict, values, tuple(out_of_range), counter,
-                            lost)
+                            lost, freshness, verifier is not None)
 
     def _counter_verdict(self, frame_id: int, counter: int) -> tuple[Verdict, int]:
         last = self._last_counter.get(frame_id)

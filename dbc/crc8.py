@@ -25,5 +25,6 @@ def crc8_sae_j1850(data: bytes | bytearray) -> int:
 
 
 def e2e_crc(data_id: int, payload: bytes | bytearray) -> int:
-    """CRC over the 16-bit data ID (low byte first) and payload bytes 1..7 (byte 0 is the CRC)."""
-    return crc8_sae_j1850(bytes((data_id & 0xFF, data_id >> 8)) + bytes(payload[1:]))
+    """CRC over the 16-bit data ID (low byte first) and PDU bytes 1..7 (byte 0 is the CRC; a
+    secured message's freshness value and MAC after byte 7 are not part of the E2E PDU)."""
+    return crc8_sae_j1850(bytes((data_id & 0xFF, data_id >> 8)) + bytes(payload[1:8]))
