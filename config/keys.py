@@ -9,6 +9,7 @@ problem is a :class:`ConfigError` (one line, exit 78).
 
 from __future__ import annotations
 
+import logging
 import os
 import stat
 from dataclasses import dataclass
@@ -16,7 +17,19 @@ from pathlib import Path
 
 from fwid.config.loader import ConfigError
 from fwid.config.vehicle import CONFIG_DIR
-from fwid.dbc.secoc import DIRECTIONS, KEY_BYTES
+from fwid.dbc.secoc import (
+    DIRECTIONS,
+    KEY_BYTES,
+    MAX_DELTA,
+    RESYNC_CYCLES,
+    FreshnessCounter,
+    FreshnessError,
+    NodeSecurity,
+    Signer,
+    Verifier,
+    freshness_state_file,
+    node_security,
+)
 
 TEST_KEY_DIR = CONFIG_DIR / "test-keys"
 TEST_KEY_MARK = "# TEST KEY - NOT SECRET"
@@ -105,3 +118,34 @@ def state_directory(option: Path | None) -> Path:
     if state:
         return Path(state.split(":")[0])
     return Path.home() / ".local" / "state" / "fwid"
+
+
+def test_key_ring() -> KeyRing:
+    """The repository's published test keys (the offline runner, unit tests, the demo)."""
+    return load_key_ring(TEST_KEY_DIR)
+
+
+def load_node_security(node: str, key_dir: Path | None, state_dir: Path | None
+                       ) -> NodeSecurity:
+    """A node's keys and persisted freshness bound from its command-line options; every
+    problem (missing or malformed key, unreadable or unwritable freshness state) is a
+    ConfigError. Test keys are allowed and said so in one log line."""
+    ring = load_key_ring(key_directory(key_dir))
+    if ring.test_keys:
+        logging.getLogger("fwid.security").warning(
+            "using the repository's TEST keys: not secret, never on a vehicle")
+    try:
+        return node_security(node, ring.keys,
+                             freshness_state_file(state_directory(state_dir), node))
+    except FreshnessError as exc:
+        raise ConfigError(str(exc)) from None
+
+
+def test_signers() -> dict[str, Signer]:
+    """Both directions' signers with the test keys, freshness in memory (synthetic traffic)."""
+    return {d: Signer(k, FreshnessCounter(None)) for d, k in test_key_ring().keys.items()}
+
+
+def test_verifiers() -> dict[str, Verifier]:
+    """Both directions' verifiers with the test keys (diagnostics of a test-rig recording)."""
+    return {d: Verifier(k, MAX_DELTA, RESYNC_CYCLES) for d, k in test_key_ring().keys.items()}

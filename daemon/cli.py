@@ -8,6 +8,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+from fwid.config.keys import load_node_security
 from fwid.config.loader import ConfigError, exit_on_config_error
 from fwid.config.startup import add_log_level_option, setup_logging
 from fwid.config.vehicle import CONFIG_DIR, load_vehicle
@@ -26,6 +27,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help="controller tuning (supervisor, MPC)")
     parser.add_argument("--vehicle", type=Path, default=CONFIG_DIR / "vehicle.yaml",
                         help="vehicle description")
+    parser.add_argument("--key-dir", type=Path,
+                        help="directory with ctrl_to_vehicle.key and vehicle_to_ctrl.key "
+                             "(default: systemd's $CREDENTIALS_DIRECTORY, LoadCredential=)")
+    parser.add_argument("--state-dir", type=Path,
+                        help="where the freshness bound persists (default: $STATE_DIRECTORY, "
+                             "else ~/.local/state/fwid)")
     parser.add_argument("--rate", type=float, help="override loop.rate_hz (10-1000 Hz)")
     parser.add_argument("--mode", choices=["active", "passive"],
                         help="override the controller tuning's mode (passive = the driver's "
@@ -65,11 +72,13 @@ def main(argv: list[str] | None = None) -> int:
                 f"{args.config}: safety.max_torque: {settings.safety.max_torque} N m is above "
                 f"the motor's peak torque ({args.vehicle}: motor.peak_torque "
                 f"{vehicle.motor.peak_torque} N m)")
+        security = load_node_security("STAB_CTRL", args.key_dir, args.state_dir)
     except ConfigError as error:
         exit_on_config_error(error)
     if args.mode is not None:
         tuning = replace(tuning, mode=OperatingMode(args.mode))
-    control = ControlTick(settings, vehicle, StabilityController(vehicle, tuning))
+    control = ControlTick(settings, vehicle, StabilityController(vehicle, tuning),
+                          security=security)
     service = DaemonService(control, channel=settings.bus.channel,
                             interface=settings.bus.interface)
     signal.signal(signal.SIGTERM, lambda *_: service.request_stop())

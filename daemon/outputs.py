@@ -58,6 +58,18 @@ class OutputSignals:
         signals.update({name: float(name in report.faults) for name in FAULT_SIGNALS})
         return signals
 
+    @staticmethod
+    def security(counts: dict[str, int], fault: bool, syncing: bool) -> dict[str, float]:
+        """CTRL_SECURITY: refusals by kind (the encoder wraps them at the field width), the
+        fault bit and whether an input is resynchronising its freshness value."""
+        return {
+            "BAD_MAC_COUNT": counts["bad_mac"] % (1 << 16),
+            "STALE_FRESHNESS_COUNT": counts["stale_freshness"] % (1 << 16),
+            "COUNTER_JUMP_COUNT": counts["counter_jump"] % (1 << 12),
+            "FAULT_AUTH": float(fault),
+            "FRESHNESS_SYNCING": float(syncing),
+        }
+
     def diagnostics(self, tick_time_max: float, lateness_max: float, solver_iterations: int,
                     solver_status: SolverStatus, torque_limited: bool, overrun_total: int
                     ) -> dict[str, float]:

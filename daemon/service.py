@@ -157,11 +157,11 @@ class DaemonService:
             if message.is_error_frame:
                 self.control.receive_error_frame(message.arbitration_id, received_at)
                 continue
-            if message.is_extended_id or message.is_remote_frame or message.is_fd:
+            if message.is_extended_id or message.is_remote_frame:
                 self.control.store.unknown_frames += 1
                 continue
             usable = self.control.receive(message.arbitration_id, bytes(message.data),
-                                          received_at)
+                                          received_at, message.is_fd)
             # Only an intact sync frame is the burst's end: a corrupt one on its identifier
             # (a flood, a babbling node) must not make extra ticks.
             if message.arbitration_id == stop_at_id and usable:

@@ -49,6 +49,12 @@ class SignalStore:
         state = self.states.get(frame.name)
         if state is None:       # a known message this node does not consume (its own, the rig's)
             return
+        if frame.verdict.is_auth:
+            # Refused by authentication: not the sender's frame (or an old one). Counted and
+            # visible, but it neither raises the error counter nor touches the values.
+            if frame.verdict is not Verdict.FRESHNESS_SYNC:
+                self.last_error_time[frame.verdict] = timestamp
+            return
         if frame.verdict.is_error:
             self.last_error_time[frame.verdict] = timestamp
             state.error_level = min(state.error_level + 1, self._error_threshold)

@@ -29,7 +29,9 @@ from fwid.daemon.outputs import OutputSignals, StatusReport
 from fwid.daemon.safety import SafetyLimiter
 from fwid.daemon.settings import DaemonSettings, SafeCommand
 from fwid.daemon.signal_store import SignalStore
+from fwid.config.keys import test_key_ring
 from fwid.dbc.contract import Contract, FrameChecker, FrameEncoder, Verdict
+from fwid.dbc.secoc import NodeSecurity, node_security
 from fwid.dbc.enums import CommandState, SolverStatus
 from fwid.dbc.error_frames import error_classes
 
@@ -39,6 +41,7 @@ GROUP_FAULTS = {
 }
 E2E_VERDICTS = {Verdict.BAD_CRC, Verdict.BAD_DLC, Verdict.COUNTER_REPEATED,
                 Verdict.COUNTER_SKIPPED}
+AUTH_REFUSALS = (Verdict.BAD_MAC, Verdict.STALE_FRESHNESS, Verdict.COUNTER_JUMP)
 FAULT_HOLD = 1.0   # s a transient fault (overrun, E2E or range error) stays set in the status
 
 Frame = tuple[int, bytes]
@@ -62,13 +65,17 @@ class LoopStatistics:
 
 class ControlTick:
     def __init__(self, settings: DaemonSettings, vehicle: VehicleConfig,
-                 controller: StabilityController, contract: Contract | None = None) -> None:
+                 controller: StabilityController, contract: Contract | None = None,
+                 security: NodeSecurity | None = None) -> None:
+        """``security``: the keys and freshness state (default: the repository's test keys,
+        freshness in memory, as the offline runner's simulated daemon uses them)."""
         self.settings = settings
         self.vehicle = vehicle
         self.controller = controller
         self.contract = contract or Contract()
-        self.encoder = FrameEncoder(self.contract)
-        self.checker = FrameChecker(self.contract)
+        self.security = security or node_security("STAB_CTRL", test_key_ring().keys, None)
+        self.encoder = FrameEncoder(self.contract, self.security.signers)
+        self.checker = FrameChecker(self.contract, self.security.verifiers)
         self.store = SignalStore(self.contract, tuple(INPUT_MESSAGES.values()),
                                  settings.inputs.timeout_cycles, settings.inputs.error_threshold)
         self.health = HealthMonitor(settings.inputs.recovery_hold)
@@ -86,11 +93,13 @@ class ControlTick:
         self.outputs = OutputSignals(self.contract)
 
     # -- input ---------------------------------------------------------------------------------
-    def receive(self, frame_id: int, data: bytes, now: float) -> bool:
-        """A classic data frame from the bus, received at ``now``; whether it passed the
-        contract check (the shell ticks only on a sync frame that did)."""
-        frame = self.checker.check(frame_id, data)
-        if frame.verdict.is_error and frame.name in self.store.states:
+    def receive(self, frame_id: int, data: bytes, now: float, is_fd: bool | None = None
+                ) -> bool:
+        """A data frame from the bus (CAN FD if ``is_fd``), received at ``now``; whether it
+        passed the contract check (the shell ticks only on a sync frame that did)."""
+        frame = self.checker.check(frame_id, data, now, is_fd)
+        refused = frame.verdict.is_error or frame.verdict in AUTH_REFUSALS
+        if refused and frame.name in self.store.states:
             self.events.warning(f"verdict-{frame.name}-{frame.verdict.value}", now,
                                 "%s frame: %s", frame.name, frame.verdict.value)
         self.store.feed(frame, now)
@@ -127,6 +136,7 @@ class ControlTick:
         ]
         if now >= self._next_diag:
             frames.append(self.encoder.encode("CTRL_DIAG", self._diagnostics()))
+            frames.append(self.encoder.encode("CTRL_SECURITY", self._security_report(now)))
             # Absolute schedule: the next boundary, or one period on if we fell behind.
             self._next_diag += self.settings.diag_period
             if self._next_diag <= now:
@@ -208,6 +218,16 @@ class ControlTick:
             faults=frozenset(faults),
             overrun_count=self.stats.overruns,
         )
+
+    def auth_refusals(self) -> dict[str, int]:
+        """Input frames refused by authentication since start, by verdict."""
+        return {v.value: self.store.error_count(v) for v in AUTH_REFUSALS}
+
+    def _security_report(self, now: float) -> dict[str, float]:
+        fault = bool(self.store.recent_errors(now, FAULT_HOLD) & set(AUTH_REFUSALS))
+        syncing = any(w.syncing for v in self.security.verifiers.values()
+                      for w in v.windows.values())
+        return self.outputs.security(self.auth_refusals(), fault, syncing)
 
     def _diagnostics(self) -> dict[str, float]:
         core = self.last_status

@@ -18,9 +18,9 @@ def open_bus(channel: str, interface: str = "socketcan",
     filters: list[can.typechecking.CanFilter] | None = None
     if receive_ids is not None:
         filters = [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in receive_ids]
-    if interface == "socketcan":
+    if interface == "socketcan":   # fd=True: CAN_RAW_FD_FRAMES (the secured messages are FD)
         bus = can.Bus(interface=interface, channel=channel, can_filters=filters,
-                      receive_own_messages=False)
+                      receive_own_messages=False, fd=True)
     else:
         bus = can.Bus(interface=interface, channel=channel, can_filters=filters)
     raw_socket = getattr(bus, "socket", None)
@@ -37,9 +37,12 @@ RETRY_PAUSE = 0.0002   # s between two attempts at a send refused with ENOBUFS
 def send_frame(bus: can.BusABC, frame_id: int, payload: bytes, retry_budget: float,
                clock: Callable[[], float] = time.monotonic,
                sleep: Callable[[float], None] = time.sleep) -> bool:
-    """Send one classic frame; retry ENOBUFS (python-can raises it at once) for at most
-    ``retry_budget`` seconds of ``clock``, then give up. Returns whether the frame went out."""
-    message = can.Message(arbitration_id=frame_id, data=payload, is_extended_id=False)
+    """Send one frame (CAN FD with bit-rate switch when the payload is longer than 8 bytes);
+    retry ENOBUFS (python-can raises it at once) for at most ``retry_budget`` seconds of
+    ``clock``, then give up. Returns whether the frame went out."""
+    fd = len(payload) > 8
+    message = can.Message(arbitration_id=frame_id, data=payload, is_extended_id=False,
+                          is_fd=fd, bitrate_switch=fd)
     give_up_at = clock() + retry_budget
     while True:
         try:

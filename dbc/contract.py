@@ -285,12 +285,14 @@ class FrameChecker:
         for verifier in self._verifiers.values():
             verifier.restart()
 
-    def check(self, frame_id: int, data: bytes | bytearray, now: float | None = None
-              ) -> DecodedFrame:
+    def check(self, frame_id: int, data: bytes | bytearray, now: float | None = None,
+              is_fd: bool | None = None) -> DecodedFrame:
+        """``is_fd``: the frame's format as received (None: not known, as in a log without
+        it); a classic frame on a CAN FD message's identifier or the reverse is ``bad_dlc``."""
         spec = self._contract.by_id.get(frame_id)
         if spec is None:
             return DecodedFrame(frame_id, None, Verdict.UNKNOWN_ID)
-        if len(data) != spec.length:
+        if len(data) != spec.length or (is_fd is not None and is_fd != spec.is_fd):
             return DecodedFrame(frame_id, spec.name, Verdict.BAD_DLC)
         freshness = None
         verifier = self._verifiers.get(spec.direction) if spec.direction else None

@@ -248,3 +248,31 @@ class Signer:
 
     def secure(self, data_id: int, pdu: bytes) -> bytes:
         return self._authenticator.secure(data_id, pdu, self.counter.next(data_id))
+
+
+MAX_DELTA = 10         # largest accepted freshness step: 9 frames lost (a message is stale
+                       # after 10 cycles anyway: daemon.yaml inputs.timeout_cycles)
+RESYNC_CYCLES = 3.0    # cycles of observation when resynchronising (the genuine sender's next
+                       # frame is due within one)
+
+
+@dataclass
+class NodeSecurity:
+    """What one node needs: a signer for its own direction, a verifier for the other's."""
+
+    signers: dict[str, Signer]
+    verifiers: dict[str, Verifier]
+
+
+def node_security(node: str, keys: dict[str, bytes], freshness_state: Path | None
+                  ) -> NodeSecurity:
+    """Signer and verifier of ``node`` (STAB_CTRL or VEHICLE) from the two directions' keys;
+    the node's freshness bound lives in ``freshness_state`` (None: in memory)."""
+    own = DIRECTION_OF_SENDER[node]
+    (other,) = (d for d in DIRECTIONS if d != own)
+    return NodeSecurity({own: Signer(keys[own], FreshnessCounter(freshness_state))},
+                        {other: Verifier(keys[other], MAX_DELTA, RESYNC_CYCLES)})
+
+
+def freshness_state_file(state_dir: Path, node: str) -> Path:
+    return state_dir / f"freshness-{node}"

@@ -11,6 +11,7 @@ import signal
 import sys
 from pathlib import Path
 
+from fwid.config.keys import load_node_security
 from fwid.config.loader import ConfigError, exit_on_config_error
 from fwid.config.startup import add_log_level_option, setup_logging
 from fwid.config.vehicle import CONFIG_DIR, load_vehicle
@@ -37,6 +38,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--summary", type=Path, metavar="JSON",
                         help="write the run's ground-truth figures (max LTR, wheel lift, ...) "
                              "to this file at exit")
+    parser.add_argument("--key-dir", type=Path,
+                        help="directory with ctrl_to_vehicle.key and vehicle_to_ctrl.key "
+                             "(default: systemd's $CREDENTIALS_DIRECTORY)")
+    parser.add_argument("--state-dir", type=Path,
+                        help="where the freshness bound persists (default: $STATE_DIRECTORY, "
+                             "else ~/.local/state/fwid)")
     parser.add_argument("--realtime-priority", type=int, default=0, metavar="N",
                         help="SCHED_FIFO priority 1-99 for the plant loop (0: default scheduler)")
     add_log_level_option(parser)
@@ -59,6 +66,7 @@ def main(argv: list[str] | None = None) -> int:
         manoeuvre = load_scaled_manoeuvre(args.manoeuvre, vehicle, settings,
                                           entry_speed_kph=args.speed_kph,
                                           direction=args.direction)
+        security = load_node_security("VEHICLE", args.key_dir, args.state_dir)
     except ConfigError as error:
         exit_on_config_error(error)
     try:
@@ -73,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
             logging.getLogger("fwid.plant").warning(
                 "SCHED_FIFO priority %d not permitted: %s", args.realtime_priority, exc.strerror)
     plant = Plant(vehicle, settings, manoeuvre, seed=args.seed)
-    node = PlantNode(PlantEndpoint(plant), bus, duration=args.duration)
+    node = PlantNode(PlantEndpoint(plant, security=security), bus, duration=args.duration)
     # Start-up objects (numpy, cantools, the DBC) go to the permanent generation: a full
     # collection over them stalls the loop ~100 ms in user-mode Linux (seen as frame gaps).
     gc.collect()

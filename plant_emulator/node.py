@@ -74,10 +74,13 @@ class PlantNode:
             message = self.bus.recv(timeout=wait) if wait > 0 else None
             origin = self._catch_up(origin)
             if message is not None and not message.is_error_frame:
-                self.endpoint.receive(message.arbitration_id, bytes(message.data))
+                self.endpoint.receive(message.arbitration_id, bytes(message.data),
+                                      message.is_fd)
             for frame_id, payload in self.endpoint.frames_due():
                 self._send(frame_id, payload)
         log.info("plant stopped at t=%.2f s: %d frames sent, %d send failures, %d resyncs, "
-                 "commands %s", self.plant.time, self.frames_sent, self.send_failures,
-                 self.resyncs, {v.value: n for v, n in self.endpoint.verdicts.items()})
+                 "commands %s, motor guard %s", self.plant.time, self.frames_sent,
+                 self.send_failures, self.resyncs,
+                 {v.value: n for v, n in self.endpoint.verdicts.items()},
+                 vars(self.endpoint.guard.counts))
         return 0

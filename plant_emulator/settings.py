@@ -36,6 +36,24 @@ class Mismatch:
 
 
 @dataclass(frozen=True)
+class MotorGuardSettings:
+    """The inverters' own limits on received commands, independent of STAB_CTRL (the motor
+    side's answer to a forged or buggy command; the panda firmware's role for openpilot)."""
+
+    max_torque: float = field(default=1000.0, metadata=bounds(0.0, 2000.0))  # N m per wheel
+    # N m/s per wheel: 250 N m per 10 ms, above the daemon's 200 so that a command the
+    # daemon's limiter passed is never clipped again at a late frame (9 ms gaps and less).
+    max_torque_rate: float = field(default=25_000.0, metadata=bounds(100.0, 1e6))
+    # Authentication failures on the command identifier within lockout_window that lock out
+    # commands (the driver split is applied); the lockout ends after lockout_hold without a
+    # failure. 20 per second caps a MAC search at 20 guesses/s: 2^31 / 20 s = 3.4 years for
+    # an even chance at the 32-bit MAC, while a spoofer below that rate changes nothing.
+    lockout_failures: int = field(default=20, metadata=bounds(1, 10_000))
+    lockout_window: float = field(default=1.0, metadata=bounds(0.01, 60.0))   # s
+    lockout_hold: float = field(default=2.0, metadata=bounds(0.01, 600.0))    # s
+
+
+@dataclass(frozen=True)
 class LowSpeedTyre:
     """Damping added to the relaxation-length slip states below ``fade_speed`` (Pacejka 2006
     sec. 8.6 recommends such a term: at standstill the relaxed slip is an undamped spring)."""
@@ -76,6 +94,7 @@ class PlantSettings:
     geometry: Geometry
     sensors: Sensors
     mismatch: Mismatch = field(default_factory=Mismatch)
+    motor_guard: MotorGuardSettings = field(default_factory=MotorGuardSettings)
 
     def validate(self) -> str | None:
         ratio = self.driver_step / self.integration_step

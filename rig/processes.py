@@ -19,6 +19,8 @@ from pathlib import Path
 
 import can
 
+from fwid.config.keys import TEST_KEY_DIR
+
 # The plant runs below the daemon (daemon.yaml: 40) and above everything else, as a HIL rig's
 # real-time model would.
 PLANT_PRIORITY = 30
@@ -115,11 +117,17 @@ class Rig:
     def plant(self, *args: str) -> Process:
         return self._start("plant", [sys.executable, "-m", "fwid.plant_emulator.cli",
                                      "--channel", self.channel, "--realtime-priority",
-                                     str(PLANT_PRIORITY), *args])
+                                     str(PLANT_PRIORITY), *self._security_options(), *args])
 
     def daemon(self, *args: str) -> Process:
         return self._start("daemon", [sys.executable, "-m", "fwid.daemon.cli",
-                                      "--channel", self.channel, *args])
+                                      "--channel", self.channel, *self._security_options(),
+                                      *args])
+
+    def _security_options(self) -> list[str]:
+        """The repository's test keys; the freshness bounds persist in the rig's directory
+        (so a process restarted by a test continues from its bound)."""
+        return ["--key-dir", str(TEST_KEY_DIR), "--state-dir", str(self.workdir / "state")]
 
     def stop_all(self) -> None:
         for process in reversed(self.processes):

@@ -7,6 +7,7 @@ import math
 import cantools
 import pytest
 
+from fwid.config.keys import test_signers, test_verifiers
 from fwid.dbc import DBC_PATH
 from fwid.dbc.contract import Contract, FrameChecker, FrameEncoder, Verdict
 from fwid.dbc.crc8 import crc8_sae_j1850, e2e_crc
@@ -38,7 +39,7 @@ def test_crc_depends_on_data_id():
 
 @pytest.mark.parametrize("name", sorted(CONTRACT.messages))
 def test_round_trip_every_message(name):
-    encoder, checker = FrameEncoder(CONTRACT), FrameChecker(CONTRACT)
+    encoder, checker = FrameEncoder(CONTRACT, test_signers()), FrameChecker(CONTRACT)
     values = midrange_values(name)
     frame_id, payload = encoder.encode(name, values)
     decoded = checker.check(frame_id, payload)
@@ -58,7 +59,7 @@ def test_round_trip_every_message(name):
 
 @pytest.mark.parametrize("name", sorted(CONTRACT.messages))
 def test_range_boundaries_are_exact(name):
-    encoder, checker = FrameEncoder(CONTRACT), FrameChecker(CONTRACT)
+    encoder, checker = FrameEncoder(CONTRACT, test_signers()), FrameChecker(CONTRACT)
     spec = CONTRACT.messages[name]
     for bound in ("minimum", "maximum"):
         values = {s.name: getattr(s, bound) * s.si_factor for s in spec.data_signals}
@@ -69,7 +70,7 @@ def test_range_boundaries_are_exact(name):
 
 
 def test_encoder_saturates_and_rejects_non_finite():
-    encoder, checker = FrameEncoder(CONTRACT), FrameChecker(CONTRACT)
+    encoder, checker = FrameEncoder(CONTRACT, test_signers()), FrameChecker(CONTRACT)
     values = midrange_values("WHEEL_SPEEDS")
     values["WHEEL_SPEED_FL"] = 1e6
     decoded = checker.check(*encoder.encode("WHEEL_SPEEDS", values))
@@ -83,7 +84,7 @@ def test_encoder_saturates_and_rejects_non_finite():
 
 
 def test_units_are_converted_to_si_once():
-    encoder, checker = FrameEncoder(CONTRACT), FrameChecker(CONTRACT)
+    encoder, checker = FrameEncoder(CONTRACT, test_signers()), FrameChecker(CONTRACT)
     frame = checker.check(*encoder.encode("STEERING", {
         "STEER_WHEEL_ANGLE": math.radians(90.0), "STEER_WHEEL_RATE": math.radians(720.0)}))
     assert frame.signals["STEER_WHEEL_ANGLE"] == pytest.approx(math.radians(90.0))
@@ -93,7 +94,7 @@ def test_units_are_converted_to_si_once():
 
 
 def frames(name: str, count: int) -> list[tuple[int, bytes]]:
-    encoder = FrameEncoder(CONTRACT)
+    encoder = FrameEncoder(CONTRACT, test_signers())
     return [encoder.encode(name, midrange_values(name)) for _ in range(count)]
 
 
@@ -144,7 +145,7 @@ def test_out_of_range_raw_value():
     # Raw 4095 on a 13-bit wheel speed is 204.75 rad/s, beyond the DBC's 200 rad/s maximum.
     checker = FrameChecker(CONTRACT)
     spec = CONTRACT.messages["WHEEL_SPEEDS"]
-    payload = bytearray(8)
+    payload = bytearray(spec.length)   # secured (20 bytes); this checker has no keys
     payload[1] = 0xF0 | 0x00     # counter 0, bits 12-15 = low nibble of raw 0xFFF
     payload[2] = 0xFF            # bits 16-23; raw FL = 0x0FFF (13 bits: 0 1111 1111 1111)
     payload[0] = e2e_crc(spec.data_id, payload)
@@ -186,13 +187,13 @@ def test_verdict_values_are_the_names_the_tools_print():
 
 
 def test_counters_start_at_zero_and_count_no_loss_unless_skipped():
-    encoder, checker = FrameEncoder(CONTRACT), FrameChecker(CONTRACT)
+    encoder, checker = FrameEncoder(CONTRACT, test_signers()), FrameChecker(CONTRACT)
     decoded = [checker.check(*encoder.encode("IMU", midrange_values("IMU"))) for _ in range(3)]
     assert [d.counter for d in decoded] == [0, 1, 2]
     assert [d.lost_frames for d in decoded] == [0, 0, 0]
-    again = checker.check(*FrameEncoder(CONTRACT).encode("IMU", midrange_values("IMU")))
+    again = checker.check(*FrameEncoder(CONTRACT, test_signers()).encode("IMU", midrange_values("IMU")))
     assert again.verdict is Verdict.COUNTER_SKIPPED and again.lost_frames == 13   # 2 -> 0
-    repeated = checker.check(*FrameEncoder(CONTRACT).encode("IMU", midrange_values("IMU")))
+    repeated = checker.check(*FrameEncoder(CONTRACT, test_signers()).encode("IMU", midrange_values("IMU")))
     assert repeated.verdict is Verdict.COUNTER_REPEATED and repeated.lost_frames == 0
 
 
@@ -218,9 +219,10 @@ def test_each_node_sends_its_messages():
     def names(node):
         return {m.name for m in CONTRACT.sent_by(node)}
 
-    assert names("STAB_CTRL") == {"MOTOR_TORQUE_CMD", "CTRL_STATUS", "CTRL_DIAG"}
+    assert names("STAB_CTRL") == {"MOTOR_TORQUE_CMD", "CTRL_STATUS", "CTRL_DIAG",
+                                  "CTRL_SECURITY"}
     assert names("TEST_RIG") == {"RIG_TRUTH_MOTION", "RIG_TRUTH_EVENTS"}
-    assert len(names("VEHICLE")) == 6
+    assert len(names("VEHICLE")) == 7     # six sensor messages and MOTOR_GUARD
 
 
 def test_a_dbc_with_overlapping_signals_is_refused(tmp_path):
@@ -230,3 +232,63 @@ def test_a_dbc_with_overlapping_signals_is_refused(tmp_path):
     broken.write_text(text, encoding="utf-8")
     with pytest.raises(cantools.database.UnsupportedDatabaseFormatError, match="overlapping"):
         Contract(broken)
+
+
+SECURED = ("MOTOR_TORQUE_CMD", "WHEEL_SPEEDS", "MOTOR_TORQUE_FB", "SUSPENSION_DISP", "IMU",
+           "STEERING", "DRIVER")
+
+
+def test_the_safety_relevant_messages_are_secured_can_fd_frames():
+    secured = {m.name for m in CONTRACT.messages.values() if m.secured}
+    assert secured == set(SECURED)
+    for name in SECURED:
+        spec = CONTRACT.messages[name]
+        assert spec.is_fd and spec.length == 20 and spec.pdu_length == 8
+    assert CONTRACT.messages["MOTOR_TORQUE_CMD"].direction == "ctrl_to_vehicle"
+    assert CONTRACT.messages["DRIVER"].direction == "vehicle_to_ctrl"
+    assert CONTRACT.database.version == "2.0.0"
+
+
+def synced_checker(name: str) -> tuple[FrameChecker, FrameEncoder, float]:
+    encoder, checker = FrameEncoder(CONTRACT, test_signers()), FrameChecker(
+        CONTRACT, test_verifiers())
+    spec = CONTRACT.messages[name]
+    now = 0.0
+    verdicts = []
+    for _ in range(4):
+        verdicts.append(checker.check(*encoder.encode(name, midrange_values(name)), now).verdict)
+        now += spec.cycle_time
+    assert verdicts == [Verdict.FRESHNESS_SYNC] * 3 + [Verdict.FIRST]
+    return checker, encoder, now
+
+
+def test_a_forged_frame_with_valid_crc_and_counter_is_bad_mac():
+    checker, encoder, now = synced_checker("MOTOR_TORQUE_CMD")
+    frame_id, genuine = encoder.encode("MOTOR_TORQUE_CMD", midrange_values("MOTOR_TORQUE_CMD"))
+    forged = bytearray(genuine)
+    forged[2] ^= 0x40                                      # another torque, then a valid CRC
+    forged[0] = e2e_crc(CONTRACT.messages["MOTOR_TORQUE_CMD"].data_id, forged[:8])
+    decoded = checker.check(frame_id, bytes(forged), now)
+    assert decoded.verdict is Verdict.BAD_MAC and not decoded.signals
+    assert checker.check(frame_id, genuine, now).verdict is Verdict.OK    # state untouched
+
+
+def test_a_replayed_frame_is_stale_and_a_classic_frame_on_a_secured_id_is_bad_dlc():
+    checker, encoder, now = synced_checker("DRIVER")
+    frame_id, old = encoder.encode("DRIVER", midrange_values("DRIVER"))
+    assert checker.check(frame_id, old, now, is_fd=True).verdict is Verdict.OK
+    assert checker.check(frame_id, old, now, is_fd=True).verdict is Verdict.STALE_FRESHNESS
+    assert checker.check(frame_id, old[:8], now).verdict is Verdict.BAD_DLC
+    assert checker.check(frame_id, old, now, is_fd=False).verdict is Verdict.BAD_DLC
+
+
+def test_authentication_refusals_are_not_e2e_errors_and_never_usable():
+    for verdict in (Verdict.BAD_MAC, Verdict.STALE_FRESHNESS, Verdict.COUNTER_JUMP,
+                    Verdict.FRESHNESS_SYNC):
+        assert verdict.is_auth and not verdict.is_error and not verdict.usable
+    assert not Verdict.BAD_CRC.is_auth and Verdict.BAD_CRC.is_error
+
+
+def test_a_secured_message_needs_its_directions_signer():
+    with pytest.raises(ValueError, match="ctrl_to_vehicle key"):
+        FrameEncoder(CONTRACT).encode("MOTOR_TORQUE_CMD", midrange_values("MOTOR_TORQUE_CMD"))

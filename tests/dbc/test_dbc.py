@@ -11,20 +11,23 @@ import cantools
 import pytest
 
 from fwid.dbc import DBC_PATH, enums
-from fwid.dbc.busload import bus_load, worst_case_frame_bits
+from fwid.dbc.busload import Bitrates, bus_load, fd_frame_bits, frame_time, worst_case_frame_bits
 from fwid.dbc.codegen import ENUMS, ENUMS_PATH, generate
 from fwid.dbc.contract import COUNTER_MODULO, Contract
 from fwid.dbc.units import si_factor
 
 CONTRACT = Contract()
 BITRATE = 500_000
+DATA_BITRATE = 2_000_000
 
 
 def test_loads_strict_with_cantools():
     database = cantools.database.load_file(str(DBC_PATH), strict=True)
     assert database.dbc.attributes["Baudrate"].value == BITRATE
+    assert database.dbc.attributes["BaudrateCANFD"].value == DATA_BITRATE
     for message in database.messages:
-        assert message.length == 8 and not message.is_extended_frame
+        assert (message.length, message.is_fd) in ((8, False), (20, True)), message.name
+        assert not message.is_extended_frame
         assert message.frame_id <= 0x7FF
 
 
@@ -53,7 +56,9 @@ def test_every_message_has_cycle_time_comment_and_e2e():
 
 
 DIMENSIONLESS = {"LTR_PREDICTED", "TRUE_LTR", "TRUE_MU", "SOLVER_ITERATIONS", "OVERRUN_COUNT",
-                 "OVERRUN_TOTAL", "CONES_STRUCK"}
+                 "OVERRUN_TOTAL", "CONES_STRUCK", "TORQUE_CLIPPED_COUNT", "RATE_LIMITED_COUNT",
+                 "CMD_TIMEOUT_COUNT", "AUTH_FAIL_COUNT", "LOCKOUT_COUNT", "BAD_MAC_COUNT",
+                 "STALE_FRESHNESS_COUNT", "COUNTER_JUMP_COUNT"}
 
 
 def test_every_physical_signal_has_a_unit_and_a_range():
@@ -81,11 +86,32 @@ def test_worst_case_frame_length_matches_canbusload():
 def test_bus_load_within_budget():
     production = [m for m in CONTRACT.messages.values() if m.sender != "TEST_RIG"]
     everything = list(CONTRACT.messages.values())
-    production_load = bus_load(production, BITRATE)
-    total_load = bus_load(everything, BITRATE)
-    print(f"bus load at 500 kbit/s: production {production_load:.1%}, with rig {total_load:.1%}")
+    rates = Bitrates(BITRATE, DATA_BITRATE)
+    production_load = bus_load(production, rates)
+    total_load = bus_load(everything, rates)
+    print(f"bus load at 500 kbit/s nominal, 2 Mbit/s data: production {production_load:.1%}, "
+          f"with rig {total_load:.1%}")
     assert production_load <= 0.30
     assert total_load <= 0.40
+
+
+def test_fd_frame_bits_match_the_linux_kernel_count():
+    # include/linux/can/length.h, can_frame_bits(is_fd, bitstuffing, intermission, len) for
+    # an 11-bit FD frame: can_bitstuffing_len(22 + 8n) + 28 (CRC17, n <= 16) or 33 (CRC21)
+    # + 9 (ACK, EOF) + 3 (intermission); e.g. 20 bytes: 182 + 45 + 33 + 12 = 272 bits.
+    assert sum(fd_frame_bits(20)) == pytest.approx(272)
+    assert sum(fd_frame_bits(16)) == pytest.approx(150 + 37 + 28 + 12)
+    assert sum(fd_frame_bits(64)) == pytest.approx(534 + 133 + 33 + 12)
+    nominal, _ = fd_frame_bits(20)
+    assert nominal == pytest.approx(17 + 45 * 17 / 182 + 12)   # arbitration, its stuff, tail
+
+
+def test_a_secured_fd_frame_costs_less_bus_time_than_a_classic_8_byte_frame():
+    rates = Bitrates(BITRATE, DATA_BITRATE)
+    secured, classic = CONTRACT.messages["IMU"], CONTRACT.messages["CTRL_STATUS"]
+    # 33.2 bits at 2 us + 238.8 bits at 0.5 us = 185.8 us against 135 bits at 2 us = 270 us
+    assert frame_time(secured, rates) == pytest.approx(185.8e-6, abs=0.1e-6)
+    assert frame_time(classic, rates) == pytest.approx(270e-6)
 
 
 def test_the_generated_enums_match_the_value_tables():
@@ -121,7 +147,7 @@ def test_worst_case_frame_bits_for_every_length():
 
 
 def test_bus_load_sums_bits_per_second_of_the_periodic_messages():
-    spec = CONTRACT.messages["IMU"]
+    spec = CONTRACT.messages["CTRL_STATUS"]
     fast, slow = replace(spec, cycle_time=0.01), replace(spec, cycle_time=0.5)
     event = replace(spec, cycle_time=0.0)                  # not periodic: not counted
     assert bus_load([fast, slow, event], BITRATE) == pytest.approx(
