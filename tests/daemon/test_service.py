@@ -20,6 +20,7 @@ from dataclasses import replace
 import can
 import pytest
 
+from fwid.config.keys import test_signers
 from fwid.config.vehicle import load_vehicle
 from fwid.daemon.core.controller import StabilityController
 from fwid.daemon.core.tuning import load_tuning
@@ -75,7 +76,7 @@ class Vehicle:
         self.bus = can.Bus(interface="virtual", channel=channel, preserve_timestamps=True)
         self.schedule: list[tuple[float, int, int, bytes]] = []
         self._order = itertools.count()
-        self.encoder = FrameEncoder(CONTRACT)
+        self.encoder = FrameEncoder(CONTRACT, test_signers())
         clock.vehicle = self
 
     def at(self, when: float, name: str) -> None:
@@ -89,7 +90,8 @@ class Vehicle:
         while self.schedule and self.schedule[0][0] <= until:
             when, _, frame_id, payload = heapq.heappop(self.schedule)
             self.bus.send(can.Message(arbitration_id=frame_id, data=payload,
-                                      is_extended_id=False, timestamp=when + WALL_OFFSET))
+                                      is_extended_id=False, is_fd=len(payload) > 8,
+                                      timestamp=when + WALL_OFFSET))
 
 
 class ClockedBus:
@@ -177,6 +179,14 @@ def test_overrun_skips_the_missed_ticks_and_keeps_the_grid():
                for t in ticks[:40])
 
 
+def synchronise_freshness(harness: Harness, vehicle: Vehicle) -> None:
+    """DRIVER's freshness value synchronised before the schedule starts (the first three
+    cycles of a secured message are observation only, tests/dbc/test_secoc.py)."""
+    for k in range(4):
+        harness.control.receive(*vehicle.encoder.encode("DRIVER", STEADY["DRIVER"]),
+                                START - 0.05 + 0.01 * k)
+
+
 def test_sensor_sync_ticks_on_the_sync_frame_never_closer_than_half_a_period():
     """Each tick waits for its sync frame from half a period before its deadline (the tick
     before + 10 ms) to sync_timeout (half a period) after it. One sync frame 4 ms late, the
@@ -184,6 +194,7 @@ def test_sensor_sync_ticks_on_the_sync_frame_never_closer_than_half_a_period():
     half a period after the tick before; a missing one ticks at the timeout, on the grid."""
     harness = Harness(Schedule.SENSOR_SYNC)
     vehicle = Vehicle(harness.clock, harness.channel)
+    synchronise_freshness(harness, vehicle)
     # 0.036 is 4 ms late (deadline 0.032), 0.039 comes 3 ms after it; none for the deadline
     # 0.062 (nor for 0.072), then punctual again at 0.082 and 0.092.
     for when in (0.012, 0.022, 0.036, 0.039, 0.052, 0.082, 0.092):
@@ -352,6 +363,7 @@ def test_a_corrupt_frame_on_the_sync_identifier_makes_no_tick():
     soak: up to 17 commands per 100 ms during cangen -g 0 floods."""
     harness = Harness(Schedule.SENSOR_SYNC)
     vehicle = Vehicle(harness.clock, harness.channel)
+    synchronise_freshness(harness, vehicle)
     for k in range(1, 30):
         vehicle.at(START + 0.01 * k + 0.002, "DRIVER")
     frame_id, payload = vehicle.encoder.encode("DRIVER", STEADY["DRIVER"])

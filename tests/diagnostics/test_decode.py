@@ -7,6 +7,7 @@ import random
 
 import pytest
 
+from fwid.config.keys import test_signers
 from fwid.dbc.contract import FrameChecker, FrameEncoder, Verdict
 from fwid.dbc.crc8 import e2e_crc
 from fwid.diagnostics.decode import FastDecoder, decimals_of
@@ -21,7 +22,7 @@ def test_decimals_follow_the_resolution(scale: float, digits: int) -> None:
 
 def test_verdicts_and_values_match_frame_checker(contract) -> None:
     rng = random.Random(6)
-    encoder = FrameEncoder(contract)
+    encoder = FrameEncoder(contract, test_signers())
     checker = FrameChecker(contract)
     decoder = FastDecoder(contract)
     seen = set()
@@ -61,7 +62,7 @@ def test_verdicts_and_values_match_frame_checker(contract) -> None:
 
 
 def test_values_match_cantools_for_every_message(contract, decoder) -> None:
-    encoder = FrameEncoder(contract)
+    encoder = FrameEncoder(contract, test_signers())
     for t in (0.0, 1.3, 2.9, 4.4):
         for name in contract.messages:
             frame_id, payload = encoder.encode(name, values_at(contract, name, t))
@@ -75,7 +76,7 @@ def test_values_match_cantools_for_every_message(contract, decoder) -> None:
 
 
 def test_bad_crc_frames_still_show_values_but_leave_the_counter(contract, decoder) -> None:
-    encoder = FrameEncoder(contract)
+    encoder = FrameEncoder(contract, test_signers())
     _, first = encoder.encode("IMU", values_at(contract, "IMU", 0))
     _, second = encoder.encode("IMU", values_at(contract, "IMU", 0))
     corrupted = bytes([first[0] ^ 0x55]) + first[1:]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+from fwid.config.keys import test_signers
 from fwid.dbc.contract import FrameEncoder
 from fwid.diagnostics.filters import Selection
 from fwid.diagnostics.formatting import LineFormatter
@@ -11,7 +12,7 @@ from fwid.diagnostics.frames import Frame
 
 
 def _frame(contract, name: str, values: dict[str, float], t: float = 12.5) -> Frame:
-    frame_id, payload = FrameEncoder(contract).encode(name, values)
+    frame_id, payload = FrameEncoder(contract, test_signers()).encode(name, values)
     return Frame(t, "vcan0", frame_id, payload)
 
 
@@ -64,7 +65,7 @@ def test_json_has_the_same_information_as_text(contract, decoder) -> None:
 
 def test_verdicts_in_text(contract, decoder) -> None:
     formatter = LineFormatter(decoder)
-    encoder = FrameEncoder(contract)
+    encoder = FrameEncoder(contract, test_signers())
     frames = [encoder.encode("WHEEL_SPEEDS", WHEELS) for _ in range(4)]
     _, first = frames[0]
     assert " first ctr=0" in formatter.text(Frame(0, "c", 0x110, first),
