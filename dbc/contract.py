@@ -53,6 +53,7 @@ class Verdict(enum.Enum):
     STALE_FRESHNESS = "stale_freshness"
     COUNTER_JUMP = "counter_jump"
     FRESHNESS_SYNC = "freshness_sync"
+    UNVERIFIED = "unverified"   # a secured frame intact by E2E, its MAC not checked (no key)
 
     @property
     def usable(self) -> bool:
@@ -69,7 +70,7 @@ class Verdict(enum.Enum):
         """Counts against the message's error counter. An authentication refusal does not:
         a frame without a valid MAC or with an old freshness value says nothing about the
         genuine sender, and counting it would let any bus writer invalidate an input."""
-        return self not in (Verdict.OK, Verdict.FIRST) and not self.is_auth
+        return self not in (Verdict.OK, Verdict.FIRST, Verdict.UNVERIFIED) and not self.is_auth
 
 
 AUTH_VERDICTS = {

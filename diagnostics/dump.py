@@ -39,7 +39,7 @@ def dump(frames: Iterable[Frame | None], decoder: FastDecoder, selection: Select
             decoded = None
         else:
             decoded = decode(frame.arbitration_id, frame.data, frame.is_extended, frame.channel,
-                             frame.is_fd)
+                             frame.is_fd, frame.timestamp)
             if decoded.name is None and selection.restricts_signals:
                 continue
         write(render(frame, decoded))

@@ -13,11 +13,12 @@ import json
 
 from fwid.dbc.contract import COUNTER_SIGNAL, CRC_SIGNAL, Verdict
 from fwid.dbc.error_frames import controller_details, error_classes
+from fwid.dbc.secoc import SECOC_SIGNALS
 from fwid.diagnostics.decode import Decoded, FastDecoder, MessageCodec, SignalCodec
 from fwid.diagnostics.filters import Selection
 from fwid.diagnostics.frames import Frame
 
-E2E = (CRC_SIGNAL, COUNTER_SIGNAL)
+E2E = (CRC_SIGNAL, COUNTER_SIGNAL, *SECOC_SIGNALS)   # shown with --e2e only
 
 
 def format_value(signal: SignalCodec, value: float | int) -> str:

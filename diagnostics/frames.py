@@ -18,7 +18,8 @@ class Frame:
 
     def __init__(self, timestamp: float, channel: str, arbitration_id: int, data: bytes,
                  *, is_extended: bool = False, is_remote: bool = False, is_error: bool = False,
-                 is_fd: bool = False, dlc: int | None = None) -> None:
+                 is_fd: bool | None = None, dlc: int | None = None) -> None:
+        """``is_fd`` None: from the length (only a CAN FD frame carries more than 8 bytes)."""
         self.timestamp = timestamp
         self.channel = channel
         self.arbitration_id = arbitration_id
@@ -26,7 +27,7 @@ class Frame:
         self.is_extended = is_extended
         self.is_remote = is_remote
         self.is_error = is_error
-        self.is_fd = is_fd
+        self.is_fd = len(data) > 8 if is_fd is None else is_fd
         self.dlc = len(data) if dlc is None else dlc
 
     def __repr__(self) -> str:

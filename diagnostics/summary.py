@@ -20,7 +20,7 @@ import math
 from collections import Counter
 from dataclasses import dataclass, field
 
-from fwid.dbc.busload import worst_case_frame_bits
+from fwid.dbc.busload import Bitrates, fd_frame_bits, worst_case_frame_bits
 from fwid.dbc.contract import Verdict
 from fwid.dbc.error_frames import controller_details, error_classes
 from fwid.diagnostics.decode import FastDecoder, MessageCodec
@@ -35,9 +35,16 @@ STATUS_MESSAGE = "CTRL_STATUS"
 DIAG_MESSAGE = "CTRL_DIAG"
 
 
-def frame_bits(frame: Frame) -> int:
-    """Worst-case stuffed bits of a classic frame (canbusload's count; 29-bit IDs too)."""
+DATA_PHASE_SHARE = Bitrates().nominal / Bitrates().data   # a data-phase bit in nominal bits
+
+
+def frame_bits(frame: Frame) -> float:
+    """Worst-case stuffed bits of a frame (canbusload's count; 29-bit IDs too), in bits at the
+    nominal rate: a CAN FD frame's data phase counts at the contract's 2 Mbit/s (BRS)."""
     length = 0 if frame.is_remote else len(frame.data)
+    if frame.is_fd:
+        nominal, data = fd_frame_bits(length)
+        return nominal + data * DATA_PHASE_SHARE
     if frame.is_extended:
         return 67 + 8 * length + (54 + 8 * length - 1) // 4
     return worst_case_frame_bits(length)
@@ -175,8 +182,10 @@ class BusSummary:
         channel = frame.channel
         if channel not in self.channels:
             self._add_channel(channel)
-        contract = not (frame.is_extended or frame.is_fd or frame.is_remote)
-        stats = self.stats.get((channel, frame.arbitration_id)) if contract else None
+        stats = None if frame.is_extended or frame.is_remote else self.stats.get(
+            (channel, frame.arbitration_id))
+        if stats is not None and stats.codec.is_fd != frame.is_fd:
+            stats = None
         if stats is None:
             width = 8 if frame.is_extended else 3
             key = f"{frame.arbitration_id:0{width}X}" + (
@@ -186,7 +195,8 @@ class BusSummary:
             else:
                 self.unknown["other"] += 1
             return
-        decoded = self.decoder.decode(frame.arbitration_id, frame.data, False, channel)
+        decoded = self.decoder.decode(frame.arbitration_id, frame.data, False, channel,
+                                      frame.is_fd, frame.timestamp)
         stats.add(frame.timestamp, decoded.verdict, decoded.lost_frames, decoded.values)
 
     def _add_channel(self, channel: str) -> None:

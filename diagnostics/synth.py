@@ -38,4 +38,4 @@ def hil_frames(contract: Contract, duration: float, start: float = 1_700_000_000
     events.sort()
     for t, name in events:
         frame_id, payload = encoder.encode(name, values_at(contract, name, t))
-        yield Frame(start + t, channel, frame_id, payload)
+        yield Frame(start + t, channel, frame_id, payload, is_fd=len(payload) > 8)

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import json
 
-from fwid.config.keys import test_signers
+from fwid.config.keys import test_key_ring, test_signers
 from fwid.dbc.contract import FrameEncoder
+from fwid.diagnostics.decode import FastDecoder
 from fwid.diagnostics.filters import Selection
 from fwid.diagnostics.formatting import LineFormatter
 from fwid.diagnostics.frames import Frame
@@ -24,7 +25,7 @@ def test_text_line_is_candump_like_with_units(contract, decoder) -> None:
     frame = _frame(contract, "WHEEL_SPEEDS", WHEELS)
     line = LineFormatter(decoder).text(frame, decoder.decode(frame.arbitration_id, frame.data))
     data = frame.data.hex(" ").upper()
-    assert line == (f"(12.500000) vcan0 110 [8] {data} WHEEL_SPEEDS first ctr=0  "
+    assert line == (f"(12.500000) vcan0 110 [20] FD {data} WHEEL_SPEEDS unverified ctr=0  "
                     "WHEEL_SPEED_FL=10.00 rad/s WHEEL_SPEED_FR=-3.25 rad/s "
                     "WHEEL_SPEED_RL=0.00 rad/s WHEEL_SPEED_RR=154.00 rad/s")
 
@@ -54,33 +55,54 @@ def test_json_has_the_same_information_as_text(contract, decoder) -> None:
     decoded = decoder.decode(frame.arbitration_id, frame.data)
     record = json.loads(LineFormatter(decoder).json(frame, decoded))
     assert record == {
-        "timestamp": 12.5, "channel": "vcan0", "id": 0x110, "extended": False, "fd": False,
-        "dlc": 8,
-        "data": frame.data.hex().upper(), "message": "WHEEL_SPEEDS", "verdict": "first",
+        "timestamp": 12.5, "channel": "vcan0", "id": 0x110, "extended": False, "fd": True,
+        "dlc": 20,
+        "data": frame.data.hex().upper(), "message": "WHEEL_SPEEDS", "verdict": "unverified",
         "counter": 0, "lost_frames": 0, "out_of_range": [],
         "signals": {"WHEEL_SPEED_FL": 10.0, "WHEEL_SPEED_FR": -3.25, "WHEEL_SPEED_RL": 0.0,
                     "WHEEL_SPEED_RR": 154.0},
         "units": dict.fromkeys(WHEELS, "rad/s"), "labels": {}}
 
 
+TRUTH = {"TRUE_VX": 10.0, "TRUE_VY": 0.0, "TRUE_ROLL": 0.0, "TRUE_SIDESLIP": 0.0}
+
+
 def test_verdicts_in_text(contract, decoder) -> None:
     formatter = LineFormatter(decoder)
     encoder = FrameEncoder(contract, test_signers())
-    frames = [encoder.encode("WHEEL_SPEEDS", WHEELS) for _ in range(4)]
+    frames = [encoder.encode("RIG_TRUTH_MOTION", TRUTH) for _ in range(4)]   # classic frames
     _, first = frames[0]
-    assert " first ctr=0" in formatter.text(Frame(0, "c", 0x110, first),
-                                            decoder.decode(0x110, first))
+    assert " first ctr=0" in formatter.text(Frame(0, "c", 0x300, first),
+                                            decoder.decode(0x300, first))
     _, skipped = frames[3]
     assert " counter_skipped(lost=2) ctr=3" in formatter.text(
-        Frame(0, "c", 0x110, skipped), decoder.decode(0x110, skipped))
+        Frame(0, "c", 0x300, skipped), decoder.decode(0x300, skipped))
     assert " counter_repeated ctr=3" in formatter.text(
-        Frame(0, "c", 0x110, skipped), decoder.decode(0x110, skipped))
+        Frame(0, "c", 0x300, skipped), decoder.decode(0x300, skipped))
     bad = bytes([skipped[0] ^ 1]) + skipped[1:]
-    assert " bad_crc ctr=3  WHEEL_SPEED_FL=10.00" in formatter.text(
-        Frame(0, "c", 0x110, bad), decoder.decode(0x110, bad))
-    short = Frame(0, "c", 0x110, b"\x01\x02")
-    assert formatter.text(short, decoder.decode(0x110, short.data)).endswith(
-        "[2] 01 02 WHEEL_SPEEDS bad_dlc")
+    assert " bad_crc ctr=3  TRUE_VX=10.00 m/s" in formatter.text(
+        Frame(0, "c", 0x300, bad), decoder.decode(0x300, bad))
+    short = Frame(0, "c", 0x300, b"\x01\x02")
+    assert formatter.text(short, decoder.decode(0x300, short.data)).endswith(
+        "[2] 01 02 RIG_TRUTH_MOTION bad_dlc")
+
+
+def test_authentication_verdicts_in_text_with_the_keys(contract) -> None:
+    decoder = FastDecoder(contract, test_key_ring().keys)
+    formatter = LineFormatter(decoder)
+    encoder = FrameEncoder(contract, test_signers())
+    frames = [encoder.encode("WHEEL_SPEEDS", WHEELS)[1] for _ in range(5)]
+
+    def text(t: float, data: bytes) -> str:
+        return formatter.text(Frame(t, "c", 0x110, data), decoder.decode(0x110, data,
+                                                                          timestamp=t))
+
+    assert [" freshness_sync ctr=" in text(0.01 * k, frames[k]) for k in range(3)] == [True] * 3
+    assert " first ctr=3" in text(0.03, frames[3])
+    assert " stale_freshness ctr=3" in text(0.04, frames[3])
+    forged = frames[4][:-1] + bytes([frames[4][-1] ^ 1])
+    assert " bad_mac ctr=4  WHEEL_SPEED_FL=10.00 rad/s" in text(0.05, forged)
+    assert " ok ctr=4" in text(0.05, frames[4])
 
 
 def test_signal_selection_and_e2e_columns(contract, decoder) -> None:
