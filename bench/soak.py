@@ -339,7 +339,8 @@ class FaultResult:
 def imu_payload(counter: int, valid_crc: bool) -> str:
     """An IMU frame (all signals 0, straight driving) with ``counter``; hex for cangen."""
     spec = CONTRACT.messages["IMU"]
-    _, payload = FrameEncoder(CONTRACT, test_signers()).encode("IMU", {s.name: 0.0 for s in spec.data_signals})
+    _, payload = FrameEncoder(CONTRACT, test_signers()).encode(
+        "IMU", {s.name: 0.0 for s in spec.data_signals})
     data = bytearray(payload)
     data[1] = (data[1] & 0xF0) | (counter & 0x0F)
     data[0] = e2e_crc(spec.data_id, bytes(data))

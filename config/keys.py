@@ -87,7 +87,7 @@ def load_key(path: Path) -> tuple[bytes, bool]:
 
 
 def load_key_ring(directory: Path) -> KeyRing:
-    """Both directions' keys from ``directory`` (``ctrl_to_vehicle.key``, ``vehicle_to_ctrl.key``)."""
+    """Both directions' keys from ``directory`` (ctrl_to_vehicle.key, vehicle_to_ctrl.key)."""
     keys: dict[str, bytes] = {}
     test = False
     for direction in DIRECTIONS:

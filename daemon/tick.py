@@ -13,6 +13,7 @@ import math
 from collections import Counter
 from dataclasses import dataclass, field
 
+from fwid.config.keys import test_key_ring
 from fwid.config.vehicle import VehicleConfig
 from fwid.daemon.core.controller import (
     Commands,
@@ -29,11 +30,10 @@ from fwid.daemon.outputs import OutputSignals, StatusReport
 from fwid.daemon.safety import SafetyLimiter
 from fwid.daemon.settings import DaemonSettings, SafeCommand
 from fwid.daemon.signal_store import SignalStore
-from fwid.config.keys import test_key_ring
 from fwid.dbc.contract import Contract, FrameChecker, FrameEncoder, Verdict
-from fwid.dbc.secoc import NodeSecurity, node_security
 from fwid.dbc.enums import CommandState, SolverStatus
 from fwid.dbc.error_frames import error_classes
+from fwid.dbc.secoc import NodeSecurity, node_security
 
 GROUP_FAULTS = {
     "wheel_speeds": "FAULT_WHEEL_SPEED", "imu": "FAULT_IMU", "steering": "FAULT_STEERING",

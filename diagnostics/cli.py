@@ -21,6 +21,8 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import IO
 
+from fwid.config.keys import load_key_ring
+from fwid.config.loader import ConfigError
 from fwid.dbc.contract import Contract
 from fwid.diagnostics.decode import FastDecoder
 from fwid.diagnostics.dump import dump
@@ -70,6 +72,10 @@ def build_parser() -> argparse.ArgumentParser:
         description="candump-style, DBC-aware diagnostics of the chassis bus: decode with "
                     "contract verdicts, summary view, recording and replay.")
     parser.add_argument("--dbc", default=None, help="DBC file (default: the project's contract)")
+    parser.add_argument("--key-dir", default=None, metavar="DIR",
+                        help="verify the secured messages with the keys in DIR "
+                             "(ctrl_to_vehicle.key, vehicle_to_ctrl.key); without it they "
+                             "are 'unverified'")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = commands.add_parser("dump", help="one line per frame (live or from a log)")
@@ -260,6 +266,16 @@ def _contract(path: str | None) -> Contract:
                          f"(CRC8/ALIVE_COUNTER, cycle times): {text}") from None
 
 
+def _keys(directory: str | None) -> dict[str, bytes] | None:
+    """Both directions' keys from ``--key-dir``, or a one-line UsageError."""
+    if directory is None:
+        return None
+    try:
+        return load_key_ring(Path(directory)).keys
+    except ConfigError as error:
+        raise UsageError(f"--key-dir: {error}") from None
+
+
 COMMANDS = {"dump": cmd_dump, "summary": cmd_summary, "record": cmd_record,
             "replay": cmd_replay}
 
@@ -285,7 +301,7 @@ def main(argv: list[str] | None = None) -> int:
     out: IO[str] | None = None
     try:
         out = _stdout()
-        decoder = FastDecoder(_contract(args.dbc))
+        decoder = FastDecoder(_contract(args.dbc), _keys(args.key_dir))
         return COMMANDS[args.command](args, decoder, out)
     except ClosedOutput as error:
         print(f"fwid-diag: {error}", file=sys.stderr)

@@ -11,7 +11,8 @@ the DBC's physical values (what ``cantools decode`` prints), not SI.
 Secured messages (contract version 2): with the keys (``verifiers``, one per channel and
 direction) the MAC and the freshness window are checked first, as the receivers do
 (``bad_mac``, ``stale_freshness``, ``counter_jump``, ``freshness_sync``); without them a
-secured frame that passes its E2E checks is ``unverified``.
+secured frame that passes its E2E checks is ``unverified`` (``counter_skipped`` and the
+failures still show as such).
 """
 
 from __future__ import annotations
@@ -167,9 +168,12 @@ class FastDecoder:
                              if not s.minimum <= values[s.name] <= s.maximum)
         if out_of_range and verdict.usable:
             verdict = Verdict.OUT_OF_RANGE
-        elif codec.direction is not None and not verified and verdict.usable:
-            verdict = Verdict.UNVERIFIED
+        elif codec.direction is not None and not verified and verdict in _INTACT:
+            verdict = Verdict.UNVERIFIED        # (a skipped counter still says so)
         return Decoded(codec.name, verdict, values, out_of_range, counter, lost)
+
+
+_INTACT = (Verdict.OK, Verdict.FIRST)
 
 
 def _compile(contract: Contract, message) -> MessageCodec:

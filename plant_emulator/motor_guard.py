@@ -3,9 +3,9 @@
 Between an authentic command frame and the motors (:class:`plant_emulator.endpoint.
 PlantEndpoint`): each wheel's command is clipped to ``max_torque`` and moves from the last
 applied command by at most ``max_torque_rate`` times the time since it, at most one DBC cycle
-(from the motor's actual torque after a command timeout). Authentication failures on the command identifier are
-counted in a sliding window; ``lockout_failures`` of them within ``lockout_window`` lock out
-every command (the plant applies the driver's split, as on a command timeout) until
+(from the motor's actual torque after a command timeout). Authentication failures on the
+command identifier are counted in a sliding window; ``lockout_failures`` of them within
+``lockout_window`` lock out every command (the plant applies the driver's split, as on a command timeout) until
 ``lockout_hold`` has passed without a failure. Every event is counted for MOTOR_GUARD.
 """
 

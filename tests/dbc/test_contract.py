@@ -191,9 +191,11 @@ def test_counters_start_at_zero_and_count_no_loss_unless_skipped():
     decoded = [checker.check(*encoder.encode("IMU", midrange_values("IMU"))) for _ in range(3)]
     assert [d.counter for d in decoded] == [0, 1, 2]
     assert [d.lost_frames for d in decoded] == [0, 0, 0]
-    again = checker.check(*FrameEncoder(CONTRACT, test_signers()).encode("IMU", midrange_values("IMU")))
+    again = checker.check(*FrameEncoder(CONTRACT, test_signers()).encode(
+        "IMU", midrange_values("IMU")))
     assert again.verdict is Verdict.COUNTER_SKIPPED and again.lost_frames == 13   # 2 -> 0
-    repeated = checker.check(*FrameEncoder(CONTRACT, test_signers()).encode("IMU", midrange_values("IMU")))
+    repeated = checker.check(*FrameEncoder(CONTRACT, test_signers()).encode(
+        "IMU", midrange_values("IMU")))
     assert repeated.verdict is Verdict.COUNTER_REPEATED and repeated.lost_frames == 0
 
 

@@ -27,7 +27,8 @@ def test_log_decode_matches_cantools_decode(tmp_path: Path, contract, cli, canto
     result = cli("dump", "--json", "--e2e", "--log", str(log))
     assert result.returncode == 0, result.stderr
     records = [json.loads(line) for line in result.stdout.splitlines()]
-    assert {r["verdict"] for r in records} == {"first", "ok"}
+    # no keys given: the secured messages are unverified, the classic ones E2E-judged
+    assert {r["verdict"] for r in records} == {"first", "ok", "unverified"}
     same_as_cantools(records, cantools_decode(log))
 
 
@@ -65,9 +66,9 @@ def test_filters_on_a_log(tmp_path: Path, contract, cli) -> None:
     write_candump(log, hil_frames(contract, 0.1))
     ids = lambda out: {json.loads(line)["id"] for line in out.splitlines()}  # noqa: E731
     assert ids(cli("dump", "--json", "--log", str(log), "-f", "100:700").stdout) == {
-        0x100, 0x110, 0x120, 0x130, 0x140, 0x150, 0x160}
+        0x100, 0x110, 0x120, 0x130, 0x140, 0x150, 0x160, 0x170}
     assert ids(cli("dump", "--json", "--log", str(log), "-f", "100~700").stdout) == {
-        0x200, 0x210, 0x300, 0x301}
+        0x200, 0x210, 0x220, 0x300, 0x301}
     assert ids(cli("dump", "--json", "--log", str(log), "-m", "IMU", "-m", "DRIVER").stdout) \
         == {0x140, 0x160}
     out = cli("dump", "--log", str(log), "-s", "^TRUE_L").stdout.splitlines()

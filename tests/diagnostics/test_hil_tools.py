@@ -92,7 +92,8 @@ def test_cansend_candump_decode_like_cantools(vcan: str, tmp_path: Path, contrac
     offline = cli("dump", "--json", "--e2e", "--log", str(clean))
     records = [json.loads(line) for line in offline.stdout.splitlines()]
     same_as_cantools(records, cantools_decode(clean))
-    assert {r["verdict"] for r in records} == {"first", "ok"}
+    # no keys given: the secured messages are unverified, the classic ones E2E-judged
+    assert {r["verdict"] for r in records} == {"first", "ok", "unverified"}
     # the live decode is the same as the offline one, with the same kernel timestamps
     live_records = [r for r in map(json.loads, live_out.read_text().splitlines())
                     if r["id"] != PROBE]

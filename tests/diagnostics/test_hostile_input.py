@@ -170,7 +170,7 @@ def two_channel_log(contract) -> list[Frame]:
 def test_counters_are_per_channel(contract, decoder):
     verdicts = [decoder.decode(f.arbitration_id, f.data, False, f.channel).verdict.value
                 for f in two_channel_log(contract)]
-    assert set(verdicts) == {"first", "ok"}, set(verdicts)
+    assert set(verdicts) == {"first", "ok", "unverified"}, set(verdicts)
 
 
 def test_summary_rows_per_channel(tmp_path, contract, cli):
@@ -186,25 +186,26 @@ def test_summary_rows_per_channel(tmp_path, contract, cli):
 
 
 def test_fd_and_extended_frames_are_marked_and_not_judged(tmp_path, contract, cli):
-    """An FD and an extended frame on WHEEL_SPEEDS' identifier, with a payload that would be a
-    valid contract frame: neither is decoded or gets a verdict, both are marked."""
-    (good,) = [f for f in hil_frames(contract, 0.01) if f.arbitration_id == 0x110]
-    fd = Frame(1.0, "vcan0", 0x110, good.data, is_fd=True)
-    ext = Frame(1.001, "vcan0", 0x110, good.data, is_extended=True)
+    """An FD and an extended frame on CTRL_STATUS' identifier (a classic message), with a
+    payload that would be a valid contract frame: neither is decoded or gets a verdict, both
+    are marked."""
+    (good,) = [f for f in hil_frames(contract, 0.01) if f.arbitration_id == 0x200]
+    fd = Frame(1.0, "vcan0", 0x200, good.data, is_fd=True)
+    ext = Frame(1.001, "vcan0", 0x200, good.data, is_extended=True)
     log = tmp_path / "fd.log"
     write_candump(log, [fd, ext])
     text = cli("dump", "--log", str(log)).stdout.splitlines()
-    assert text[0].startswith("(1.000000) vcan0 110 [8] FD ") and \
+    assert text[0].startswith("(1.000000) vcan0 200 [8] FD ") and \
         text[0].endswith("? unknown_id (fd frame, not a contract frame)"), text
-    assert " 00000110 [8] EXT " in text[1] and text[1].endswith(
+    assert " 00000200 [8] EXT " in text[1] and text[1].endswith(
         "? unknown_id (extended frame, not a contract frame)"), text
     records = [json.loads(line) for line in cli("dump", "--json", "--log", str(log))
                .stdout.splitlines()]
     assert [(r["fd"], r["extended"], r["message"], r["verdict"]) for r in records] == [
         (True, False, None, "unknown_id"), (False, True, None, "unknown_id")]
     snap = json.loads(cli("summary", "--json", "--log", str(log)).stdout)
-    assert snap["unknown_ids"] == {"110 fd": 1, "00000110x": 1}
-    assert snap["messages"]["WHEEL_SPEEDS"]["count"] == 0
+    assert snap["unknown_ids"] == {"200 fd": 1, "00000200x": 1}
+    assert snap["messages"]["CTRL_STATUS"]["count"] == 0
 
 
 def test_summary_memory_does_not_grow_with_the_log(contract):

@@ -12,7 +12,7 @@ import can
 import pytest
 
 from fwid.config.keys import test_signers
-from fwid.dbc.busload import worst_case_frame_bits
+from fwid.dbc.busload import fd_frame_bits, worst_case_frame_bits
 from fwid.dbc.contract import FrameEncoder
 from fwid.diagnostics.cli import main
 from fwid.diagnostics.frames import Frame
@@ -84,7 +84,11 @@ def test_offline_summary_matches_the_script(tmp_path: Path, contract, cli) -> No
     assert snap["unknown_ids"] == {"7F0": 10}
     assert snap["error_frames"] == 1
     assert snap["error_classes"] == {"controller": 1, "bus_off": 1, "controller:rx_warning": 1}
-    bits = sum(worst_case_frame_bits(len(f.data)) for f in frames if not f.is_error)
+    # classic frames as canbusload counts them; a secured FD frame's data phase at 2 Mbit/s is
+    # a quarter of a nominal bit (fd_frame_bits: tests/dbc/test_dbc.py, the kernel's count)
+    bits = sum(worst_case_frame_bits(len(f.data)) if not f.is_fd
+               else fd_frame_bits(len(f.data))[0] + fd_frame_bits(len(f.data))[1] / 4
+               for f in frames if not f.is_error)
     assert snap["bus_load"] == pytest.approx(bits / (window * 500_000))
     assert snap["controller"]["mode"] in ("PASSIVE", "NORMAL", "LATERAL_STABILITY",
                                           "ROLLOVER_PREVENTION")
@@ -127,11 +131,12 @@ def test_live_summary_on_the_virtual_bus(contract, capsys) -> None:
                                                values_at(contract, "WHEEL_SPEEDS", t))
             if k % 10 == 9:
                 payload = bytes([payload[0] ^ 1]) + payload[1:]
-            bus.send(can.Message(arbitration_id=frame_id, data=payload, is_extended_id=False))
+            bus.send(can.Message(arbitration_id=frame_id, data=payload, is_extended_id=False,
+                                 is_fd=True))
             if k % 2 == 0 and t < 1.0:
                 frame_id, payload = encoder.encode("DRIVER", values_at(contract, "DRIVER", t))
                 bus.send(can.Message(arbitration_id=frame_id, data=payload,
-                                     is_extended_id=False))
+                                     is_extended_id=False, is_fd=True))
             k += 1
         bus.shutdown()
 
