@@ -93,7 +93,11 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         bus.shutdown()
         if args.summary is not None:
-            args.summary.write_text(json.dumps(plant.summary(), indent=1))
+            endpoint = node.endpoint
+            figures = {**plant.summary(),
+                       "command_verdicts": {v.value: n for v, n in endpoint.verdicts.items()},
+                       "motor_guard": vars(endpoint.guard.counts)}
+            args.summary.write_text(json.dumps(figures, indent=1))
 
 
 if __name__ == "__main__":

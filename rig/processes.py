@@ -124,6 +124,12 @@ class Rig:
                                       "--channel", self.channel, *self._security_options(),
                                       *args])
 
+    def attacker(self, *args: str) -> Process:
+        """An attacker on the channel (:mod:`rig.attacker`): sniffs and injects, no keys."""
+        number = sum(p.name.startswith("attacker") for p in self.processes)
+        return self._start(f"attacker{number}", [sys.executable, "-m", "fwid.rig.attacker",
+                                                 *args, "--channel", self.channel])
+
     def _security_options(self) -> list[str]:
         """The repository's test keys; the freshness bounds persist in the rig's directory
         (so a process restarted by a test continues from its bound)."""
