@@ -1,0 +1,89 @@
+"""The motor side's own limits (plant_emulator/motor_guard.py) and the plant endpoint that
+puts them between an authenticated command and the motors."""
+
+from __future__ import annotations
+
+import pytest
+
+from fwid.config.keys import test_signers
+from fwid.dbc.contract import Contract, FrameEncoder
+from fwid.plant_emulator.endpoint import PlantEndpoint
+from fwid.plant_emulator.motor_guard import GuardState, MotorGuard
+from fwid.plant_emulator.plant import Plant
+from fwid.plant_emulator.settings import MotorGuardSettings
+
+SETTINGS = MotorGuardSettings(max_torque=1000.0, max_torque_rate=25_000.0, lockout_failures=3,
+                              lockout_window=1.0, lockout_hold=2.0)
+ZERO = (0.0, 0.0, 0.0, 0.0)
+
+
+def guard() -> MotorGuard:
+    return MotorGuard(SETTINGS, command_timeout=0.1, command_cycle=0.01)
+
+
+def test_absolute_limit_and_rate_limit_per_wheel():
+    g = guard()
+    assert g.limit((100.0, -100.0, 0.0, 0.0), 0.0, ZERO) == (100.0, -100.0, 0.0, 0.0)
+    # 10 ms later: at most 250 N m of change per wheel, whichever the sign
+    assert g.limit((1500.0, -1500.0, 50.0, -260.0), 0.01, ZERO) == (350.0, -350.0, 50.0,
+                                                                     -250.0)
+    assert g.counts.torque_clipped == 1 and g.counts.rate_limited == 1
+    # 5 ms later: half of it
+    assert g.limit((1500.0, 0.0, 50.0, -250.0), 0.015, ZERO) == (475.0, -225.0, 50.0, -250.0)
+    for k in range(2, 10):
+        applied = g.limit((1500.0, -1500.0, 0.0, 0.0), 0.015 + 0.01 * k, ZERO)
+    assert applied[0] == 1000.0 and applied[1] == -1000.0     # clipped, never beyond
+
+
+def test_after_a_timeout_the_rate_limit_starts_from_the_actual_torque():
+    g = guard()
+    g.limit((200.0, 200.0, 200.0, 200.0), 0.0, ZERO)
+    actual = (-300.0, 0.0, 0.0, 0.0)                 # the driver-split fallback moved the motors
+    assert g.state(0.5, command_timeout=True) is GuardState.TIMEOUT
+    assert g.limit((1000.0, 0.0, 0.0, 0.0), 0.5, actual)[0] == pytest.approx(-50.0)
+    assert g.counts.timeouts == 1
+    assert g.state(0.51, command_timeout=False) is GuardState.NORMAL
+
+
+def test_repeated_authentication_failures_lock_out_then_recover_after_the_hold():
+    g = guard()
+    for t in (0.0, 0.3):
+        g.authentication_failed(t)
+    assert not g.locked_out(0.4)                         # 2 in a second: below the threshold
+    g.authentication_failed(0.6)
+    assert g.locked_out(0.6) and g.counts.lockouts == 1
+    assert g.limit((10.0,) * 4, 0.7, ZERO) is None       # even a genuine command is ignored
+    assert g.state(0.7, False) is GuardState.LOCKOUT
+    g.authentication_failed(1.5)                         # a failure while locked: hold extends
+    assert g.locked_out(3.4) and not g.locked_out(3.5)
+    assert g.limit((10.0,) * 4, 3.5, ZERO) == (10.0,) * 4
+    assert g.counts.lockouts == 1 and g.counts.auth_failures == 4
+
+
+def test_failures_spread_wider_than_the_window_never_lock_out():
+    g = guard()
+    for k in range(20):
+        g.authentication_failed(0.6 * k)
+    assert g.counts.lockouts == 0
+
+
+def test_the_endpoint_applies_a_genuine_command_and_ignores_a_forged_one(vehicle, settings):
+    plant = Plant(vehicle, settings)
+    plant.body.reset(10.0)
+    contract = Contract()
+    endpoint = PlantEndpoint(plant, contract)
+    encoder = FrameEncoder(contract, test_signers())
+    values = {"CMD_STATE": 2, **{f"TORQUE_CMD_{w}": 100.0 for w in ("FL", "FR", "RL", "RR")}}
+    for k in range(4):                                    # freshness synchronisation
+        endpoint.receive(*encoder.encode("MOTOR_TORQUE_CMD", values), is_fd=True)
+        plant.step(0.01)
+    assert plant._targets == [100.0] * 4
+    frame_id, genuine = encoder.encode("MOTOR_TORQUE_CMD", values)
+    forged = bytearray(genuine)
+    forged[-2] ^= 0x10
+    endpoint.receive(frame_id, bytes(forged), is_fd=True)
+    assert endpoint.guard.counts.auth_failures == 1 and plant.rejected["bad_mac"] == 1
+    endpoint.receive(frame_id, genuine, is_fd=True)
+    assert plant._targets == [100.0] * 4
+    signals = endpoint.guard.signals(plant.time, False)
+    assert signals["AUTH_FAIL_COUNT"] == 1 and signals["GUARD_STATE"] == GuardState.NORMAL
