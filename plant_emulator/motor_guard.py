@@ -5,8 +5,9 @@ PlantEndpoint`): each wheel's command is clipped to ``max_torque`` and moves fro
 applied command by at most ``max_torque_rate`` times the time since it, at most one DBC cycle
 (from the motor's actual torque after a command timeout). Authentication failures on the
 command identifier are counted in a sliding window; ``lockout_failures`` of them within
-``lockout_window`` lock out every command (the plant applies the driver's split, as on a command timeout) until
-``lockout_hold`` has passed without a failure. Every event is counted for MOTOR_GUARD.
+``lockout_window`` lock out every command (the plant applies the driver's split, as on a
+command timeout) until ``lockout_hold`` has passed without a failure. Every event is
+counted for MOTOR_GUARD.
 """
 
 from __future__ import annotations

@@ -9,6 +9,7 @@ decoder with the keys, independently of both nodes.
 
 from __future__ import annotations
 
+import itertools
 import json
 import time
 from collections import Counter
@@ -177,15 +178,13 @@ def test_a_restart_of_each_side_resynchronises_and_old_frames_stay_refused(rig, 
     frames, summary = finish(run)
     assert first_summary["command_verdicts"].get("stale_freshness") == len(old_commands)
     # freshness values of both directions only ever grow, across both restarts
-    decoder = FastDecoder(CONTRACT)
     for name in ("MOTOR_TORQUE_CMD", "IMU"):
         spec = CONTRACT.messages[name]
         values = [int.from_bytes(bytes(f.data)[8:16], "little") for f in frames
                   if f.arbitration_id == spec.frame_id and f.is_fd]
         genuine = [v for v in values if v not in {
             int.from_bytes(d[8:16], "little") for d in old_commands}]
-        assert all(b > a for a, b in zip(genuine, genuine[1:], strict=False)), name
-    del decoder
+        assert all(b > a for a, b in itertools.pairwise(genuine)), name
     status = status_values(frames, "CTRL_STATUS")
     assert status[-50]["SYSTEM_STATE"] == SystemState.ACTIVE
     guard = status_values(frames, "MOTOR_GUARD")

@@ -74,7 +74,7 @@ def test_the_endpoint_applies_a_genuine_command_and_ignores_a_forged_one(vehicle
     endpoint = PlantEndpoint(plant, contract)
     encoder = FrameEncoder(contract, test_signers())
     values = {"CMD_STATE": 2, **{f"TORQUE_CMD_{w}": 100.0 for w in ("FL", "FR", "RL", "RR")}}
-    for k in range(4):                                    # freshness synchronisation
+    for _ in range(4):                                    # freshness synchronisation
         endpoint.receive(*encoder.encode("MOTOR_TORQUE_CMD", values), is_fd=True)
         plant.step(0.01)
     assert plant._targets == [100.0] * 4
