@@ -28,6 +28,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
+from fwid.config.keys import published_key_ring  # noqa: E402
 from fwid.dbc.contract import Contract, FrameChecker  # noqa: E402
 from fwid.diagnostics.decode import FastDecoder  # noqa: E402
 from fwid.diagnostics.dump import dump  # noqa: E402
@@ -49,18 +50,26 @@ def median_rate(work, frames: int, runs: int = RUNS) -> float:
 
 def offline(seconds: float) -> None:
     contract = Contract()
+    keys = published_key_ring().keys
     frames = list(hil_frames(contract, seconds))
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "hil.log"
         log.write_text("".join(candump_line(f) for f in frames))
         n = len(frames)
-        print(f"offline: {seconds:.0f} s HIL log, {n} frames, 11 messages, median of {RUNS} runs")
+        print(f"offline: {seconds:.0f} s HIL log, {n} frames, {len(contract.messages)} messages, "
+              f"median of {RUNS} runs, load {os.getloadavg()[0]:.1f}")
         payloads = [(f.arbitration_id, f.data) for f in frames]
 
         def fast() -> None:
             decoder = FastDecoder(contract)
             for frame_id, data in payloads:
                 decoder.decode(frame_id, data)
+
+        def fast_keyed() -> None:
+            decoder = FastDecoder(contract, keys)
+            for frame in frames:
+                decoder.decode(frame.arbitration_id, frame.data, False, "", frame.is_fd,
+                               frame.timestamp)
 
         def checker() -> None:
             check = FrameChecker(contract)
@@ -72,8 +81,8 @@ def offline(seconds: float) -> None:
             for frame_id, data in payloads:
                 decode(frame_id, data)
 
-        def pipeline(as_json: bool) -> None:
-            decoder = FastDecoder(contract)
+        def pipeline(as_json: bool, with_keys: bool = False) -> None:
+            decoder = FastDecoder(contract, keys if with_keys else None)
             out = io.StringIO()
             dump(read_log(str(log)), decoder, Selection(decoder), out, as_json)
 
@@ -83,20 +92,25 @@ def offline(seconds: float) -> None:
 
         rows = [
             ("FastDecoder.decode (verdict + all values)", median_rate(fast, n)),
+            ("FastDecoder.decode with the keys (+ MAC, window)", median_rate(fast_keyed, n)),
             ("candump -L parse only", median_rate(parse_only, n)),
             ("dump text end to end (parse+decode+format)", median_rate(lambda: pipeline(False), n)),
             ("dump --json end to end", median_rate(lambda: pipeline(True), n)),
+            ("dump text with the keys end to end", median_rate(lambda: pipeline(False, True),
+                                                                 n)),
+            ("dump --json with the keys end to end", median_rate(lambda: pipeline(True, True),
+                                                                   n)),
             ("reference: cantools decode_message", median_rate(cantools, n, 3)),
             ("reference: dbc.contract.FrameChecker.check", median_rate(checker, n, 3)),
         ]
         for name, rate in rows:
-            print(f"  {name:<46} {rate:>10,.0f} frames/s")
+            print(f"  {name:<50} {rate:>10,.0f} frames/s")
         start = time.perf_counter()
         with open(os.devnull, "w") as null:
             subprocess.run([sys.executable, "-m", "fwid.diagnostics.cli", "dump",
                             "--log", str(log)], stdout=null, check=True, cwd=ROOT)
         wall = time.perf_counter() - start
-        print(f"  {'fwid-diag dump --log (process, incl. start)':<46} {n / wall:>10,.0f} "
+        print(f"  {'fwid-diag dump --log (process, incl. start)':<50} {n / wall:>10,.0f} "
               f"frames/s ({wall:.2f} s)")
 
 

@@ -40,7 +40,7 @@ from collections import Counter
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from fwid.config.keys import test_signers
+from fwid.config.keys import published_signers
 from fwid.daemon.health import SystemState
 from fwid.daemon.settings import load_daemon_settings
 from fwid.dbc.contract import COUNTER_MODULO, Contract, FrameEncoder, Verdict
@@ -339,7 +339,7 @@ class FaultResult:
 def imu_payload(counter: int, valid_crc: bool) -> str:
     """An IMU frame (all signals 0, straight driving) with ``counter``; hex for cangen."""
     spec = CONTRACT.messages["IMU"]
-    _, payload = FrameEncoder(CONTRACT, test_signers()).encode(
+    _, payload = FrameEncoder(CONTRACT, published_signers()).encode(
         "IMU", {s.name: 0.0 for s in spec.data_signals})
     data = bytearray(payload)
     data[1] = (data[1] & 0xF0) | (counter & 0x0F)

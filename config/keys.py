@@ -120,7 +120,7 @@ def state_directory(option: Path | None) -> Path:
     return Path.home() / ".local" / "state" / "fwid"
 
 
-def test_key_ring() -> KeyRing:
+def published_key_ring() -> KeyRing:
     """The repository's published test keys (the offline runner, unit tests, the demo)."""
     return load_key_ring(TEST_KEY_DIR)
 
@@ -141,11 +141,11 @@ def load_node_security(node: str, key_dir: Path | None, state_dir: Path | None
         raise ConfigError(str(exc)) from None
 
 
-def test_signers() -> dict[str, Signer]:
+def published_signers() -> dict[str, Signer]:
     """Both directions' signers with the test keys, freshness in memory (synthetic traffic)."""
-    return {d: Signer(k, FreshnessCounter(None)) for d, k in test_key_ring().keys.items()}
+    return {d: Signer(k, FreshnessCounter(None)) for d, k in published_key_ring().keys.items()}
 
 
-def test_verifiers() -> dict[str, Verifier]:
+def published_verifiers() -> dict[str, Verifier]:
     """Both directions' verifiers with the test keys (diagnostics of a test-rig recording)."""
-    return {d: Verifier(k, MAX_DELTA, RESYNC_CYCLES) for d, k in test_key_ring().keys.items()}
+    return {d: Verifier(k, MAX_DELTA, RESYNC_CYCLES) for d, k in published_key_ring().keys.items()}

@@ -13,7 +13,7 @@ import math
 from collections import Counter
 from dataclasses import dataclass, field
 
-from fwid.config.keys import test_key_ring
+from fwid.config.keys import published_key_ring
 from fwid.config.vehicle import VehicleConfig
 from fwid.daemon.core.controller import (
     Commands,
@@ -73,7 +73,7 @@ class ControlTick:
         self.vehicle = vehicle
         self.controller = controller
         self.contract = contract or Contract()
-        self.security = security or node_security("STAB_CTRL", test_key_ring().keys, None)
+        self.security = security or node_security("STAB_CTRL", published_key_ring().keys, None)
         self.encoder = FrameEncoder(self.contract, self.security.signers)
         self.checker = FrameChecker(self.contract, self.security.verifiers)
         self.store = SignalStore(self.contract, tuple(INPUT_MESSAGES.values()),

@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 
-from fwid.config.keys import test_signers
+from fwid.config.keys import published_signers
 from fwid.dbc.contract import Contract, FrameEncoder
 from fwid.diagnostics.frames import Frame
 
@@ -29,7 +29,7 @@ def hil_frames(contract: Contract, duration: float, start: float = 1_700_000_000
                channel: str = "vcan0", names: list[str] | None = None) -> Iterator[Frame]:
     """Frames of every (or the named) message at its DBC cycle for ``duration`` s, in time
     order; messages are staggered by 0.1 ms each, as a real bus serialises them."""
-    encoder = FrameEncoder(contract, test_signers())
+    encoder = FrameEncoder(contract, published_signers())
     specs = [contract.messages[n] for n in names] if names else list(contract.messages.values())
     events = []
     for index, spec in enumerate(specs):

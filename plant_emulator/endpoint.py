@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections import Counter
 
-from fwid.config.keys import test_key_ring
+from fwid.config.keys import published_key_ring
 from fwid.dbc.contract import Contract, FrameChecker, FrameEncoder, Verdict
 from fwid.dbc.enums import CommandState
 from fwid.dbc.secoc import NodeSecurity, node_security
@@ -32,7 +32,7 @@ class PlantEndpoint:
         freshness in memory, as the offline runner's simulated plant uses them)."""
         self.plant = plant
         self.contract = contract or Contract()
-        self.security = security or node_security("VEHICLE", test_key_ring().keys, None)
+        self.security = security or node_security("VEHICLE", published_key_ring().keys, None)
         self.encoder = FrameEncoder(self.contract, self.security.signers)
         self.checker = FrameChecker(self.contract, self.security.verifiers)
         command = self.contract.messages[COMMAND]

@@ -20,7 +20,7 @@ from dataclasses import replace
 import can
 import pytest
 
-from fwid.config.keys import test_signers
+from fwid.config.keys import published_signers
 from fwid.config.vehicle import load_vehicle
 from fwid.daemon.core.controller import StabilityController
 from fwid.daemon.core.tuning import load_tuning
@@ -76,7 +76,7 @@ class Vehicle:
         self.bus = can.Bus(interface="virtual", channel=channel, preserve_timestamps=True)
         self.schedule: list[tuple[float, int, int, bytes]] = []
         self._order = itertools.count()
-        self.encoder = FrameEncoder(CONTRACT, test_signers())
+        self.encoder = FrameEncoder(CONTRACT, published_signers())
         clock.vehicle = self
 
     def at(self, when: float, name: str) -> None:

@@ -7,7 +7,7 @@ from __future__ import annotations
 import logging
 import math
 
-from fwid.config.keys import test_signers
+from fwid.config.keys import published_signers
 from fwid.config.vehicle import load_vehicle
 from fwid.daemon.core.controller import Commands, StabilityController
 from fwid.daemon.core.tuning import load_tuning
@@ -43,7 +43,7 @@ VEHICLE_ENCODERS: dict[int, FrameEncoder] = {}   # one vehicle (freshness values
 
 
 def run(control: ControlTick, start: float, end: float) -> list[dict[str, float]]:
-    encoder = VEHICLE_ENCODERS.setdefault(id(control), FrameEncoder(CONTRACT, test_signers()))
+    encoder = VEHICLE_ENCODERS.setdefault(id(control), FrameEncoder(CONTRACT, published_signers()))
     checker = FrameChecker(CONTRACT)
     values = steady_values(VEHICLE.tyre.effective_radius)
     commands = []
@@ -158,7 +158,7 @@ def test_a_core_that_runs_clean_again_clears_the_fault():
 def diag_after(control: ControlTick, now: float) -> dict[str, float]:
     """Feed one tick's inputs at ``now`` and return the CTRL_DIAG it sends (one is due)."""
     control._next_diag = now   # make a diagnostics frame due this tick
-    encoder, checker = FrameEncoder(CONTRACT, test_signers()), FrameChecker(CONTRACT)
+    encoder, checker = FrameEncoder(CONTRACT, published_signers()), FrameChecker(CONTRACT)
     for name, values in steady_values(VEHICLE.tyre.effective_radius).items():
         control.receive(*encoder.encode(name, values), now)
     frames, _ = control.tick(now + 0.001)

@@ -7,7 +7,7 @@ import math
 import cantools
 import pytest
 
-from fwid.config.keys import test_signers, test_verifiers
+from fwid.config.keys import published_signers, published_verifiers
 from fwid.dbc import DBC_PATH
 from fwid.dbc.contract import Contract, FrameChecker, FrameEncoder, Verdict
 from fwid.dbc.crc8 import crc8_sae_j1850, e2e_crc
@@ -39,7 +39,7 @@ def test_crc_depends_on_data_id():
 
 @pytest.mark.parametrize("name", sorted(CONTRACT.messages))
 def test_round_trip_every_message(name):
-    encoder, checker = FrameEncoder(CONTRACT, test_signers()), FrameChecker(CONTRACT)
+    encoder, checker = FrameEncoder(CONTRACT, published_signers()), FrameChecker(CONTRACT)
     values = midrange_values(name)
     frame_id, payload = encoder.encode(name, values)
     decoded = checker.check(frame_id, payload)
@@ -59,7 +59,7 @@ def test_round_trip_every_message(name):
 
 @pytest.mark.parametrize("name", sorted(CONTRACT.messages))
 def test_range_boundaries_are_exact(name):
-    encoder, checker = FrameEncoder(CONTRACT, test_signers()), FrameChecker(CONTRACT)
+    encoder, checker = FrameEncoder(CONTRACT, published_signers()), FrameChecker(CONTRACT)
     spec = CONTRACT.messages[name]
     for bound in ("minimum", "maximum"):
         values = {s.name: getattr(s, bound) * s.si_factor for s in spec.data_signals}
@@ -70,7 +70,7 @@ def test_range_boundaries_are_exact(name):
 
 
 def test_encoder_saturates_and_rejects_non_finite():
-    encoder, checker = FrameEncoder(CONTRACT, test_signers()), FrameChecker(CONTRACT)
+    encoder, checker = FrameEncoder(CONTRACT, published_signers()), FrameChecker(CONTRACT)
     values = midrange_values("WHEEL_SPEEDS")
     values["WHEEL_SPEED_FL"] = 1e6
     decoded = checker.check(*encoder.encode("WHEEL_SPEEDS", values))
@@ -84,7 +84,7 @@ def test_encoder_saturates_and_rejects_non_finite():
 
 
 def test_units_are_converted_to_si_once():
-    encoder, checker = FrameEncoder(CONTRACT, test_signers()), FrameChecker(CONTRACT)
+    encoder, checker = FrameEncoder(CONTRACT, published_signers()), FrameChecker(CONTRACT)
     frame = checker.check(*encoder.encode("STEERING", {
         "STEER_WHEEL_ANGLE": math.radians(90.0), "STEER_WHEEL_RATE": math.radians(720.0)}))
     assert frame.signals["STEER_WHEEL_ANGLE"] == pytest.approx(math.radians(90.0))
@@ -94,7 +94,7 @@ def test_units_are_converted_to_si_once():
 
 
 def frames(name: str, count: int) -> list[tuple[int, bytes]]:
-    encoder = FrameEncoder(CONTRACT, test_signers())
+    encoder = FrameEncoder(CONTRACT, published_signers())
     return [encoder.encode(name, midrange_values(name)) for _ in range(count)]
 
 
@@ -187,14 +187,14 @@ def test_verdict_values_are_the_names_the_tools_print():
 
 
 def test_counters_start_at_zero_and_count_no_loss_unless_skipped():
-    encoder, checker = FrameEncoder(CONTRACT, test_signers()), FrameChecker(CONTRACT)
+    encoder, checker = FrameEncoder(CONTRACT, published_signers()), FrameChecker(CONTRACT)
     decoded = [checker.check(*encoder.encode("IMU", midrange_values("IMU"))) for _ in range(3)]
     assert [d.counter for d in decoded] == [0, 1, 2]
     assert [d.lost_frames for d in decoded] == [0, 0, 0]
-    again = checker.check(*FrameEncoder(CONTRACT, test_signers()).encode(
+    again = checker.check(*FrameEncoder(CONTRACT, published_signers()).encode(
         "IMU", midrange_values("IMU")))
     assert again.verdict is Verdict.COUNTER_SKIPPED and again.lost_frames == 13   # 2 -> 0
-    repeated = checker.check(*FrameEncoder(CONTRACT, test_signers()).encode(
+    repeated = checker.check(*FrameEncoder(CONTRACT, published_signers()).encode(
         "IMU", midrange_values("IMU")))
     assert repeated.verdict is Verdict.COUNTER_REPEATED and repeated.lost_frames == 0
 
@@ -252,8 +252,8 @@ def test_the_safety_relevant_messages_are_secured_can_fd_frames():
 
 
 def synced_checker(name: str) -> tuple[FrameChecker, FrameEncoder, float]:
-    encoder, checker = FrameEncoder(CONTRACT, test_signers()), FrameChecker(
-        CONTRACT, test_verifiers())
+    encoder, checker = FrameEncoder(CONTRACT, published_signers()), FrameChecker(
+        CONTRACT, published_verifiers())
     spec = CONTRACT.messages[name]
     now = 0.0
     verdicts = []

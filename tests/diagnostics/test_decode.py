@@ -7,7 +7,7 @@ import random
 
 import pytest
 
-from fwid.config.keys import test_key_ring, test_signers, test_verifiers
+from fwid.config.keys import published_key_ring, published_signers, published_verifiers
 from fwid.dbc.contract import FrameChecker, FrameEncoder, Verdict
 from fwid.dbc.crc8 import e2e_crc
 from fwid.diagnostics.decode import FastDecoder, decimals_of
@@ -25,10 +25,10 @@ def test_verdicts_and_values_match_frame_checker(contract) -> None:
     loss, ranges and values as the receivers' FrameChecker (every verdict but ``unverified``,
     which needs no keys, is seen)."""
     rng = random.Random(6)
-    signers = test_signers()
+    signers = published_signers()
     encoder = FrameEncoder(contract, signers)
-    checker = FrameChecker(contract, test_verifiers())
-    decoder = FastDecoder(contract, test_key_ring().keys)
+    checker = FrameChecker(contract, published_verifiers())
+    decoder = FastDecoder(contract, published_key_ring().keys)
     seen = set()
     previous = (0, bytearray())
     for step in range(4000):
@@ -78,19 +78,19 @@ def test_verdicts_and_values_match_frame_checker(contract) -> None:
 
 def test_without_keys_a_secured_frame_is_unverified_and_a_forgery_is_not_noticed(contract
                                                                                   ) -> None:
-    encoder = FrameEncoder(contract, test_signers())
+    encoder = FrameEncoder(contract, published_signers())
     decoder = FastDecoder(contract)
     _, genuine = encoder.encode("DRIVER", values_at(contract, "DRIVER", 0))
     forged = bytearray(genuine)
     forged[-1] ^= 1
     assert decoder.decode(0x160, genuine).verdict is Verdict.UNVERIFIED
-    keyed = FastDecoder(contract, test_key_ring().keys)
+    keyed = FastDecoder(contract, published_key_ring().keys)
     assert keyed.decode(0x160, bytes(forged)).verdict is Verdict.BAD_MAC
     assert decoder.decode(0x160, bytes(forged)).verdict is Verdict.COUNTER_REPEATED
 
 
 def test_values_match_cantools_for_every_message(contract, decoder) -> None:
-    encoder = FrameEncoder(contract, test_signers())
+    encoder = FrameEncoder(contract, published_signers())
     for t in (0.0, 1.3, 2.9, 4.4):
         for name in contract.messages:
             frame_id, payload = encoder.encode(name, values_at(contract, name, t))
@@ -104,7 +104,7 @@ def test_values_match_cantools_for_every_message(contract, decoder) -> None:
 
 
 def test_bad_crc_frames_still_show_values_but_leave_the_counter(contract, decoder) -> None:
-    encoder = FrameEncoder(contract, test_signers())
+    encoder = FrameEncoder(contract, published_signers())
     _, first = encoder.encode("IMU", values_at(contract, "IMU", 0))
     _, second = encoder.encode("IMU", values_at(contract, "IMU", 0))
     corrupted = bytes([first[0] ^ 0x55]) + first[1:]

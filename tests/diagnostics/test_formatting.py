@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from fwid.config.keys import test_key_ring, test_signers
+from fwid.config.keys import published_key_ring, published_signers
 from fwid.dbc.contract import FrameEncoder
 from fwid.diagnostics.decode import FastDecoder
 from fwid.diagnostics.filters import Selection
@@ -13,7 +13,7 @@ from fwid.diagnostics.frames import Frame
 
 
 def _frame(contract, name: str, values: dict[str, float], t: float = 12.5) -> Frame:
-    frame_id, payload = FrameEncoder(contract, test_signers()).encode(name, values)
+    frame_id, payload = FrameEncoder(contract, published_signers()).encode(name, values)
     return Frame(t, "vcan0", frame_id, payload)
 
 
@@ -69,7 +69,7 @@ TRUTH = {"TRUE_VX": 10.0, "TRUE_VY": 0.0, "TRUE_ROLL": 0.0, "TRUE_SIDESLIP": 0.0
 
 def test_verdicts_in_text(contract, decoder) -> None:
     formatter = LineFormatter(decoder)
-    encoder = FrameEncoder(contract, test_signers())
+    encoder = FrameEncoder(contract, published_signers())
     frames = [encoder.encode("RIG_TRUTH_MOTION", TRUTH) for _ in range(4)]   # classic frames
     _, first = frames[0]
     assert " first ctr=0" in formatter.text(Frame(0, "c", 0x300, first),
@@ -88,9 +88,9 @@ def test_verdicts_in_text(contract, decoder) -> None:
 
 
 def test_authentication_verdicts_in_text_with_the_keys(contract) -> None:
-    decoder = FastDecoder(contract, test_key_ring().keys)
+    decoder = FastDecoder(contract, published_key_ring().keys)
     formatter = LineFormatter(decoder)
-    encoder = FrameEncoder(contract, test_signers())
+    encoder = FrameEncoder(contract, published_signers())
     frames = [encoder.encode("WHEEL_SPEEDS", WHEELS)[1] for _ in range(5)]
 
     def text(t: float, data: bytes) -> str:

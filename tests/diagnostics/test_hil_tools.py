@@ -15,7 +15,7 @@ from pathlib import Path
 import can
 import pytest
 
-from fwid.config.keys import test_signers
+from fwid.config.keys import published_signers
 from fwid.dbc.contract import FrameEncoder
 from fwid.diagnostics.frames import Frame
 from fwid.diagnostics.logfile import candump_line, read_log
@@ -75,7 +75,7 @@ def test_cansend_candump_decode_like_cantools(vcan: str, tmp_path: Path, contrac
     wait_listening(vcan, live_out, live)
     recorded = tmp_path / "candump.log"
     candump = start_candump(vcan, recorded)
-    encoder = FrameEncoder(contract, test_signers())
+    encoder = FrameEncoder(contract, published_signers())
     for t in (0.0, 0.5, 1.0):
         for name in contract.messages:
             cansend(vcan, *encoder.encode(name, values_at(contract, name, t)))

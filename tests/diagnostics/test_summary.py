@@ -11,7 +11,7 @@ from pathlib import Path
 import can
 import pytest
 
-from fwid.config.keys import test_signers
+from fwid.config.keys import published_signers
 from fwid.dbc.busload import fd_frame_bits, worst_case_frame_bits
 from fwid.dbc.contract import FrameEncoder
 from fwid.diagnostics.cli import main
@@ -27,7 +27,7 @@ def scripted_bus(contract, duration: float = 10.0) -> list[Frame]:
     """WHEEL_SPEEDS 100 Hz with every 50th CRC corrupted; CTRL_DIAG at its 10 Hz; DRIVER at
     50 Hz, stopping after 4 s; IMU 100 Hz with one frame dropped (counter skip) at 5 s;
     CTRL_STATUS 100 Hz; an error frame; an unknown ID at 1 Hz."""
-    encoder = FrameEncoder(contract, test_signers())
+    encoder = FrameEncoder(contract, published_signers())
     events: list[tuple[float, str, int]] = []
     for k in range(int(duration * 100)):
         events.append((k * 0.01, "WHEEL_SPEEDS", k))
@@ -101,7 +101,7 @@ def test_offline_summary_matches_the_script(tmp_path: Path, contract, cli) -> No
 
 
 def test_a_sender_that_comes_back_counts_one_timeout(contract, decoder) -> None:
-    encoder = FrameEncoder(contract, test_signers())
+    encoder = FrameEncoder(contract, published_signers())
     summary = BusSummary(decoder)
     times = [k * 0.01 for k in range(100)] + [2.0 + k * 0.01 for k in range(100)]
     for t in times:
@@ -119,7 +119,7 @@ def test_live_summary_on_the_virtual_bus(contract, capsys) -> None:
 
     def sender() -> None:
         bus = can.Bus(interface="virtual", channel=channel)
-        encoder = FrameEncoder(contract, test_signers())
+        encoder = FrameEncoder(contract, published_signers())
         start = time.monotonic()
         k = 0
         while not stop.is_set():

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import subprocess
 import time
 from collections import Counter
 from pathlib import Path
@@ -19,7 +20,7 @@ from types import SimpleNamespace
 import can
 import pytest
 
-from fwid.config.keys import test_key_ring
+from fwid.config.keys import published_key_ring
 from fwid.config.vehicle import load_vehicle
 from fwid.daemon.health import SystemState
 from fwid.dbc.contract import Contract, FrameChecker
@@ -36,8 +37,23 @@ from .conftest import CHANNEL
 CONTRACT = Contract()
 COMMAND_ID = CONTRACT.messages["MOTOR_TORQUE_CMD"].frame_id
 REPLAY_AGES = (1, 2, 5, 15, 16, 17, 100, 1000)
+ATTACKER_TIMEOUT = 180.0
+# Straight line at 60 km/h for as long as the test needs (the shipped one ends after 60 s).
+STRAIGHT = """kind: straight_line
+description: Straight line, speed held, long
+entry_speed_kph: 60.0
+settle_time: 1.0
+throttle: hold
+run_time: 900.0
+"""
 FORGED_TORQUE = {f"TORQUE_CMD_{w}": t for w, t in
                  zip(("FL", "FR", "RL", "RR"), (1000, -1000, 1000, -1000), strict=True)}
+
+
+def long_straight(tmp_path: Path) -> str:
+    path = tmp_path / "long_straight.yaml"
+    path.write_text(STRAIGHT)
+    return str(path)
 
 
 def start(rig: Rig, tmp_path: Path, *plant_args: str) -> SimpleNamespace:
@@ -69,9 +85,13 @@ def recorded_so_far(run: SimpleNamespace) -> list[can.Message]:
 
 
 def attack(rig: Rig, *args: str) -> int:
-    """Run one attacker to its end; the number of frames it sent."""
+    """Run one attacker to its end; the number of frames it sent. It runs below the two
+    SCHED_FIFO nodes, so in user-mode Linux on a loaded host its start can take long."""
     process = rig.attacker(*args)
-    process.popen.wait(60)
+    try:
+        process.popen.wait(ATTACKER_TIMEOUT)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"attacker did not finish in {ATTACKER_TIMEOUT} s:\n{process.output()}")
     line = next(x for x in process.output().splitlines() if x.startswith("attacker: sent"))
     return int(line.split()[2])
 
@@ -85,7 +105,7 @@ def status_values(frames: list[can.Message], name: str) -> list[dict[str, float]
 
 def diag_verdicts(frames: list[can.Message], frame_id: int) -> Counter[str]:
     """fwid-diag's decoder with the keys: the verdicts of every frame on ``frame_id``."""
-    decoder = FastDecoder(CONTRACT, test_key_ring().keys)
+    decoder = FastDecoder(CONTRACT, published_key_ring().keys)
     return Counter(decoder.decode(f.arbitration_id, bytes(f.data), False, "", f.is_fd,
                                   f.timestamp).verdict.value
                    for f in frames if f.arbitration_id == frame_id)
@@ -93,7 +113,7 @@ def diag_verdicts(frames: list[can.Message], frame_id: int) -> Counter[str]:
 
 def test_forged_and_replayed_commands_are_refused_counted_and_never_reach_the_motors(
         rig, tmp_path):
-    run = start(rig, tmp_path, "--manoeuvre", "straight_line", "--duration", "600")
+    run = start(rig, tmp_path, "--manoeuvre", long_straight(tmp_path))
     # forged: valid CRC, alive counter and freshness one ahead, the sniffed MAC, +-1000 N m;
     # one in ten cycles (below the lockout rate)
     forged = attack(rig, "spoof", "--message", "MOTOR_TORQUE_CMD", "--every", "10",
@@ -132,7 +152,7 @@ def test_forged_and_replayed_commands_are_refused_counted_and_never_reach_the_mo
 
 
 def test_forged_driver_frames_are_refused_and_the_input_stays_valid(rig, tmp_path):
-    run = start(rig, tmp_path, "--manoeuvre", "straight_line", "--duration", "600")
+    run = start(rig, tmp_path, "--manoeuvre", long_straight(tmp_path))
     # one counter ahead after every genuine DRIVER frame: full throttle, controller off
     forged = attack(rig, "spoof", "--message", "DRIVER", "--duration", "3",
                     "--set=ACCEL_PEDAL=100", "--set=CTRL_ENABLE_REQ=0")
@@ -153,7 +173,7 @@ def test_forged_driver_frames_are_refused_and_the_input_stays_valid(rig, tmp_pat
 
 
 def test_a_restart_of_each_side_resynchronises_and_old_frames_stay_refused(rig, tmp_path):
-    run = start(rig, tmp_path, "--manoeuvre", "straight_line", "--duration", "600")
+    run = start(rig, tmp_path, "--manoeuvre", long_straight(tmp_path))
     time.sleep(1.0)
     before = recorded_so_far(run)
     old_commands = [bytes(f.data) for f in before if f.arbitration_id == COMMAND_ID][-3:]
@@ -171,8 +191,8 @@ def test_a_restart_of_each_side_resynchronises_and_old_frames_stay_refused(rig, 
     code, _ = run.plant.stop()
     assert code == 0
     first_summary = json.loads(run.summary.read_text())
-    run.plant = rig.plant("--summary", str(run.summary), "--manoeuvre", "straight_line",
-                          "--duration", "600")
+    run.plant = rig.plant("--summary", str(run.summary), "--manoeuvre",
+                          long_straight(tmp_path))
     time.sleep(4.0)
     tools.close()
     frames, summary = finish(run)
@@ -193,7 +213,7 @@ def test_a_restart_of_each_side_resynchronises_and_old_frames_stay_refused(rig, 
 
 
 def test_a_flood_of_forged_commands_locks_the_motors_out_then_they_recover(rig, tmp_path):
-    run = start(rig, tmp_path, "--manoeuvre", "straight_line", "--duration", "600")
+    run = start(rig, tmp_path, "--manoeuvre", long_straight(tmp_path))
     forged = attack(rig, "spoof", "--message", "MOTOR_TORQUE_CMD", "--duration", "1",
                     *[f"--set={k}={v}" for k, v in FORGED_TORQUE.items()])
     time.sleep(3.0)        # the lockout hold is 2 s after the last failure

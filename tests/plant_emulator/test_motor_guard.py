@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from fwid.config.keys import test_signers
+from fwid.config.keys import published_signers
 from fwid.dbc.contract import Contract, FrameEncoder
 from fwid.plant_emulator.endpoint import PlantEndpoint
 from fwid.plant_emulator.motor_guard import GuardState, MotorGuard
@@ -72,7 +72,7 @@ def test_the_endpoint_applies_a_genuine_command_and_ignores_a_forged_one(vehicle
     plant.body.reset(10.0)
     contract = Contract()
     endpoint = PlantEndpoint(plant, contract)
-    encoder = FrameEncoder(contract, test_signers())
+    encoder = FrameEncoder(contract, published_signers())
     values = {"CMD_STATE": 2, **{f"TORQUE_CMD_{w}": 100.0 for w in ("FL", "FR", "RL", "RR")}}
     for _ in range(4):                                    # freshness synchronisation
         endpoint.receive(*encoder.encode("MOTOR_TORQUE_CMD", values), is_fd=True)

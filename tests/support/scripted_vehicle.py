@@ -14,7 +14,7 @@ from multiprocessing.connection import Connection
 
 import can
 
-from fwid.config.keys import test_signers
+from fwid.config.keys import published_signers
 from fwid.dbc.canbus import open_bus, send_frame
 from fwid.dbc.contract import Contract, FrameEncoder
 from fwid.dbc.crc8 import e2e_crc
@@ -77,7 +77,7 @@ class _FaultyEncoder:
 
     def __init__(self, radius: float) -> None:
         self.contract = Contract()
-        self.encoder = FrameEncoder(self.contract, test_signers())
+        self.encoder = FrameEncoder(self.contract, published_signers())
         self.values = steady_values(radius)
         self.faults: dict[str, Fault] = {}
         self.fault_budget: dict[str, int] = {}   # frames left to corrupt; absent = no limit
