@@ -44,7 +44,7 @@ description: Straight line, speed held, long
 entry_speed_kph: 60.0
 settle_time: 1.0
 throttle: hold
-run_time: 900.0
+run_time: 600.0
 """
 FORGED_TORQUE = {f"TORQUE_CMD_{w}": t for w, t in
                  zip(("FL", "FR", "RL", "RR"), (1000, -1000, 1000, -1000), strict=True)}

@@ -18,6 +18,8 @@ from pathlib import Path
 
 import pytest
 
+from fwid.config.keys import TEST_KEY_DIR
+
 REPO = Path(__file__).resolve().parents[2]
 SYSTEMD_DIR = REPO / "systemd"
 UNIT = SYSTEMD_DIR / "fwid-daemon.service"
@@ -130,6 +132,10 @@ class DaemonProcess:
         return stat[stat.rindex(")") + 2]
 
 
+# What systemd gives the unit (LoadCredential=, StateDirectory=): here the published test keys.
+SYSTEMD_SECURITY_ENV = {"CREDENTIALS_DIRECTORY": str(TEST_KEY_DIR)}
+
+
 @pytest.fixture
 def start_daemon(tmp_path: Path) -> Iterator:
     """Start ``python -m fwid.daemon.cli ARGS`` (Rig.daemon's argv) with extra environment."""
@@ -141,7 +147,8 @@ def start_daemon(tmp_path: Path) -> Iterator:
             popen = subprocess.Popen(
                 [sys.executable, "-m", "fwid.daemon.cli", *args], cwd=REPO,
                 stdin=subprocess.DEVNULL, stdout=handle, stderr=subprocess.STDOUT,
-                env={**os.environ, "PYTHONUNBUFFERED": "1", **env})
+                env={**os.environ, "PYTHONUNBUFFERED": "1", **SYSTEMD_SECURITY_ENV,
+                     "STATE_DIRECTORY": str(tmp_path / "state"), **env})
         process = DaemonProcess(popen, log_path)
         started.append(process)
         return process

@@ -20,6 +20,8 @@ from pathlib import Path
 
 import pytest
 
+from fwid.config.keys import TEST_KEY_DIR
+
 REPO = Path(__file__).resolve().parents[2]
 
 # struct sock_filter / sock_fprog (linux/filter.h), seccomp_data offsets (linux/seccomp.h).
@@ -164,7 +166,8 @@ def test_daemon_process_runs_under_the_filter(abstract_notify_listener, tmp_path
             [sys.executable, "-m", "fwid.daemon.cli", "--channel", "fwidtest0"], cwd=REPO,
             stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
             env={**os.environ, "NOTIFY_SOCKET": abstract_notify_listener.address,
-                 "WATCHDOG_USEC": "600000"},
+                 "WATCHDOG_USEC": "600000", "CREDENTIALS_DIRECTORY": str(TEST_KEY_DIR),
+                 "STATE_DIRECTORY": str(tmp_path / "state")},
             preexec_fn=lambda: _install_filter(fprog))
     try:
         assert abstract_notify_listener.wait_for("WATCHDOG=1", timeout=60), log_path.read_text()
