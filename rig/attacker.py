@@ -10,6 +10,8 @@ what it sniffs, but not the keys. Modes:
 - ``replay``: record genuine frames of ``--message`` and send them back verbatim, each
   ``--ages`` cycles old (one replay per genuine frame, in the order given).
 
+``--after N`` waits for N genuine frames first: start the attacker before the run it attacks.
+
 Prints one line at the end: ``attacker: sent N frames``.
 """
 
@@ -55,7 +57,14 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help="spoof: a signal's forged value in DBC units")
     parser.add_argument("--every", type=int, default=1, help="spoof after every N-th frame")
     parser.add_argument("--ages", default="1", help="replay: comma-separated ages in cycles")
-    parser.add_argument("--duration", type=float, default=10.0, help="seconds, then stop")
+    parser.add_argument("--after", type=int, default=0, metavar="N",
+                        help="start only after N genuine frames (start the attacker before the "
+                             "run: a Python start in user-mode Linux stalls the guest)")
+    parser.add_argument("--duration", type=float, default=10.0,
+                        help="seconds from the start of the attack, then stop")
+    parser.add_argument("--dry-run", action="store_true",
+                        help="sniff and forge as usual but send nothing (the attacker's CPU "
+                             "load without its frames, for comparison)")
     return parser.parse_args(argv)
 
 
@@ -75,17 +84,21 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, request_stop)
     history: deque[bytes] = deque(maxlen=max(ages, default=0) + 1)
     sent = seen = 0
-    end = time.monotonic() + args.duration
+    end: float | None = None
     print(f"attacker: {args.mode} {args.message} on {args.channel}", flush=True)
     try:
-        while not stop and time.monotonic() < end:
+        while not stop and (end is None or time.monotonic() < end):
             message = bus.recv(timeout=0.1)
             if message is None or message.arbitration_id != spec.frame_id:
                 continue
             genuine = bytes(message.data)
             seen += 1
+            if seen <= args.after:
+                continue
+            if end is None:
+                end = time.monotonic() + args.duration
             if args.mode == "spoof":
-                if seen % args.every:
+                if (seen - args.after) % args.every:
                     continue
                 payload = forge(contract, spec, genuine, overrides)
             else:
@@ -93,8 +106,9 @@ def main(argv: list[str] | None = None) -> int:
                 if not ages or len(history) < ages[0] + 1:
                     continue
                 payload = history[-1 - ages.pop(0)]
-            send_frame(bus, spec.frame_id, payload, retry_budget=0.002)
-            sent += 1
+            if not args.dry_run:
+                send_frame(bus, spec.frame_id, payload, retry_budget=0.002)
+                sent += 1
             if args.mode == "replay" and not ages:
                 break
     except can.CanError as exc:

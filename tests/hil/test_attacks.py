@@ -29,7 +29,7 @@ from fwid.offline.metrics import compute_metrics
 from fwid.offline.trace import BusTrace
 from fwid.plant_emulator.manoeuvres import load_manoeuvre
 from fwid.plant_emulator.motor_guard import GuardState
-from fwid.rig.processes import Rig, read_candump_log, wait_for_line
+from fwid.rig.processes import Process, Rig, read_candump_log, wait_for_line
 from fwid.rig.tool_shell import ToolShell
 
 from .conftest import CHANNEL
@@ -56,7 +56,15 @@ def long_straight(tmp_path: Path) -> str:
     return str(path)
 
 
-def start(rig: Rig, tmp_path: Path, *plant_args: str) -> SimpleNamespace:
+def start(rig: Rig, tmp_path: Path, *plant_args: str,
+          attackers: tuple[tuple[str, ...], ...] = ()) -> SimpleNamespace:
+    """Attackers (each an argv of rig.attacker, with --after) and a tool shell first, then
+    candump, daemon and plant: a Python process or a fork started during the run stalls the
+    user-mode Linux guest for longer than an input timeout."""
+    spies = [rig.attacker(*argv) for argv in attackers]
+    for spy in spies:
+        assert wait_for_line(spy, "attacker: ", ATTACKER_TIMEOUT), spy.output()
+    tools = ToolShell()
     log = tmp_path / "bus.log"
     recorder = rig.candump(log)
     daemon = rig.daemon()
@@ -65,11 +73,12 @@ def start(rig: Rig, tmp_path: Path, *plant_args: str) -> SimpleNamespace:
     plant = rig.plant("--summary", str(summary), *plant_args)
     assert wait_for_line(daemon, "inputs valid", 60), daemon.output() + plant.output()
     return SimpleNamespace(rig=rig, daemon=daemon, plant=plant, recorder=recorder, log=log,
-                           summary=summary)
+                           summary=summary, spies=spies, tools=tools)
 
 
 def finish(run: SimpleNamespace) -> tuple[list[can.Message], dict]:
     """Stop everything; the recording and the plant's summary."""
+    run.tools.close()
     for process in (run.daemon, run.plant):
         code, _ = process.stop()
         assert code == 0, process.output()
@@ -84,10 +93,8 @@ def recorded_so_far(run: SimpleNamespace) -> list[can.Message]:
     return read_candump_log(spool if spool is not None else run.log)
 
 
-def attack(rig: Rig, *args: str) -> int:
-    """Run one attacker to its end; the number of frames it sent. It runs below the two
-    SCHED_FIFO nodes, so in user-mode Linux on a loaded host its start can take long."""
-    process = rig.attacker(*args)
+def sent_by(process: Process) -> int:
+    """Wait for a pre-started attacker to finish; the number of frames it sent."""
     try:
         process.popen.wait(ATTACKER_TIMEOUT)
     except subprocess.TimeoutExpired:
@@ -113,30 +120,33 @@ def diag_verdicts(frames: list[can.Message], frame_id: int) -> Counter[str]:
 
 def test_forged_and_replayed_commands_are_refused_counted_and_never_reach_the_motors(
         rig, tmp_path):
-    run = start(rig, tmp_path, "--manoeuvre", long_straight(tmp_path))
     # forged: valid CRC, alive counter and freshness one ahead, the sniffed MAC, +-1000 N m;
-    # one in ten cycles (below the lockout rate)
-    forged = attack(rig, "spoof", "--message", "MOTOR_TORQUE_CMD", "--every", "10",
-                    "--duration", "3", *[f"--set={k}={v}" for k, v in FORGED_TORQUE.items()])
+    # one in ten cycles (below the lockout rate), 15 s after the daemon's first command (the
+    # plant is up by then); verbatim replays 1 .. 1000 cycles old from about 20 s on
+    spoof = ("spoof", "--message", "MOTOR_TORQUE_CMD", "--every", "10", "--after", "1500",
+             "--duration", "3", *[f"--set={k}={v}" for k, v in FORGED_TORQUE.items()])
+    replay = ("replay", "--message", "MOTOR_TORQUE_CMD", "--after", "1000",
+              "--ages", ",".join(map(str, REPLAY_AGES)), "--duration", "60")
+    run = start(rig, tmp_path, "--manoeuvre", long_straight(tmp_path),
+                attackers=(spoof, replay))
+    forged = sent_by(run.spies[0])
     # the same forgery once more from can-utils' cansend (an outside tool, CAN FD syntax)
-    frames_so_far = recorded_so_far(run)
-    genuine = bytes(next(f for f in reversed(frames_so_far)
+    genuine = bytes(next(f for f in reversed(recorded_so_far(run))
                          if f.arbitration_id == COMMAND_ID).data)
     forged_hex = bytearray(genuine)
     forged_hex[-1] ^= 0x5A
-    tools = ToolShell()
-    tools.run(f"cansend {CHANNEL} {COMMAND_ID:03X}##1{forged_hex.hex().upper()}")
-    tools.close()
-    # verbatim replays 1 .. 1000 cycles old
-    replayed = attack(rig, "replay", "--message", "MOTOR_TORQUE_CMD",
-                      "--ages", ",".join(map(str, REPLAY_AGES)), "--duration", "30")
+    run.tools.run(f"cansend {CHANNEL} {COMMAND_ID:03X}##1{forged_hex.hex().upper()}")
+    replayed = sent_by(run.spies[1])
     time.sleep(0.5)
     frames, summary = finish(run)
     assert forged >= 10 and replayed == len(REPLAY_AGES)
     verdicts = summary["command_verdicts"]
     assert verdicts.get("bad_mac") == forged + 1, verdicts
     assert verdicts.get("stale_freshness") == replayed, json.dumps(verdicts)
-    assert summary["motor_guard"]["auth_failures"] == forged + 1 + replayed
+    # every refusal by authentication counts toward the lockout (a counter jump of the genuine
+    # sender after a stall of the plant too)
+    refusals = sum(verdicts.get(v, 0) for v in ("bad_mac", "stale_freshness", "counter_jump"))
+    assert summary["motor_guard"]["auth_failures"] == refusals
     assert summary["motor_guard"]["lockouts"] == 0
     # independently: fwid-diag with the keys sees the same refusals on the recording
     seen = diag_verdicts(frames, COMMAND_ID)
@@ -147,15 +157,16 @@ def test_forged_and_replayed_commands_are_refused_counted_and_never_reach_the_mo
                 for w in ("FL", "FR", "RL", "RR")]
     assert max(feedback) < 300.0, feedback
     guard = status_values(frames, "MOTOR_GUARD")
-    assert guard[-1]["AUTH_FAIL_COUNT"] == forged + 1 + replayed
+    assert guard[-1]["AUTH_FAIL_COUNT"] == refusals
     assert {g["GUARD_STATE"] for g in guard[20:]} == {GuardState.NORMAL}
 
 
 def test_forged_driver_frames_are_refused_and_the_input_stays_valid(rig, tmp_path):
-    run = start(rig, tmp_path, "--manoeuvre", long_straight(tmp_path))
-    # one counter ahead after every genuine DRIVER frame: full throttle, controller off
-    forged = attack(rig, "spoof", "--message", "DRIVER", "--duration", "3",
-                    "--set=ACCEL_PEDAL=100", "--set=CTRL_ENABLE_REQ=0")
+    # one counter ahead after every genuine DRIVER frame for 3 s: full throttle, controller off
+    spoof = ("spoof", "--message", "DRIVER", "--after", "500", "--duration", "3",
+             "--set=ACCEL_PEDAL=100", "--set=CTRL_ENABLE_REQ=0")
+    run = start(rig, tmp_path, "--manoeuvre", long_straight(tmp_path), attackers=(spoof,))
+    forged = sent_by(run.spies[0])
     time.sleep(0.3)
     frames, _ = finish(run)
     assert forged >= 150
@@ -165,7 +176,9 @@ def test_forged_driver_frames_are_refused_and_the_input_stays_valid(rig, tmp_pat
     status = status_values(frames, "CTRL_STATUS")
     # from the first ACTIVE frame on the daemon never left ACTIVE, FAULT_DRIVER never set
     first = next(i for i, s in enumerate(status) if s["SYSTEM_STATE"] == SystemState.ACTIVE)
-    assert {s["SYSTEM_STATE"] for s in status[first:-30]} == {SystemState.ACTIVE}
+    other = [(i, sorted(k for k, v in s.items() if k.startswith("FAULT_") and v))
+             for i, s in enumerate(status[first:-30]) if s["SYSTEM_STATE"] != SystemState.ACTIVE]
+    assert not other, (len(status) - first, other[:5], other[-5:])
     assert not any(s["FAULT_DRIVER"] for s in status[first:])
     commands = status_values(frames, "MOTOR_TORQUE_CMD")
     assert max(abs(c[f"TORQUE_CMD_{w}"]) for c in commands for w in ("FL", "RR")) < 300.0
@@ -184,9 +197,8 @@ def test_a_restart_of_each_side_resynchronises_and_old_frames_stay_refused(rig, 
     assert wait_for_line(run.daemon, "inputs valid", 60), run.daemon.output()
     time.sleep(1.0)
     # old command frames from before the restart, sent with cansend, are stale
-    tools = ToolShell()
     for data in old_commands:
-        tools.run(f"cansend {CHANNEL} {COMMAND_ID:03X}##1{data.hex().upper()}")
+        run.tools.run(f"cansend {CHANNEL} {COMMAND_ID:03X}##1{data.hex().upper()}")
     # the plant restarts: the daemon resynchronises its inputs and is ACTIVE again
     code, _ = run.plant.stop()
     assert code == 0
@@ -194,7 +206,6 @@ def test_a_restart_of_each_side_resynchronises_and_old_frames_stay_refused(rig, 
     run.plant = rig.plant("--summary", str(run.summary), "--manoeuvre",
                           long_straight(tmp_path))
     time.sleep(4.0)
-    tools.close()
     frames, summary = finish(run)
     assert first_summary["command_verdicts"].get("stale_freshness") == len(old_commands)
     # freshness values of both directions only ever grow, across both restarts
@@ -213,9 +224,10 @@ def test_a_restart_of_each_side_resynchronises_and_old_frames_stay_refused(rig, 
 
 
 def test_a_flood_of_forged_commands_locks_the_motors_out_then_they_recover(rig, tmp_path):
-    run = start(rig, tmp_path, "--manoeuvre", long_straight(tmp_path))
-    forged = attack(rig, "spoof", "--message", "MOTOR_TORQUE_CMD", "--duration", "1",
-                    *[f"--set={k}={v}" for k, v in FORGED_TORQUE.items()])
+    spoof = ("spoof", "--message", "MOTOR_TORQUE_CMD", "--after", "1500", "--duration", "1",
+             *[f"--set={k}={v}" for k, v in FORGED_TORQUE.items()])
+    run = start(rig, tmp_path, "--manoeuvre", long_straight(tmp_path), attackers=(spoof,))
+    forged = sent_by(run.spies[0])
     time.sleep(3.0)        # the lockout hold is 2 s after the last failure
     frames, summary = finish(run)
     assert forged >= 50
