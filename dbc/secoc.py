@@ -126,7 +126,9 @@ class FreshnessWindow:
             self.candidate, self.resync_until = freshness, now + self.resync_time
             return AuthVerdict.SYNCING
         if now < self.resync_until:
-            self.candidate = max(self.candidate, freshness)
+            if freshness <= self.candidate:     # older than an authentic frame already seen
+                return AuthVerdict.STALE_FRESHNESS
+            self.candidate = freshness
             return AuthVerdict.SYNCING
         step = freshness - self.candidate
         if step <= 0:

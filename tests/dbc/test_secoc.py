@@ -107,8 +107,8 @@ def synced(start: int = 100) -> tuple[Verifier, float]:
 def test_at_start_nothing_is_used_for_three_cycles_then_the_highest_value_leads():
     check = verifier()
     assert check.verify(DATA_ID, 0.01, frame(500), 0.00) is AuthVerdict.SYNCING
-    # a replay of an older frame inside the observation does not lower the reference
-    assert check.verify(DATA_ID, 0.01, frame(450), 0.01) is AuthVerdict.SYNCING
+    # a replay of an older frame inside the observation is stale and lowers nothing
+    assert check.verify(DATA_ID, 0.01, frame(450), 0.01) is AuthVerdict.STALE_FRESHNESS
     assert check.verify(DATA_ID, 0.01, frame(501), 0.02) is AuthVerdict.SYNCING
     assert check.verify(DATA_ID, 0.01, frame(460), 0.031) is AuthVerdict.STALE_FRESHNESS
     assert check.verify(DATA_ID, 0.01, frame(502), 0.032) is AuthVerdict.AUTHENTIC

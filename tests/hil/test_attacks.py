@@ -207,7 +207,8 @@ def test_a_restart_of_each_side_resynchronises_and_old_frames_stay_refused(rig, 
                           long_straight(tmp_path))
     time.sleep(4.0)
     frames, summary = finish(run)
-    assert first_summary["command_verdicts"].get("stale_freshness") == len(old_commands)
+    assert first_summary["command_verdicts"].get("stale_freshness") == len(old_commands), \
+        json.dumps(first_summary["command_verdicts"])
     # freshness values of both directions only ever grow, across both restarts
     for name in ("MOTOR_TORQUE_CMD", "IMU"):
         spec = CONTRACT.messages[name]
