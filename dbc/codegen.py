@@ -21,6 +21,7 @@ ENUMS = {
     "SystemState": ("CTRL_STATUS", "SYSTEM_STATE"),
     "SolverStatus": ("CTRL_DIAG", "SOLVER_STATUS"),
     "ManoeuvrePhase": ("RIG_TRUTH_EVENTS", "MANOEUVRE_PHASE"),
+    "GuardState": ("MOTOR_GUARD", "GUARD_STATE"),
 }
 ENUMS_PATH = Path(__file__).resolve().parent / "enums.py"
 _WIDTH = 100
@@ -37,7 +38,8 @@ def generate(dbc_path: Path = DBC_PATH) -> str:
         "",
         "import enum",
         "",
-        f"__all__ = {sorted(ENUMS)!r}".replace("'", '"'),
+        *textwrap.wrap(f"__all__ = {sorted(ENUMS)!r}".replace("'", '"'), _WIDTH,
+                       subsequent_indent=" " * len("__all__ = [")),
     ]
     for name, (message_name, signal_name) in ENUMS.items():
         signal = database.get_message_by_name(message_name).get_signal_by_name(signal_name)

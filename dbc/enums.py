@@ -5,7 +5,8 @@ that it matches the DBC)."""
 
 import enum
 
-__all__ = ["CommandState", "ControlMode", "ManoeuvrePhase", "SolverStatus", "SystemState"]
+__all__ = ["CommandState", "ControlMode", "GuardState", "ManoeuvrePhase", "SolverStatus",
+           "SystemState"]
 
 
 class CommandState(enum.IntEnum):
@@ -62,3 +63,12 @@ class ManoeuvrePhase(enum.IntEnum):
     RUN = 2
     DONE = 3
     ABORTED = 4
+
+
+class GuardState(enum.IntEnum):
+    """MOTOR_GUARD.GUARD_STATE: NORMAL, TIMEOUT (no valid command: driver split), LOCKOUT
+    (authentication failures: driver split)."""
+
+    NORMAL = 0
+    TIMEOUT = 1
+    LOCKOUT = 2

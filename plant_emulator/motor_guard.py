@@ -12,21 +12,13 @@ counted for MOTOR_GUARD.
 
 from __future__ import annotations
 
-import enum
 from collections import deque
 from dataclasses import dataclass
 
+from fwid.dbc.enums import GuardState
 from fwid.plant_emulator.settings import MotorGuardSettings
 
 Quad = tuple[float, float, float, float]
-
-
-class GuardState(enum.IntEnum):
-    """MOTOR_GUARD.GUARD_STATE (DBC value table)."""
-
-    NORMAL = 0
-    TIMEOUT = 1
-    LOCKOUT = 2
 
 
 @dataclass

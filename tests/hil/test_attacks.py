@@ -24,11 +24,11 @@ from fwid.config.keys import published_key_ring
 from fwid.config.vehicle import load_vehicle
 from fwid.daemon.health import SystemState
 from fwid.dbc.contract import Contract, FrameChecker
+from fwid.dbc.enums import GuardState
 from fwid.diagnostics.decode import FastDecoder
 from fwid.offline.metrics import compute_metrics
 from fwid.offline.trace import BusTrace
 from fwid.plant_emulator.manoeuvres import load_manoeuvre
-from fwid.plant_emulator.motor_guard import GuardState
 from fwid.rig.processes import Process, Rig, read_candump_log, wait_for_line
 from fwid.rig.tool_shell import ToolShell
 
@@ -207,6 +207,17 @@ def test_a_restart_of_each_side_resynchronises_and_old_frames_stay_refused(rig, 
                           long_straight(tmp_path))
     time.sleep(4.0)
     frames, summary = finish(run)
+    # each old frame is on the bus twice (genuine, then the copy); an independent receiver
+    # (fwid-diag's decoder with the keys) and the plant both refuse every copy as stale
+    copies = [i for i, f in enumerate(frames) if bytes(f.data) in old_commands]
+    assert len(copies) == 2 * len(old_commands)
+    decoder = FastDecoder(CONTRACT, published_key_ring().keys)
+    verdicts = [decoder.decode(f.arbitration_id, bytes(f.data), False, "", f.is_fd,
+                               f.timestamp).verdict.value
+                for f in frames if f.arbitration_id == COMMAND_ID]
+    command_indices = [i for i, f in enumerate(frames) if f.arbitration_id == COMMAND_ID]
+    copy_verdicts = [verdicts[command_indices.index(i)] for i in copies[len(old_commands):]]
+    assert copy_verdicts == ["stale_freshness"] * len(old_commands), copy_verdicts
     assert first_summary["command_verdicts"].get("stale_freshness") == len(old_commands), \
         json.dumps(first_summary["command_verdicts"])
     # freshness values of both directions only ever grow, across both restarts

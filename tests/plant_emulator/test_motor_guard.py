@@ -7,8 +7,9 @@ import pytest
 
 from fwid.config.keys import published_signers
 from fwid.dbc.contract import Contract, FrameEncoder
+from fwid.dbc.enums import GuardState
 from fwid.plant_emulator.endpoint import PlantEndpoint
-from fwid.plant_emulator.motor_guard import GuardState, MotorGuard
+from fwid.plant_emulator.motor_guard import MotorGuard
 from fwid.plant_emulator.plant import Plant
 from fwid.plant_emulator.settings import MotorGuardSettings
 
