@@ -3,7 +3,8 @@
 Received frames go through the contract check into the signal store; each tick builds the
 measurement snapshot, runs the control core, updates the degradation state machine, applies the
 safety limiter and returns the frames to send (MOTOR_TORQUE_CMD, CTRL_STATUS, and CTRL_DIAG
-when due). The real-time shell (:mod:`daemon.service`) and the offline lockstep runner both
+and CTRL_SECURITY when due). Inputs are authenticated first (contract version 2): a refused
+frame is counted and logged, never used, and does not count as an E2E error. The real-time shell (:mod:`daemon.service`) and the offline lockstep runner both
 drive this class, so both run the same code.
 """
 
