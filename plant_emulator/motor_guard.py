@@ -2,8 +2,8 @@
 
 Between an authentic command frame and the motors (:class:`plant_emulator.endpoint.
 PlantEndpoint`): each wheel's command is clipped to ``max_torque`` and moves from the last
-applied command by at most ``max_torque_rate`` times the time since it, at most one DBC cycle
-(from the motor's actual torque after a command timeout). Authentication failures on the
+applied command (the motor's actual torque after a command timeout) within a rate budget that
+fills at ``max_torque_rate`` and holds at most two DBC cycles' worth. Authentication failures on the
 command identifier are counted in a sliding window; ``lockout_failures`` of them within
 ``lockout_window`` lock out every command (the plant applies the driver's split, as on a
 command timeout) until ``lockout_hold`` has passed without a failure. Every event is
@@ -19,6 +19,9 @@ from fwid.dbc.enums import GuardState
 from fwid.plant_emulator.settings import MotorGuardSettings
 
 Quad = tuple[float, float, float, float]
+
+
+BUDGET_CYCLES = 2.0   # the rate budget holds at most two DBC cycles' worth of change
 
 
 @dataclass
@@ -42,6 +45,7 @@ class MotorGuard:
         self._last: Quad | None = None          # the last applied command
         self._last_time = 0.0
         self._timeout_counted = True            # the start-up timeout is not counted
+        self._budget = [0.0, 0.0, 0.0, 0.0]     # N m of change each wheel may still make
 
     def locked_out(self, now: float) -> bool:
         return self._locked_until is not None and now < self._locked_until
@@ -68,20 +72,23 @@ class MotorGuard:
         if timed_out and not self._timeout_counted:
             self.counts.timeouts += 1
         reference = actual if timed_out or self._last is None else self._last
-        # The step allowed is the rate times the time since the last command, at most one
-        # DBC cycle: a command after a gap (or the first) moves at most one cycle's step.
-        elapsed = self.command_cycle if timed_out else min(now - self._last_time,
-                                                            self.command_cycle)
-        step_max = self.settings.max_torque_rate * max(elapsed, 0.0)
-        peak = self.settings.max_torque
+        # The rate limit is a budget per wheel (a token bucket): it fills at max_torque_rate
+        # and holds at most BUDGET_CYCLES cycles' worth, each step spends it. So the rate
+        # holds over any window, while commands that the bus and the scheduler deliver 2 ms
+        # and 18 ms apart (jitter, not a faster controller) pass unclipped.
+        rate, peak = self.settings.max_torque_rate, self.settings.max_torque
+        capacity = rate * BUDGET_CYCLES * self.command_cycle
+        fill = capacity if timed_out else rate * max(now - self._last_time, 0.0)
         clipped = rate_limited = False
         out = []
-        for want, ref in zip(requested, reference, strict=True):
+        for i, (want, ref) in enumerate(zip(requested, reference, strict=True)):
+            budget = min(capacity, self._budget[i] + fill)
             bounded = max(-peak, min(peak, want))
             clipped = clipped or bounded != want
-            stepped = max(ref - step_max, min(ref + step_max, bounded))
-            rate_limited = rate_limited or stepped != bounded
-            out.append(stepped)
+            step = max(-budget, min(budget, bounded - ref))
+            rate_limited = rate_limited or ref + step != bounded
+            self._budget[i] = budget - abs(step)
+            out.append(ref + step)
         self.counts.torque_clipped += clipped
         self.counts.rate_limited += rate_limited
         applied: Quad = (out[0], out[1], out[2], out[3])

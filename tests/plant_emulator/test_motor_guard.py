@@ -22,18 +22,41 @@ def guard() -> MotorGuard:
     return MotorGuard(SETTINGS, command_timeout=0.1, command_cycle=0.01)
 
 
-def test_absolute_limit_and_rate_limit_per_wheel():
+def test_absolute_limit_and_rate_budget_per_wheel():
     g = guard()
     assert g.limit((100.0, -100.0, 0.0, 0.0), 0.0, ZERO) == (100.0, -100.0, 0.0, 0.0)
-    # 10 ms later: at most 250 N m of change per wheel, whichever the sign
-    assert g.limit((1500.0, -1500.0, 50.0, -260.0), 0.01, ZERO) == (350.0, -350.0, 50.0,
-                                                                     -250.0)
-    assert g.counts.torque_clipped == 1 and g.counts.rate_limited == 1
-    # 5 ms later: half of it
-    assert g.limit((1500.0, 0.0, 50.0, -250.0), 0.015, ZERO) == (475.0, -225.0, 50.0, -250.0)
-    for k in range(2, 10):
-        applied = g.limit((1500.0, -1500.0, 0.0, 0.0), 0.015 + 0.01 * k, ZERO)
-    assert applied[0] == 1000.0 and applied[1] == -1000.0     # clipped, never beyond
+    # a held request beyond the peak: clipped to 1000 N m; the first step spends the budget
+    # (two cycles' worth, 500 N m), then 250 N m per 10 ms (25,000 N m/s), either sign
+    applied = [g.limit((1500.0, -1500.0, 0.0, 30.0), 0.01 * k, ZERO) for k in range(1, 5)]
+    assert [a[0] for a in applied] == [600.0, 850.0, 1000.0, 1000.0]
+    assert [a[1] for a in applied] == [-600.0, -850.0, -1000.0, -1000.0]
+    assert [a[3] for a in applied] == [30.0] * 4                  # within budget: untouched
+    assert g.counts.torque_clipped == 4 and g.counts.rate_limited == 2
+
+
+def test_the_daemons_steps_pass_unclipped_through_delivery_jitter():
+    """200 N m per 10 ms tick (the daemon's own limit) arriving 2 ms and 18 ms apart."""
+    g = guard()
+    g.limit(ZERO, 0.0, ZERO)
+    now = 0.0
+    for k in range(1, 41):
+        now += 0.002 if k % 2 else 0.018
+        target = 200.0 if k % 2 else 0.0
+        assert g.limit((target, -target, target, 0.0), now, ZERO) == (target, -target,
+                                                                      target, 0.0)
+    assert g.counts.rate_limited == 0
+
+
+def test_a_sustained_faster_ramp_is_held_to_the_rate():
+    g = guard()
+    g.limit(ZERO, 0.0, ZERO)
+    now, target = 0.0, 0.0
+    for _ in range(100):                      # asks 100 N m per 1 ms: 100,000 N m/s
+        now += 0.001
+        target = min(target + 100.0, 1000.0)
+        applied = g.limit((target, 0.0, 0.0, 0.0), now, ZERO)
+        assert applied[0] <= 500.0 + 25_000.0 * now + 1e-9       # budget + rate * time
+    assert applied[0] == 1000.0
 
 
 def test_after_a_timeout_the_rate_limit_starts_from_the_actual_torque():
@@ -41,7 +64,8 @@ def test_after_a_timeout_the_rate_limit_starts_from_the_actual_torque():
     g.limit((200.0, 200.0, 200.0, 200.0), 0.0, ZERO)
     actual = (-300.0, 0.0, 0.0, 0.0)                 # the driver-split fallback moved the motors
     assert g.state(0.5, command_timeout=True) is GuardState.TIMEOUT
-    assert g.limit((1000.0, 0.0, 0.0, 0.0), 0.5, actual)[0] == pytest.approx(-50.0)
+    # from the actual -300 N m, at most the full budget (500 N m) in one step
+    assert g.limit((1000.0, 0.0, 0.0, 0.0), 0.5, actual)[0] == pytest.approx(200.0)
     assert g.counts.timeouts == 1
     assert g.state(0.51, command_timeout=False) is GuardState.NORMAL
 
