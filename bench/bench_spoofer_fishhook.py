@@ -4,9 +4,10 @@ without them and with the same attacker processes sending nothing (their CPU loa
 Each run: daemon (active), plant, candump on vcan0; the attackers forge MOTOR_TORQUE_CMD after
 every 10th genuine one (+-1000 N m, valid CRC and counter, wrong MAC) and DRIVER after every
 genuine one (full throttle, controller off). Prints verdict, max |LTR| (true), max sideslip,
-time in FAILSAFE and the refusals per run.
+time in FAILSAFE and the refusals per run; writes the true LTR of each run against time to
+``--out``/spoofer_fishhook.png.
 
-    scripts/with-vcan -- .venv/bin/python bench/bench_spoofer_fishhook.py [--runs 1]
+    scripts/with-vcan -- .venv/bin/python bench/bench_spoofer_fishhook.py [--runs 1] [--out DIR]
 """
 
 from __future__ import annotations
@@ -57,7 +58,8 @@ def run(workdir: Path, attackers: str) -> dict[str, object]:
     contract = Contract()
     frames = read_candump_log(log)
     summary = json.loads(summary_path.read_text())
-    metrics = compute_metrics(BusTrace(frames, contract), summary, load_vehicle(),
+    trace = BusTrace(frames, contract)
+    metrics = compute_metrics(trace, summary, load_vehicle(),
                               load_manoeuvre("fishhook").spec.kind)
     checker = FrameChecker(contract)
     security = [checker.check(f.arbitration_id, bytes(f.data)).signals for f in frames
@@ -67,12 +69,15 @@ def run(workdir: Path, attackers: str) -> dict[str, object]:
             "failsafe_s": metrics.failsafe_time,
             "forged_commands_refused": summary["command_verdicts"].get("bad_mac", 0),
             "forged_inputs_refused": security[-1]["BAD_MAC_COUNT"] if security else 0,
-            "lockouts": summary["motor_guard"]["lockouts"]}
+            "lockouts": summary["motor_guard"]["lockouts"],
+            "ltr": (trace.time("RIG_TRUTH_EVENTS").tolist(),
+                    trace.signal("RIG_TRUTH_EVENTS", "TRUE_LTR").tolist())}
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--runs", type=int, default=1)
+    parser.add_argument("--out", type=Path, default=Path("reports/spoofer_fishhook"))
     args = parser.parse_args()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -81,7 +86,8 @@ def main() -> int:
                 workdir = Path(tmp) / f"{attackers}{k}"
                 workdir.mkdir()
                 rows.append(run(workdir, attackers))
-                print(json.dumps(rows[-1]), flush=True)
+                print(json.dumps({k: v for k, v in rows[-1].items() if k != "ltr"}),
+                      flush=True)
     print(f"\n{'attackers':<10} {'verdict':<8} {'max LTR':>8} {'sideslip':>9} {'FAILSAFE':>9} "
           f"{'cmd refused':>12} {'inputs refused':>15} {'lockouts':>9}")
     for r in rows:
@@ -89,7 +95,29 @@ def main() -> int:
               f"{r['max_sideslip_deg']:>8.1f}° {r['failsafe_s']:>8.2f}s "
               f"{r['forged_commands_refused']:>12} {r['forged_inputs_refused']:>15.0f} "
               f"{r['lockouts']:>9}")
+    print(f"plot: {plot(rows, args.out / 'spoofer_fishhook.png')}")
     return 0
+
+
+def plot(rows: list[dict[str, object]], path: Path) -> Path:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure, axes = plt.subplots(figsize=(9, 4.5))
+    for r in rows:
+        times, ltr = r["ltr"]  # type: ignore[misc]
+        axes.plot(times, ltr, label=f"{r['attackers']}: {r['verdict']}, "
+                                    f"max |LTR| {r['max_ltr']:.3f}")
+    axes.axhline(0.75, color="grey", linestyle=":", label="LTR_max 0.75")
+    axes.set(xlabel="time [s]", ylabel="true LTR",
+             title="65 km/h fishhook (left), controlled, with and without spoofers on vcan0")
+    axes.legend(loc="lower left")
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+    return path
 
 
 if __name__ == "__main__":
