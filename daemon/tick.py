@@ -4,8 +4,9 @@ Received frames go through the contract check into the signal store; each tick b
 measurement snapshot, runs the control core, updates the degradation state machine, applies the
 safety limiter and returns the frames to send (MOTOR_TORQUE_CMD, CTRL_STATUS, and CTRL_DIAG
 and CTRL_SECURITY when due). Inputs are authenticated first (contract version 2): a refused
-frame is counted and logged, never used, and does not count as an E2E error. The real-time shell (:mod:`daemon.service`) and the offline lockstep runner both
-drive this class, so both run the same code.
+frame is counted and logged, never used, and does not count as an E2E error. The real-time
+shell (:mod:`daemon.service`) and the offline lockstep runner both drive this class, so both
+run the same code.
 """
 
 from __future__ import annotations
