@@ -41,7 +41,11 @@ def start_candump(channel: str, path: Path) -> subprocess.Popen[bytes]:
 
 
 def cansend(channel: str, frame_id: int, payload: bytes) -> None:
-    subprocess.run(["cansend", channel, f"{frame_id:03X}#{payload.hex().upper()}"], check=True)
+    """One frame with can-utils' cansend: CAN FD with bit-rate switch (``##1``) when longer
+    than 8 bytes, as the secured messages are."""
+    separator = "##1" if len(payload) > 8 else "#"
+    subprocess.run(["cansend", channel, f"{frame_id:03X}{separator}{payload.hex().upper()}"],
+                   check=True)
 
 
 def wait_listening(channel: str, output: Path, process: subprocess.Popen[bytes],

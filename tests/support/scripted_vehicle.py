@@ -77,7 +77,8 @@ class _FaultyEncoder:
 
     def __init__(self, radius: float) -> None:
         self.contract = Contract()
-        self.encoder = FrameEncoder(self.contract, published_signers())
+        self.signers = published_signers()
+        self.encoder = FrameEncoder(self.contract, self.signers)
         self.values = steady_values(radius)
         self.faults: dict[str, Fault] = {}
         self.fault_budget: dict[str, int] = {}   # frames left to corrupt; absent = no limit
@@ -100,15 +101,23 @@ class _FaultyEncoder:
         if fault is Fault.SILENT:
             return None
         _, payload = self.encoder.encode(name, self.values[name])
-        if fault is Fault.OUT_OF_RANGE:
-            payload = _force_raw_maximum(self.contract, name, payload)
-        if fault is Fault.BAD_CRC:
-            return bytes([payload[0] ^ 0x5A]) + payload[1:]
+        if fault is Fault.NONE:
+            return payload
         if fault is Fault.WRONG_DLC:
             return payload[:6]
-        if fault is Fault.FROZEN_COUNTER:
-            return self._frozen.setdefault(name, payload)
-        return payload
+        # The other faults are the sender's own (contract version 2): the E2E PDU is faulty
+        # and then secured, so the frame is authentic and the receiver's E2E checks catch it.
+        spec = self.contract.messages[name]
+        pdu = payload[:spec.pdu_length]
+        if fault is Fault.OUT_OF_RANGE:
+            pdu = _force_raw_maximum(self.contract, name, pdu)
+        elif fault is Fault.BAD_CRC:
+            pdu = bytes([pdu[0] ^ 0x5A]) + pdu[1:]
+        elif fault is Fault.FROZEN_COUNTER:
+            pdu = self._frozen.setdefault(name, pdu)
+        if spec.direction is None:
+            return pdu
+        return self.signers[spec.direction].secure(spec.data_id, pdu)
 
 
 def _vehicle_loop(channel: str, radius: float, commands: Connection) -> None:
