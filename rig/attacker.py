@@ -93,6 +93,10 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             genuine = bytes(message.data)
             seen += 1
+            if seen == 1:
+                # cantools builds its codecs on first use: do it now, not when the attack
+                # starts (a lazy import reads the host's file system, which stalls the guest)
+                forge(contract, spec, genuine, overrides)
             if seen <= args.after:
                 continue
             if end is None:

@@ -205,7 +205,10 @@ def test_a_restart_of_each_side_resynchronises_and_old_frames_stay_refused(rig, 
     first_summary = json.loads(run.summary.read_text())
     run.plant = rig.plant("--summary", str(run.summary), "--manoeuvre",
                           long_straight(tmp_path))
+    assert wait_for_line(run.plant, "Created a socket", 60), run.plant.output()
+    settled = time.time() + 2.0
     time.sleep(4.0)
+    ended = time.time()              # before finish() stops the daemon, then the plant
     frames, summary = finish(run)
     # each old frame is on the bus twice (genuine, then the copy); an independent receiver
     # (fwid-diag's decoder with the keys) and the plant both refuse every copy as stale
@@ -228,10 +231,12 @@ def test_a_restart_of_each_side_resynchronises_and_old_frames_stay_refused(rig, 
         genuine = [v for v in values if v not in {
             int.from_bytes(d[8:16], "little") for d in old_commands}]
         assert all(b > a for a, b in itertools.pairwise(genuine)), name
-    status = status_values(frames, "CTRL_STATUS")
-    assert status[-50]["SYSTEM_STATE"] == SystemState.ACTIVE
-    guard = status_values(frames, "MOTOR_GUARD")
-    assert guard[-5]["GUARD_STATE"] == GuardState.NORMAL
+    # from 2 s after the plant's restart until the end: ACTIVE, and the motors obey
+    late = [f for f in frames if settled <= f.timestamp <= ended]
+    assert {s["SYSTEM_STATE"] for s in status_values(late, "CTRL_STATUS")} == \
+        {SystemState.ACTIVE}
+    assert {g["GUARD_STATE"] for g in status_values(late, "MOTOR_GUARD")} == \
+        {GuardState.NORMAL}
     assert summary["command_verdicts"].get("ok", 0) > 200
 
 

@@ -36,6 +36,7 @@ import config, daemon, dbc
 from fwid.config.vehicle import load_vehicle
 from fwid.dbc.contract import Contract
 from fwid.plant_emulator.manoeuvres import load_manoeuvre
+from fwid.config.keys import published_key_ring
 print(json.dumps({
     "files": files,
     "theirs": {m.__name__: m.__file__ for m in (config, daemon, dbc)},
@@ -43,6 +44,7 @@ print(json.dumps({
     "messages": len(Contract().messages),
     "mass": load_vehicle().body.mass,
     "fishhook": load_manoeuvre("fishhook").spec.kind,
+    "test_keys": published_key_ring().test_keys,
 }))
 """
 
@@ -101,9 +103,10 @@ def test_every_module_imports_from_the_installed_wheel(installed):
 
 def test_the_package_data_is_installed(installed):
     _, probe, _ = installed
-    assert probe["messages"] == 11                  # the DBC
+    assert probe["messages"] == 13                  # the DBC (contract 2.0.0)
     assert probe["mass"] == 2402.0                  # config/vehicle.yaml
     assert probe["fishhook"] == "fishhook"          # config/manoeuvres/*.yaml
+    assert probe["test_keys"]                       # config/test-keys/*.key, marked as such
 
 
 def test_python_daemon_config_and_dbc_keep_their_import_names(installed):
