@@ -15,6 +15,7 @@ from pathlib import Path
 import can
 import pytest
 
+from fwid.config.keys import published_signers
 from fwid.dbc.contract import FrameEncoder
 from fwid.diagnostics.frames import Frame
 from fwid.diagnostics.logfile import candump_line, read_log
@@ -40,7 +41,11 @@ def start_candump(channel: str, path: Path) -> subprocess.Popen[bytes]:
 
 
 def cansend(channel: str, frame_id: int, payload: bytes) -> None:
-    subprocess.run(["cansend", channel, f"{frame_id:03X}#{payload.hex().upper()}"], check=True)
+    """One frame with can-utils' cansend: CAN FD with bit-rate switch (``##1``) when longer
+    than 8 bytes, as the secured messages are."""
+    separator = "##1" if len(payload) > 8 else "#"
+    subprocess.run(["cansend", channel, f"{frame_id:03X}{separator}{payload.hex().upper()}"],
+                   check=True)
 
 
 def wait_listening(channel: str, output: Path, process: subprocess.Popen[bytes],
@@ -74,7 +79,7 @@ def test_cansend_candump_decode_like_cantools(vcan: str, tmp_path: Path, contrac
     wait_listening(vcan, live_out, live)
     recorded = tmp_path / "candump.log"
     candump = start_candump(vcan, recorded)
-    encoder = FrameEncoder(contract)
+    encoder = FrameEncoder(contract, published_signers())
     for t in (0.0, 0.5, 1.0):
         for name in contract.messages:
             cansend(vcan, *encoder.encode(name, values_at(contract, name, t)))
@@ -91,7 +96,8 @@ def test_cansend_candump_decode_like_cantools(vcan: str, tmp_path: Path, contrac
     offline = cli("dump", "--json", "--e2e", "--log", str(clean))
     records = [json.loads(line) for line in offline.stdout.splitlines()]
     same_as_cantools(records, cantools_decode(clean))
-    assert {r["verdict"] for r in records} == {"first", "ok"}
+    # no keys given: the secured messages are unverified, the classic ones E2E-judged
+    assert {r["verdict"] for r in records} == {"first", "ok", "unverified"}
     # the live decode is the same as the offline one, with the same kernel timestamps
     live_records = [r for r in map(json.loads, live_out.read_text().splitlines())
                     if r["id"] != PROBE]

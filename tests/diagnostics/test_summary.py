@@ -11,7 +11,8 @@ from pathlib import Path
 import can
 import pytest
 
-from fwid.dbc.busload import worst_case_frame_bits
+from fwid.config.keys import published_signers
+from fwid.dbc.busload import fd_frame_bits, worst_case_frame_bits
 from fwid.dbc.contract import FrameEncoder
 from fwid.diagnostics.cli import main
 from fwid.diagnostics.frames import Frame
@@ -26,7 +27,7 @@ def scripted_bus(contract, duration: float = 10.0) -> list[Frame]:
     """WHEEL_SPEEDS 100 Hz with every 50th CRC corrupted; CTRL_DIAG at its 10 Hz; DRIVER at
     50 Hz, stopping after 4 s; IMU 100 Hz with one frame dropped (counter skip) at 5 s;
     CTRL_STATUS 100 Hz; an error frame; an unknown ID at 1 Hz."""
-    encoder = FrameEncoder(contract)
+    encoder = FrameEncoder(contract, published_signers())
     events: list[tuple[float, str, int]] = []
     for k in range(int(duration * 100)):
         events.append((k * 0.01, "WHEEL_SPEEDS", k))
@@ -83,7 +84,11 @@ def test_offline_summary_matches_the_script(tmp_path: Path, contract, cli) -> No
     assert snap["unknown_ids"] == {"7F0": 10}
     assert snap["error_frames"] == 1
     assert snap["error_classes"] == {"controller": 1, "bus_off": 1, "controller:rx_warning": 1}
-    bits = sum(worst_case_frame_bits(len(f.data)) for f in frames if not f.is_error)
+    # classic frames as canbusload counts them; a secured FD frame's data phase at 2 Mbit/s is
+    # a quarter of a nominal bit (fd_frame_bits: tests/dbc/test_dbc.py, the kernel's count)
+    bits = sum(worst_case_frame_bits(len(f.data)) if not f.is_fd
+               else fd_frame_bits(len(f.data))[0] + fd_frame_bits(len(f.data))[1] / 4
+               for f in frames if not f.is_error)
     assert snap["bus_load"] == pytest.approx(bits / (window * 500_000))
     assert snap["controller"]["mode"] in ("PASSIVE", "NORMAL", "LATERAL_STABILITY",
                                           "ROLLOVER_PREVENTION")
@@ -96,7 +101,7 @@ def test_offline_summary_matches_the_script(tmp_path: Path, contract, cli) -> No
 
 
 def test_a_sender_that_comes_back_counts_one_timeout(contract, decoder) -> None:
-    encoder = FrameEncoder(contract)
+    encoder = FrameEncoder(contract, published_signers())
     summary = BusSummary(decoder)
     times = [k * 0.01 for k in range(100)] + [2.0 + k * 0.01 for k in range(100)]
     for t in times:
@@ -114,7 +119,7 @@ def test_live_summary_on_the_virtual_bus(contract, capsys) -> None:
 
     def sender() -> None:
         bus = can.Bus(interface="virtual", channel=channel)
-        encoder = FrameEncoder(contract)
+        encoder = FrameEncoder(contract, published_signers())
         start = time.monotonic()
         k = 0
         while not stop.is_set():
@@ -126,11 +131,12 @@ def test_live_summary_on_the_virtual_bus(contract, capsys) -> None:
                                                values_at(contract, "WHEEL_SPEEDS", t))
             if k % 10 == 9:
                 payload = bytes([payload[0] ^ 1]) + payload[1:]
-            bus.send(can.Message(arbitration_id=frame_id, data=payload, is_extended_id=False))
+            bus.send(can.Message(arbitration_id=frame_id, data=payload, is_extended_id=False,
+                                 is_fd=True))
             if k % 2 == 0 and t < 1.0:
                 frame_id, payload = encoder.encode("DRIVER", values_at(contract, "DRIVER", t))
                 bus.send(can.Message(arbitration_id=frame_id, data=payload,
-                                     is_extended_id=False))
+                                     is_extended_id=False, is_fd=True))
             k += 1
         bus.shutdown()
 
