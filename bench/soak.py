@@ -40,17 +40,20 @@ from collections import Counter
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from fwid.config.keys import published_signers
+from fwid.config.keys import TEST_KEY_DIR, published_key_ring
 from fwid.daemon.health import SystemState
 from fwid.daemon.settings import load_daemon_settings
-from fwid.dbc.contract import COUNTER_MODULO, Contract, FrameEncoder, Verdict
+from fwid.dbc.canbus import open_bus, send_frame
+from fwid.dbc.contract import COUNTER_MODULO, Contract, Verdict
 from fwid.dbc.crc8 import e2e_crc
+from fwid.dbc.secoc import VEHICLE_TO_CTRL, Authenticator, split_secured
 from fwid.diagnostics.decode import FastDecoder
 from fwid.diagnostics.live import LiveSource
 from fwid.rig.processes import PLANT_PRIORITY, RigError, require_interface, wait_for_line
 from fwid.rig.tool_shell import ToolShell
 
 CONTRACT = Contract()
+KEYS = published_key_ring().keys      # the rig's: the daemon and the plant run with test keys
 SETTINGS = load_daemon_settings()
 PERIOD = 1.0 / SETTINGS.loop.rate_hz
 MAX_TORQUE = SETTINGS.safety.max_torque
@@ -101,7 +104,7 @@ class Monitor(threading.Thread):
     def __init__(self, channel: str) -> None:
         super().__init__(daemon=True)
         self.channel = channel
-        self.decoder = FastDecoder(CONTRACT)
+        self.decoder = FastDecoder(CONTRACT, KEYS)
         self.wire = WireFigures()
         self.changes: list[tuple[float, int, frozenset[str]]] = []   # (t, state, flags)
         self.state: tuple[int, frozenset[str]] | None = None
@@ -113,6 +116,8 @@ class Monitor(threading.Thread):
         self.last_bad_imu = 0.0
         self.bad_imu_frames = 0          # every IMU frame failing a check: injected ones
         self.imu_counter = 0             # the plant's last good IMU alive counter
+        self.imu_freshness = 0           # the plant's latest IMU freshness value
+        self.injected: set[bytes] = set()   # payloads the injector sent (not the plant's)
         self.last_plant_frame = 0.0
         self.plant_gaps: list[tuple[float, float]] = []   # (end, length) of silences > 0.5 s
         self.last_command: tuple[float, int, tuple[float, ...]] | None = None
@@ -149,8 +154,10 @@ class Monitor(threading.Thread):
                 del self.plant_gaps[:-1000]
             self.last_plant_frame = t
             return
-        decoded = self.decoder.decode(frame_id, data)
+        decoded = self.decoder.decode(frame_id, data, timestamp=t)   # t: the resync needs time
         if frame_id == ID["IMU"]:
+            if bytes(data) not in self.injected and len(data) > 8:
+                self.imu_freshness = max(self.imu_freshness, split_secured(bytes(data))[1])
             # the plant's IMU frames always pass; a failing one is an injected fault's
             if decoded.verdict.is_error:
                 if not self.bad_imu or t - self.last_bad_imu > 0.5:
@@ -162,7 +169,7 @@ class Monitor(threading.Thread):
                 self.imu_counter = decoded.counter
             return
         if not decoded.verdict.usable:
-            return      # injected frames (cangen) fail their CRC; the daemon's never do
+            return      # a flood's random frames fail their checks; the daemon's never do
         values = decoded.values
         if frame_id == ID["CTRL_STATUS"]:
             state = (int(values["SYSTEM_STATE"]),
@@ -338,17 +345,43 @@ class FaultResult:
     note: str = ""
 
 
-def imu_payload(counter: int, valid_crc: bool) -> str:
-    """An IMU frame (all signals 0, straight driving) with ``counter``; hex for cangen."""
+def imu_pdu(counter: int, valid_crc: bool) -> bytes:
+    """The E2E part of an IMU frame (all signals 0, straight driving) with ``counter``."""
     spec = CONTRACT.messages["IMU"]
-    _, payload = FrameEncoder(CONTRACT, published_signers()).encode(
-        "IMU", {s.name: 0.0 for s in spec.data_signals})
-    data = bytearray(payload)
-    data[1] = (data[1] & 0xF0) | (counter & 0x0F)
+    message = CONTRACT.database.get_message_by_name("IMU")
+    values = {s.name: 0 for s in message.signals}
+    values["ALIVE_COUNTER"] = counter % COUNTER_MODULO
+    data = bytearray(message.encode(values, scaling=False, strict=False)[:spec.pdu_length])
     data[0] = e2e_crc(spec.data_id, bytes(data))
     if not valid_crc:
         data[0] ^= 0xFF
-    return data.hex().upper()
+    return bytes(data)
+
+
+class Injector:
+    """IMU frames as a faulty IMU ECU sends them: authentic (the vehicle's key; the freshness
+    value one past the plant's latest, so each is taken in place of the plant's next frame and
+    the plant's own freshness never falls behind) but with a bad CRC or a wrong alive counter.
+    Without the key an injected frame is refused as bad_mac and the E2E checks behind the MAC
+    (the faults the catalogue exercises) would never be reached."""
+
+    def __init__(self, channel: str, monitor: Monitor) -> None:
+        self.channel = channel
+        self.monitor = monitor
+        self.spec = CONTRACT.messages["IMU"]
+        self.authenticator = Authenticator(KEYS[VEHICLE_TO_CTRL])
+
+    def send(self, pdus: list[bytes], gap: float) -> None:
+        with open_bus(self.channel) as bus:
+            for pdu in pdus:
+                freshness = self.monitor.imu_freshness + 1
+                payload = self.authenticator.secure(self.spec.data_id, pdu, freshness)
+                with self.monitor.lock:
+                    self.monitor.injected.add(payload)
+                send_frame(bus, self.spec.frame_id, payload, retry_budget=0.01)
+                time.sleep(gap)
+        with self.monitor.lock:
+            self.monitor.injected.clear()
 
 
 class Soak:
@@ -358,6 +391,7 @@ class Soak:
         self.workdir = Path(tempfile.mkdtemp(prefix="fwid-soak-"))
         self.tools = ToolShell()
         self.monitor = Monitor(self.channel)
+        self.injector = Injector(self.channel, self.monitor)
         self.watchdog = Watchdog()
         self.random = random.Random(args.seed)
         self.t0 = time.time()
@@ -393,7 +427,7 @@ class Soak:
         self.watchdog.grace_until = time.time() + 60.0    # the start: TimeoutStartSec's job
         self.daemon = self.spawn(f"daemon{self.generation}",
                                  [sys.executable, "-m", "fwid.daemon.cli", "--channel",
-                                  self.channel],
+                                  self.channel, *self.security_options()],
                                  {"NOTIFY_SOCKET": self.watchdog.address,
                                   "WATCHDOG_USEC": str(int(WATCHDOG * 1e6))})
         if not wait_for_line(self.daemon, "loop running", 60):   # type: ignore[arg-type]
@@ -406,8 +440,13 @@ class Soak:
         self.plant = self.spawn(f"plant{self.plants}",
                                 [sys.executable, "-m", "fwid.plant_emulator.cli", "--channel",
                                  self.channel, "--realtime-priority", str(PLANT_PRIORITY),
-                                 "--manoeuvre", str(self.manoeuvre)])
+                                 "--manoeuvre", str(self.manoeuvre),
+                                 *self.security_options()])
         self.plant_started = time.time()
+
+    def security_options(self) -> list[str]:
+        """The test keys; the freshness bounds persist across the soak's restarts."""
+        return ["--key-dir", str(TEST_KEY_DIR), "--state-dir", str(self.workdir / "state")]
 
     def wait_clean(self, since: float, timeout: float) -> float | None:
         """Seconds from ``since`` until CTRL_STATUS is ACTIVE with no fault bit but
@@ -533,42 +572,39 @@ class Soak:
         result.start = self.rel(start)
         return result
 
-    def _cangen_imu(self, payload: str, frames: int) -> None:
-        """``frames`` frames 1 ms apart. A count, not ``timeout``: on a loaded host the tool's
-        start-up from hostfs took all of a 1.5 s timeout and the fault was never injected."""
-        self.tools.run(f"timeout {frames / 100:.0f} cangen {self.channel} -I {ID['IMU']:03X} "
-                       f"-L 8 -D {payload} -g 1 -n {frames}")
+    def _inject_imu(self, pdu: bytes, frames: int, gap: float = 0.001) -> None:
+        """``frames`` authentic IMU frames ``gap`` apart (1 ms: each of the plant's 10 ms frames
+        is pre-empted by one, the rest of the millisecond frames are stale and refused)."""
+        self.injector.send([pdu] * frames, gap)
 
     def _fault_bad_crc_few(self, start: float) -> FaultResult:
-        frame = f"{ID['IMU']:03X}#{imu_payload(0, valid_crc=False)}"
-        self.tools.run(f"cansend {self.channel} {frame}; cansend {self.channel} {frame}")
+        self.injector.send([imu_pdu(0, valid_crc=False)] * 2, PERIOD)
         end = time.time()
         return self._check("bad_crc_few", start, end, "2 bad CRCs: FAULT_E2E, stays ACTIVE",
                            state=SystemState.ACTIVE, flags=("FAULT_E2E",), detect_within=0.1,
                            recover_within=2.0, stays_active=True, injected_on_imu=True)
 
     def _fault_bad_crc_flood(self, start: float) -> FaultResult:
-        self._cangen_imu(imu_payload(0, valid_crc=False), 1500)
+        self._inject_imu(imu_pdu(0, valid_crc=False), 1500)
         end = time.time()
         return self._check("bad_crc_flood", start, end,
-                           "bad CRCs at 1 kHz for 1.5 s: FAILSAFE (FAULT_IMU), ACTIVE <= 2 s "
-                           "after", state=SystemState.FAILSAFE, flags=("FAULT_IMU",),
-                           detect_within=0.2, recover_within=2.0,
+                           "every IMU frame a bad CRC for 1.5 s: FAILSAFE (FAULT_IMU), "
+                           "ACTIVE <= 2 s after", state=SystemState.FAILSAFE,
+                           flags=("FAULT_IMU",), detect_within=0.2, recover_within=2.0,
                            injected_on_imu=True)
 
     def _fault_counter_freeze(self, start: float) -> FaultResult:
-        self._cangen_imu(imu_payload(self.random.randrange(16), valid_crc=True), 1500)
+        self._inject_imu(imu_pdu(self.random.randrange(16), valid_crc=True), 1500)
         end = time.time()
         return self._check("counter_freeze", start, end,
-                           "a frozen counter (valid CRC) at 1 kHz for 1.5 s: FAILSAFE "
-                           "(FAULT_IMU), ACTIVE <= 2 s after", state=SystemState.FAILSAFE,
+                           "a frozen counter (valid CRC) for 1.5 s: FAILSAFE (FAULT_IMU), "
+                           "ACTIVE <= 2 s after", state=SystemState.FAILSAFE,
                            flags=("FAULT_IMU",), detect_within=0.2, recover_within=2.0,
                            injected_on_imu=True)
 
     def _fault_counter_jump(self, start: float) -> FaultResult:
         jumped = (self.monitor.imu_counter + 8) % COUNTER_MODULO    # never the next one
-        frame = f"{ID['IMU']:03X}#{imu_payload(jumped, valid_crc=True)}"
-        self.tools.run(f"cansend {self.channel} {frame}")
+        self._inject_imu(imu_pdu(jumped, valid_crc=True), 1)
         end = time.time()
         return self._check("counter_jump", start, end,
                            "one frame with a jumped counter: FAULT_E2E, stays ACTIVE",
