@@ -40,7 +40,7 @@ from collections import Counter
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from fwid.config.keys import TEST_KEY_DIR, published_key_ring
+from fwid.config.keys import published_key_ring
 from fwid.daemon.health import SystemState
 from fwid.daemon.settings import load_daemon_settings
 from fwid.dbc.canbus import open_bus, send_frame
@@ -49,7 +49,13 @@ from fwid.dbc.crc8 import e2e_crc
 from fwid.dbc.secoc import VEHICLE_TO_CTRL, Authenticator, split_secured
 from fwid.diagnostics.decode import FastDecoder
 from fwid.diagnostics.live import LiveSource
-from fwid.rig.processes import PLANT_PRIORITY, RigError, require_interface, wait_for_line
+from fwid.rig.processes import (
+    PLANT_PRIORITY,
+    RigError,
+    require_interface,
+    rig_security_options,
+    wait_for_line,
+)
 from fwid.rig.tool_shell import ToolShell
 
 CONTRACT = Contract()
@@ -427,7 +433,7 @@ class Soak:
         self.watchdog.grace_until = time.time() + 60.0    # the start: TimeoutStartSec's job
         self.daemon = self.spawn(f"daemon{self.generation}",
                                  [sys.executable, "-m", "fwid.daemon.cli", "--channel",
-                                  self.channel, *self.security_options()],
+                                  self.channel, *rig_security_options(self.workdir)],
                                  {"NOTIFY_SOCKET": self.watchdog.address,
                                   "WATCHDOG_USEC": str(int(WATCHDOG * 1e6))})
         if not wait_for_line(self.daemon, "loop running", 60):   # type: ignore[arg-type]
@@ -441,12 +447,8 @@ class Soak:
                                 [sys.executable, "-m", "fwid.plant_emulator.cli", "--channel",
                                  self.channel, "--realtime-priority", str(PLANT_PRIORITY),
                                  "--manoeuvre", str(self.manoeuvre),
-                                 *self.security_options()])
+                                 *rig_security_options(self.workdir)])
         self.plant_started = time.time()
-
-    def security_options(self) -> list[str]:
-        """The test keys; the freshness bounds persist across the soak's restarts."""
-        return ["--key-dir", str(TEST_KEY_DIR), "--state-dir", str(self.workdir / "state")]
 
     def wait_clean(self, since: float, timeout: float) -> float | None:
         """Seconds from ``since`` until CTRL_STATUS is ACTIVE with no fault bit but

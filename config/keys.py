@@ -9,6 +9,7 @@ problem is a :class:`ConfigError` (one line, exit 78).
 
 from __future__ import annotations
 
+import argparse
 import logging
 import os
 import stat
@@ -123,6 +124,16 @@ def state_directory(option: Path | None) -> Path:
 def published_key_ring() -> KeyRing:
     """The repository's published test keys (the offline runner, unit tests, the demo)."""
     return load_key_ring(TEST_KEY_DIR)
+
+
+def add_security_options(parser: argparse.ArgumentParser) -> None:
+    """``--key-dir`` and ``--state-dir``, read by :func:`load_node_security`."""
+    parser.add_argument("--key-dir", type=Path,
+                        help="directory with ctrl_to_vehicle.key and vehicle_to_ctrl.key "
+                             "(default: systemd's $CREDENTIALS_DIRECTORY, LoadCredential=)")
+    parser.add_argument("--state-dir", type=Path,
+                        help="where the freshness bound persists (default: $STATE_DIRECTORY, "
+                             "else ~/.local/state/fwid)")
 
 
 def load_node_security(node: str, key_dir: Path | None, state_dir: Path | None

@@ -8,7 +8,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from fwid.config.keys import load_node_security
+from fwid.config.keys import add_security_options, load_node_security
 from fwid.config.loader import ConfigError, exit_on_config_error
 from fwid.config.startup import add_log_level_option, setup_logging
 from fwid.config.vehicle import CONFIG_DIR, load_vehicle
@@ -27,12 +27,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help="controller tuning (supervisor, MPC)")
     parser.add_argument("--vehicle", type=Path, default=CONFIG_DIR / "vehicle.yaml",
                         help="vehicle description")
-    parser.add_argument("--key-dir", type=Path,
-                        help="directory with ctrl_to_vehicle.key and vehicle_to_ctrl.key "
-                             "(default: systemd's $CREDENTIALS_DIRECTORY, LoadCredential=)")
-    parser.add_argument("--state-dir", type=Path,
-                        help="where the freshness bound persists (default: $STATE_DIRECTORY, "
-                             "else ~/.local/state/fwid)")
+    add_security_options(parser)
     parser.add_argument("--rate", type=float, help="override loop.rate_hz (10-1000 Hz)")
     parser.add_argument("--mode", choices=["active", "passive"],
                         help="override the controller tuning's mode (passive = the driver's "

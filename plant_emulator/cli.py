@@ -11,7 +11,7 @@ import signal
 import sys
 from pathlib import Path
 
-from fwid.config.keys import load_node_security
+from fwid.config.keys import add_security_options, load_node_security
 from fwid.config.loader import ConfigError, exit_on_config_error
 from fwid.config.startup import add_log_level_option, setup_logging
 from fwid.config.vehicle import CONFIG_DIR, load_vehicle
@@ -38,12 +38,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--summary", type=Path, metavar="JSON",
                         help="write the run's ground-truth figures (max LTR, wheel lift, ...) "
                              "to this file at exit")
-    parser.add_argument("--key-dir", type=Path,
-                        help="directory with ctrl_to_vehicle.key and vehicle_to_ctrl.key "
-                             "(default: systemd's $CREDENTIALS_DIRECTORY)")
-    parser.add_argument("--state-dir", type=Path,
-                        help="where the freshness bound persists (default: $STATE_DIRECTORY, "
-                             "else ~/.local/state/fwid)")
+    add_security_options(parser)
     parser.add_argument("--realtime-priority", type=int, default=0, metavar="N",
                         help="SCHED_FIFO priority 1-99 for the plant loop (0: default scheduler)")
     add_log_level_option(parser)

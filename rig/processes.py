@@ -131,14 +131,18 @@ class Rig:
                                                  *args, "--channel", self.channel])
 
     def _security_options(self) -> list[str]:
-        """The repository's test keys; the freshness bounds persist in the rig's directory
-        (so a process restarted by a test continues from its bound)."""
-        return ["--key-dir", str(TEST_KEY_DIR), "--state-dir", str(self.workdir / "state")]
+        return rig_security_options(self.workdir)
 
     def stop_all(self) -> None:
         for process in reversed(self.processes):
             if process.alive():
                 process.stop()
+
+
+def rig_security_options(workdir: Path) -> list[str]:
+    """The repository's test keys; the freshness bounds persist in ``workdir`` (so a process
+    restarted by a test or the soak continues from its bound)."""
+    return ["--key-dir", str(TEST_KEY_DIR), "--state-dir", str(workdir / "state")]
 
 
 def wait_for_line(process: Process, text: str, timeout: float) -> bool:
