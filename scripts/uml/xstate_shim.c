@@ -101,6 +101,7 @@ static char report_path[512];
 static uint64_t xfeatures_user;            /* XCR0 as CPUID 0xD.0 EDX:EAX reports it */
 static uint32_t comp_offset[64], comp_size[64];
 static int widened_reported;
+static int passed_reported;
 
 static void report(const char *line)
 {
@@ -205,7 +206,16 @@ static long set_xstate_widened(pid_t pid, struct iovec *uml)
     rc = real_ptrace(PTRACE_GETREGSET, pid, (void *)NT_X86_XSTATE, &cur);
     if (rc < 0 || cur.iov_len >= scratch_size || cur.iov_len < uml->iov_len) {
         /* cannot read the image, or it is smaller than UML's buffer (a host
-         * without AVX: the host takes the long buffer as it is) */
+         * without AVX, or a UML that sizes its buffer from the host's CPUID:
+         * the host takes the long buffer as it is) */
+        if (rc == 0 && cur.iov_len < uml->iov_len && !passed_reported) {
+            char line[256];
+            passed_reported = 1;
+            snprintf(line, sizeof line,
+                     "xstate shim: SETREGSET of %zu B passed through: not smaller than"
+                     " the host's %zu B image\n", uml->iov_len, cur.iov_len);
+            report(line);
+        }
         scratch_put(full, slot);
         errno = saved_errno;
         return real_ptrace(PTRACE_SETREGSET, pid, (void *)NT_X86_XSTATE, uml);

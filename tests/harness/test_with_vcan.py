@@ -400,4 +400,14 @@ def test_check_shows_route_xsave_fix_cpu_boot_and_syscall_cost() -> None:
     assert fix == ("on" if int(xsave) > UML_VIEW else "off")
     assert 0 < float(boot) < 60 and 0 < float(syscall) < 10000
     if fix == "on":
-        assert "shim        UML's FPU buffer" in screen, screen
+        # The shim says what it did with UML's first SETREGSET: widened a buffer smaller than
+        # the host's image to the whole image, or passed through a buffer at least as large
+        # (seen on this machine kind with user-mode-linux 6.1um4+b13: 2696 B against 2440 B).
+        widened = re.search(r"UML's FPU buffer (\d+) B, written as the host's whole (\d+) B",
+                            screen)
+        passed = re.search(r"UML's FPU buffer (\d+) B, not smaller than the host's (\d+) B image: "
+                           r"passed through", screen)
+        assert widened or passed, screen
+        uml_buffer, image = map(int, (widened or passed).groups())
+        assert image == int(xsave)
+        assert (uml_buffer < image) if widened else (uml_buffer >= image), screen
