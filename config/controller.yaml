@@ -42,6 +42,14 @@ estimation:
   yaw_accel_filter_time: 0.02           # s, chosen: 0.025 deg/s quantisation, 0.1 deg/s noise
   yaw_accel_noise: 0.5                  # rad/s^2, chosen: derivative noise + yaw-moment error
   mu_yaw_excitation: 1.0                # rad/s^2 per unit mu, chosen
+  # The yaw rate the supervisor, the prediction and the MPC read: the gyro fused with eq. (3)'s
+  # yaw acceleration M_z / I_z (complementary filter, this crossover). The gyro's 0.1 deg/s
+  # noise, raw in the MPC's initial state against a yaw weight of 2500, was the largest share
+  # of the commanded torques' tick-to-tick change (ISO 3888-2 45 km/h: 12.2 N m per tick with
+  # the raw gyro, 6.3 with its noise off, 7.5 fused at 0.02 s; the model's yaw acceleration
+  # carries the fast part, so no lag is added where the model is right; a yaw-moment error e
+  # offsets the estimate by e x this time constant).
+  yaw_rate_fusion_time: 0.02            # s, chosen
 
 supervisor:
   min_speed: 3.0               # m/s, chosen: below it the commands are the passive split

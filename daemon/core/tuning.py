@@ -39,6 +39,7 @@ class EstimationTuning:
     mu_excitation: float = field(metadata=bounds(0.0, 20.0))
     yaw_accel_filter_time: float = field(metadata=bounds(0.001, 0.5))
     yaw_accel_noise: float = field(metadata=bounds(0.01, 50.0))
+    yaw_rate_fusion_time: float = field(metadata=bounds(0.001, 1.0))
     mu_yaw_excitation: float = field(metadata=bounds(0.0, 50.0))
 
     def validate(self) -> str | None:

@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 
 from fwid.config.vehicle import GRAVITY, VehicleConfig
-from fwid.daemon.core.estimation.filters import FilteredDerivative
+from fwid.daemon.core.estimation.filters import ComplementaryFilter, FilteredDerivative
 from fwid.daemon.core.estimation.lateral import SideslipFrictionEkf
 from fwid.daemon.core.estimation.roll import RollEstimator
 from fwid.daemon.core.estimation.velocity import LongitudinalVelocityEstimator
@@ -53,6 +53,8 @@ class StateEstimator:
         self.lateral = SideslipFrictionEkf(tuning, vehicle.road_friction,
                                            abs(vehicle.tyre.pdy1))
         self.yaw_accel = FilteredDerivative(tuning.yaw_accel_filter_time)   # of the gyro
+        self.yaw_rate = ComplementaryFilter()   # the gyro fused with eq. (3)'s yaw acceleration
+        self.yaw_rate_fusion_time = tuning.yaw_rate_fusion_time
 
     def reset(self) -> None:
         self.forces.reset()
@@ -61,6 +63,7 @@ class StateEstimator:
         self.velocity.reset()
         self.lateral.reset()
         self.yaw_accel.reset()
+        self.yaw_rate.reset()
 
     def update(self, m: Measurements, dt: float) -> VehicleEstimate:
         delta = m.steering_wheel_angle / self.vehicle.driveline.steering_ratio
@@ -84,19 +87,22 @@ class StateEstimator:
         ekf.predict(ay_kin, vx, m.yaw_rate, dt)
         yaw_accel = self.yaw_accel.update(m.yaw_rate, dt)
         fy: Quad = (0.0, 0.0, 0.0, 0.0)
+        model_yaw_accel = 0.0
         if vx > _MIN_SPEED_FOR_SLIP:
             x_pred: State = (vx, ekf.vy, m.yaw_rate, roll, m.roll_rate)
             prior = self.model.linearise(x_pred, fx, delta, fz, ekf.mu)
             ekf.correct(ay_kin, yaw_accel, ax, prior)
             fy = prior.lateral_forces   # at the prior vy: one model evaluation per tick
-            state: State = (vx, ekf.vy, m.yaw_rate, roll, m.roll_rate)
+            model_yaw_accel = prior.xdot[2]   # eq. (3): M_z / I_z
         else:
             ekf.vy = 0.0
-            state = (vx, 0.0, m.yaw_rate, roll, m.roll_rate)
+        yaw_rate = self.yaw_rate.update(m.yaw_rate, model_yaw_accel, dt,
+                                        self.yaw_rate_fusion_time)
+        state: State = (vx, ekf.vy, yaw_rate, roll, m.roll_rate)
         total = sum(fz)
         ltr_now = (fz[1] + fz[3] - fz[0] - fz[2]) / total if total > 0.0 else 0.0
         lr = self.vehicle.body.cg_to_rear_axle
-        rear_slip = math.atan((state[1] - lr * m.yaw_rate) / max(vx, _MIN_SPEED_FOR_SLIP))
+        rear_slip = math.atan((state[1] - lr * yaw_rate) / max(vx, _MIN_SPEED_FOR_SLIP))
         return VehicleEstimate(
             state=state, delta=delta, fx=fx, fy=fy, fz=fz, mu=ekf.mu, ay_kin=ay_kin,
             rear_slip_angle=rear_slip, ltr_now=ltr_now, wheel_accels=wheel_accels,

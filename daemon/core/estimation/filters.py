@@ -39,3 +39,23 @@ class FilteredDerivative:
     def reset(self) -> None:
         self.previous = None
         self.value = 0.0
+
+
+class ComplementaryFilter:
+    """A value integrated from its rate of change and pulled toward a measurement of it with
+    ``time_constant`` (first-order crossover): the measurement's low frequencies, the rate's
+    high ones. Starts at its first measurement."""
+
+    def __init__(self) -> None:
+        self.value: float | None = None
+
+    def update(self, measured: float, rate: float, dt: float, time_constant: float) -> float:
+        if self.value is None:
+            self.value = measured
+            return measured
+        self.value += dt * rate
+        self.value += min(1.0, dt / time_constant) * (measured - self.value)
+        return self.value
+
+    def reset(self) -> None:
+        self.value = None

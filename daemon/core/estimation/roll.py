@@ -5,6 +5,7 @@ measured lateral acceleration (eq. 4 in steady state)."""
 from __future__ import annotations
 
 from fwid.config.vehicle import VehicleConfig
+from fwid.daemon.core.estimation.filters import ComplementaryFilter
 from fwid.daemon.core.measurements import Quad
 
 
@@ -21,7 +22,12 @@ class RollEstimator:
         self.vehicle = vehicle
         self.fusion_time = fusion_time
         self.leak_time = leak_time
-        self.roll: float | None = None
+        self.filter = ComplementaryFilter()
+
+    @property
+    def roll(self) -> float | None:
+        """The last estimate (None before the first update)."""
+        return self.filter.value
 
     def update(self, roll_rate: float, displacement: Quad | None, steady_roll: float,
                dt: float) -> float:
@@ -31,13 +37,7 @@ class RollEstimator:
                 self.fusion_time
         else:
             target, time_constant = steady_roll, self.leak_time
-        if self.roll is None:
-            self.roll = target
-            return target
-        gain = min(1.0, dt / time_constant)
-        self.roll += dt * roll_rate
-        self.roll += gain * (target - self.roll)
-        return self.roll
+        return self.filter.update(target, roll_rate, dt, time_constant)
 
     def reset(self) -> None:
-        self.roll = None
+        self.filter.reset()

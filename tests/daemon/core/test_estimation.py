@@ -136,3 +136,48 @@ def test_eq20_takes_the_wheels_spin_up_torque_out_of_the_motor_torque(vehicle):
     expected = (torque - vehicle.tyre.rolling_resistance * fz * r - inertia * alpha) / r
     assert fx == pytest.approx((expected,) * 4, rel=1e-6)
     assert inertia * alpha / r > 100.0   # N: the term is not lost in the tolerance
+
+
+def yaw_rate_errors(friction_scale: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(fused - true, gyro - true, true yaw rate) through the passive 65 km/h fishhook (seed 3),
+    samples with true vx > 5 m/s."""
+    from fwid.plant_emulator.plant import Plant
+    from fwid.plant_emulator.reference import load_scaled_manoeuvre
+    from fwid.plant_emulator.settings import load_plant_settings
+
+    from .conftest import measurements_from_signals
+
+    vehicle = load_vehicle()
+    dry = load_plant_settings()
+    settings = dataclasses.replace(dry, mismatch=dataclasses.replace(
+        dry.mismatch, friction_scale=friction_scale))
+    controller = StabilityController(vehicle, load_tuning())
+    plant = Plant(vehicle, settings, load_scaled_manoeuvre("fishhook", vehicle, dry), seed=3)
+    fused, gyro, true = [], [], []
+    while not plant.finished():
+        plant.step(0.01)
+        m = measurements_from_signals(plant.time, plant.sensor_signals())
+        controller.step(m)
+        if plant.truth_signals()["RIG_TRUTH_MOTION"]["TRUE_VX"] > 5.0:
+            fused.append(controller.estimator.yaw_rate.value)
+            gyro.append(m.yaw_rate)
+            true.append(plant.body.yaw_rate)
+    true_rate = np.array(true)
+    return np.array(fused) - true_rate, np.array(gyro) - true_rate, true_rate
+
+
+def test_fused_yaw_rate_is_quieter_than_the_gyro_and_does_not_lag_it():
+    """The gyro fused with eq. (3)'s yaw acceleration against the plant's true yaw rate, through
+    the fishhook (yaw rate up to 0.6 rad/s, tyres saturated, two wheels lifted): its tick-to-tick
+    noise is below the gyro's, and its error stays small where the yaw rate moves fastest.
+    Measured (seed 3): tick-to-tick change of the error 0.0012 rad/s RMS (gyro 0.0028); error
+    RMS 0.0025 rad/s (gyro 0.0020: the model's yaw-moment error x tau), at most 0.0094 where
+    |yaw acceleration| > 1 rad/s^2. Without the model's yaw acceleration (a 0.02 s low pass)
+    0.009 and 0.034; with its sign flipped 0.017 and 0.065."""
+    fused, gyro, true = yaw_rate_errors()
+    assert np.max(np.abs(true)) > 0.5
+    assert np.sqrt(np.mean(np.diff(fused) ** 2)) < 0.6 * np.sqrt(np.mean(np.diff(gyro) ** 2))
+    assert np.sqrt(np.mean(fused ** 2)) < 0.005
+    fast = np.abs(np.gradient(true, 0.01)) > 1.0
+    assert fast.sum() > 20
+    assert np.max(np.abs(fused[fast])) < 0.02

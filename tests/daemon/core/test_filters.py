@@ -1,0 +1,62 @@
+"""The estimators' small filters against their closed forms."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fwid.daemon.core.estimation.filters import ComplementaryFilter, LowPass
+
+DT = 0.01
+TAU = 0.02
+
+
+def test_complementary_filter_follows_a_ramp_without_lag_when_the_rate_is_right():
+    """Measurement r = a t and rate a: the estimate stays on the ramp (a low pass of the same
+    time constant lags it by a tau)."""
+    fused, plain = ComplementaryFilter(), LowPass(TAU)
+    slope = 2.5
+    for k in range(200):
+        r = slope * k * DT
+        estimate = fused.update(r, slope, DT, TAU)
+        lagged = plain.update(r, DT)
+    assert estimate == pytest.approx(r, abs=1e-9)
+    # the low pass's steady lag of the ramp: slope x tau (discrete: slope x tau exactly here)
+    assert r - lagged == pytest.approx(slope * TAU, rel=1e-6)
+
+
+def test_complementary_filter_offset_from_a_wrong_rate_is_rate_error_times_tau():
+    """A constant measurement with a rate wrong by e settles e x dt (1 - K) / K above it,
+    K = dt / tau: e x (tau - dt)."""
+    fused = ComplementaryFilter()
+    error = 0.4
+    for _ in range(500):
+        estimate = fused.update(1.0, error, DT, TAU)
+    assert estimate - 1.0 == pytest.approx(error * (TAU - DT), rel=1e-9)
+
+
+def test_complementary_filter_passes_white_noise_by_the_first_order_factor():
+    """With a zero rate it is a low pass of gain K: white noise of sigma comes out with
+    sigma sqrt(K / (2 - K))."""
+    rng = np.random.default_rng(7)
+    sigma = 0.002
+    fused = ComplementaryFilter()
+    out = [fused.update(float(x), 0.0, DT, TAU) for x in rng.normal(0.0, sigma, 40_000)]
+    gain = DT / TAU
+    assert np.std(out[100:]) == pytest.approx(sigma * math.sqrt(gain / (2.0 - gain)), rel=0.03)
+
+
+def test_complementary_filter_starts_at_its_first_measurement_and_forgets_on_reset():
+    fused = ComplementaryFilter()
+    assert fused.update(0.3, 100.0, DT, TAU) == 0.3
+    fused.reset()
+    assert fused.value is None
+    assert fused.update(-0.1, 0.0, DT, TAU) == -0.1
+
+
+def test_complementary_filter_with_a_time_constant_below_dt_is_the_measurement():
+    fused = ComplementaryFilter()
+    fused.update(0.0, 0.0, DT, TAU)
+    assert fused.update(0.5, 7.0, DT, DT / 2) == 0.5
