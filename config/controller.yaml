@@ -78,6 +78,8 @@ supervisor:
   ltr_margin_no_suspension: 0.15   # -, chosen
   min_dwell: 0.30              # s, chosen: minimum time in a mode before leaving it (entering
                                # a higher-priority mode is immediate)
+  release_delay: 0.05          # s, chosen: lower modes wanted this long without a break before
+                               # leaving (the one-tick exits at a steering reversal)
   # Eq. (16): desired LTR reduced by k1 |phi - phi_s| + k2 |phi_dot - phi_dot_s|; 1 deg of roll
   # off its steady state costs 0.05 of LTR, 10 deg/s of roll rate costs 0.17. The roll rate
   # (20 deg/s through a fishhook reversal) is what carries the roll overshoot past the steady
@@ -85,6 +87,9 @@ supervisor:
   # true max |LTR| 0.813/0.820 -> 0.793/0.803 L/R with understeer_quad 0.0001).
   k1: 2.9                      # 1/rad, chosen
   k2: 1.0                      # s/rad, chosen
+  # Eq. (18) targets the speed at which the yaw rate gives the a_y of LTR_max less the roll
+  # cost (the driver's zero wish at a handwheel zero crossing no longer brakes the car), and
+  # relaxes toward vx while the yaw rate passes zero (before: no cap at all for those ticks).
   tau: 0.2                     # s, eq. (18) speed-reference lag, chosen
   # Beyond the paper: in ROLLOVER_PREVENTION the eq. (19) yaw-rate reference is rate-limited
   # (from the previous reference, so it is also continuous at the mode entry). Eq. (19) flips
@@ -99,6 +104,8 @@ supervisor:
   # 0.734/0.737 at 1.0, 0.740/0.740 at 0.5, 0.746 (L) at 0.25: the motors are saturated from
   # the reversal to the peak, so only a slower swing of the reference into the new turn lowers
   # the roll overshoot.
+  # Leaving the mode, the reference returns to the new mode's at the same rate (one step
+  # before: the yaw reference jumped at every exit).
   rollover_yaw_ref_rate: 1.0   # rad/s^2, chosen
   # Beyond the paper: the measured a_y the references read (eq. 13, 14, 16, 17) is low-passed.
   # Raw, its noise reached the yaw reference through eq. (17)'s |a_y| bound and became torque

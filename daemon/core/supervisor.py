@@ -21,6 +21,7 @@ from fwid.dbc.enums import ControlMode
 _MIN_YAW_RATE = 0.02   # rad/s: below it eq. (18)'s a_y / |yaw rate| is not used
 _MAX_REF_GAP = 0.1     # s: a previous yaw-rate reference older than this is not rate-limited from
 _FRICTION_SHARE = 0.85  # eq. (13), (17): references ask at most this share of mu g laterally
+_TIME_TOLERANCE = 1e-9  # s: dwell and delay comparisons forgive the rounding of tick times
 
 
 def usable_lateral_accel(mu: float) -> float:
@@ -95,8 +96,15 @@ class References:
 
 
 class ModeSelector:
-    """Fig. 3 with hysteresis (separate entry/exit thresholds) and a minimum dwell: a mode of
-    higher priority is entered at once, a mode is left for a lower one only after min_dwell."""
+    """Fig. 3 with hysteresis (separate entry/exit thresholds), a minimum dwell and a release
+    delay: a mode of higher priority is entered at once; a mode is left for a lower one only
+    min_dwell after its entry and once lower modes have been wanted without a break for
+    release_delay.
+
+    Beyond the paper (the release delay): leaving on a single tick's wish, the 70 km/h fishhook
+    left ROLLOVER_PREVENTION for one tick at the steering reversal (the predicted LTR passes
+    through zero on its way from +0.75 to -1.0) and re-entered with its eq. (18) lag and
+    yaw-rate limit restarted."""
 
     def __init__(self, tuning: SupervisorTuning) -> None:
         self.tuning = tuning
@@ -104,7 +112,8 @@ class ModeSelector:
 
     def reset(self) -> None:
         self.mode = ControlMode.NORMAL
-        self.since: float | None = None
+        self.since: float | None = None         # entry into the mode
+        self.lower_since: float | None = None   # since when a lower mode is wanted
 
     def update(self, time: float, ltr_predicted: float, rear_slip: float,
                ltr_margin: float) -> ControlMode:
@@ -121,9 +130,17 @@ class ModeSelector:
             wanted = ControlMode.LATERAL_STABILITY
         else:
             wanted = ControlMode.NORMAL
-        if wanted > mode or (wanted < mode and time - self.since >= t.min_dwell):
+        if wanted >= mode:
+            self.lower_since = None
+        elif self.lower_since is None:
+            self.lower_since = time
+        leave = (wanted < mode and self.lower_since is not None
+                 and time - self.since >= t.min_dwell - _TIME_TOLERANCE
+                 and time - self.lower_since >= t.release_delay - _TIME_TOLERANCE)
+        if wanted > mode or leave:
             self.mode = wanted
             self.since = time
+            self.lower_since = None
         return self.mode
 
 
@@ -137,6 +154,7 @@ class Supervisor:
         self.speed_lag = 0.0   # eq. (18) first-order lag state
         self.yaw_ref: float | None = None   # last yaw-rate reference (rollover rate limit)
         self.yaw_ref_time = 0.0
+        self.blending = False   # the yaw-rate reference returning from rollover prevention
         self.ay_filter = LowPass(tuning.accel_filter_time)   # measured a_y in the references
 
     def reset(self) -> None:
@@ -144,7 +162,17 @@ class Supervisor:
         restarts from zero at every entry into rollover prevention anyway)."""
         self.modes.reset()
         self.yaw_ref = None
+        self.blending = False
         self.ay_filter.reset()
+
+    def _rate_limited(self, yaw_ref: float, time: float, dt: float) -> float:
+        """``yaw_ref`` within rollover_yaw_ref_rate of the previous reference (unless that is
+        missing or older than _MAX_REF_GAP)."""
+        previous = self.yaw_ref
+        if previous is None or time - self.yaw_ref_time > _MAX_REF_GAP:
+            return yaw_ref
+        step = self.tuning.rollover_yaw_ref_rate * dt
+        return max(previous - step, min(previous + step, yaw_ref))
 
     def update(self, time: float, dt: float, vx: float, roll: float, roll_rate: float,
                yaw_rate: float, ay: float, delta: float, rear_slip: float, mu: float,
@@ -168,32 +196,45 @@ class Supervisor:
             ay_driver = vx * yaw_d
             roll_d = model.steady_roll(ay_driver)
             roll_s = model.steady_roll(ay)
-            ltr_desired = max(0.0, min(                                            # eq. (16)
-                abs(model.load_transfer_ratio(roll_d, 0.0, ay_driver))
-                - t.k1 * abs(roll - roll_s) - t.k2 * abs(roll_rate), ltr_max))
+            # eq. (16): the driver's steady LTR less what the roll motion's departure from its
+            # steady state costs, capped at LTR_max; the allowed LTR is LTR_max less the same
+            roll_cost = t.k1 * abs(roll - roll_s) + t.k2 * abs(roll_rate)
+            ltr_desired = max(0.0, min(abs(model.load_transfer_ratio(roll_d, 0.0, ay_driver))
+                                       - roll_cost, ltr_max))
+            ltr_allowed = max(0.0, ltr_max - roll_cost)
             ay_d = permitted_lateral_accel(ltr_desired, roll_s, ay, mu, model)   # eq. (17)
             if previous is not ControlMode.ROLLOVER_PREVENTION:
                 self.speed_lag = 0.0
-            if abs(yaw_rate) > _MIN_YAW_RATE:                                      # eq. (18)
-                target = ay_d / abs(yaw_rate) - vx
-                self.speed_lag += dt / (t.tau + dt) * (target - self.speed_lag)
-                speed_cap = vx + self.speed_lag
-            yaw_ref = math.copysign(ay_d / vx, delta)                              # eq. (19)
+            # Eq. (18) with the a_y the allowed LTR permits, not the driver's wish: at each
+            # zero crossing of the handwheel the wish (and LTR_d) is zero, and the target -vx
+            # braked the car by 15-25 km/h of reference for no LTR; with the yaw rate near zero
+            # no speed is too high (target 0: the cap stays at vx, it no longer jumps to none).
+            ay_allowed = permitted_lateral_accel(ltr_allowed, roll_s, ay, mu, model)
+            target = (min(ay_allowed / abs(yaw_rate) - vx, 0.0)
+                      if abs(yaw_rate) > _MIN_YAW_RATE else 0.0)
+            self.speed_lag += dt / (t.tau + dt) * (target - self.speed_lag)          # eq. (18)
+            speed_cap = vx + self.speed_lag
             # Beyond the paper: eq. (19) flips sign with the steering, faster than the car's
             # yaw rate, so through a reversal the MPC helped the car swing into the new turn and
             # built the roll rate of the overshoot. Rate-limited from the previous reference
             # (continuous through the mode entry), it holds the car back instead.
-            previous_ref = self.yaw_ref
-            if previous_ref is not None and time - self.yaw_ref_time <= _MAX_REF_GAP:
-                step = t.rollover_yaw_ref_rate * dt
-                yaw_ref = max(previous_ref - step, min(previous_ref + step, yaw_ref))
-        elif mode is ControlMode.LATERAL_STABILITY:
-            yaw_s = stable_yaw_rate(ay, vx, yaw_d, t.k_gamma_s, mu)
-            yaw_ref = (1.0 - k_beta) * yaw_d + k_beta * yaw_s                      # eq. (11)
-            if abs(rear_slip) > t.beta_lim and abs(yaw_ref) > _MIN_YAW_RATE:       # eq. (14)
-                speed_cap = abs(ay / yaw_ref)
+            yaw_ref = self._rate_limited(math.copysign(ay_d / vx, delta), time, dt)   # eq. (19)
         else:
-            yaw_ref = yaw_d
+            if mode is ControlMode.LATERAL_STABILITY:
+                yaw_s = stable_yaw_rate(ay, vx, yaw_d, t.k_gamma_s, mu)
+                yaw_ref = (1.0 - k_beta) * yaw_d + k_beta * yaw_s                  # eq. (11)
+                if abs(rear_slip) > t.beta_lim and abs(yaw_ref) > _MIN_YAW_RATE:   # eq. (14)
+                    speed_cap = abs(ay / yaw_ref)
+            else:
+                yaw_ref = yaw_d
+            # Leaving rollover prevention the reference returns to this mode's at the same
+            # rate, not in one step (blended until it has caught up).
+            if previous is ControlMode.ROLLOVER_PREVENTION:
+                self.blending = True
+            if self.blending:
+                limited = self._rate_limited(yaw_ref, time, dt)
+                self.blending = limited != yaw_ref
+                yaw_ref = limited
         self.yaw_ref, self.yaw_ref_time = yaw_ref, time
         return References(mode=mode, yaw_rate_ref=yaw_ref, speed_rate=speed_rate,
                           speed_cap=speed_cap, ltr_desired=ltr_desired, ltr_max=ltr_max,

@@ -61,6 +61,7 @@ class SupervisorTuning:
     ltr_exit: float = field(metadata=bounds(0.05, 1.5))
     ltr_margin_no_suspension: float = field(metadata=bounds(0.0, 0.5))
     min_dwell: float = field(metadata=bounds(0.0, 5.0))
+    release_delay: float = field(metadata=bounds(0.0, 5.0))
     k1: float = field(metadata=bounds(0.0, 100.0))
     k2: float = field(metadata=bounds(0.0, 100.0))
     tau: float = field(metadata=bounds(0.001, 5.0))

@@ -109,7 +109,28 @@ def test_mode_enters_rollover_at_once_and_leaves_after_dwell_with_hysteresis(tun
     assert modes[9] is ControlMode.NORMAL
     assert modes[10] is ControlMode.ROLLOVER_PREVENTION          # immediate entry
     assert all(m is ControlMode.ROLLOVER_PREVENTION for m in modes[10:112])   # hysteresis band
-    assert modes[112] is ControlMode.NORMAL   # below exit, dwell long over: leaves at once
+    # below exit, dwell long over: leaves once NORMAL has been wanted for release_delay
+    release = 112 + round(t.release_delay / 0.01)
+    assert modes[release - 1] is ControlMode.ROLLOVER_PREVENTION
+    assert modes[release] is ControlMode.NORMAL
+
+
+def test_a_dip_shorter_than_the_release_delay_does_not_leave_the_mode(tuning):
+    """The predicted LTR passing through zero at a steering reversal (one or two ticks below
+    the exit threshold, long after min_dwell) keeps ROLLOVER_PREVENTION; a dip of the release
+    delay leaves it, counted from the dip's start, not from the entry."""
+    t = tuning.supervisor
+    assert t.release_delay >= 0.02
+    ticks = round(t.release_delay / 0.01)
+    high, low = t.ltr_enter + 0.05, 0.0
+    dwell = round(t.min_dwell / 0.01)
+    seq = [high] * (dwell + 10) + [low] * (ticks - 1) + [high] * 10 + [low] * (ticks + 1)
+    modes = scripted(ModeSelector(t), seq)
+    first_dip = dwell + 10
+    assert all(m is ControlMode.ROLLOVER_PREVENTION for m in modes[:first_dip + ticks + 9])
+    second_dip = first_dip + ticks - 1 + 10
+    assert modes[second_dip + ticks - 1] is ControlMode.ROLLOVER_PREVENTION
+    assert modes[second_dip + ticks] is ControlMode.NORMAL
 
 
 def test_mode_dwell_blocks_chatter(tuning):
@@ -216,8 +237,8 @@ _REFS = References(mode=ControlMode.NORMAL, yaw_rate_ref=0.0, speed_rate=0.0,
 
 def test_mode_thresholds_are_inclusive_where_fig3_says_reaching_them(tuning):
     """Entry at exactly ltr_enter and beta_act; exit at exactly ltr_exit and beta_exit; leaving
-    at exactly min_dwell (all >=: reaching a threshold acts)."""
-    t = dataclasses.replace(tuning.supervisor, min_dwell=0.25)
+    at exactly min_dwell (all >=: reaching a threshold acts; no release delay here)."""
+    t = dataclasses.replace(tuning.supervisor, min_dwell=0.25, release_delay=0.0)
     sel = ModeSelector(t)
     assert sel.update(0.0, t.ltr_enter, 0.0, 0.0) is ControlMode.ROLLOVER_PREVENTION
     assert sel.update(0.125, t.ltr_exit, 0.0, 0.0) is ControlMode.ROLLOVER_PREVENTION  # dwell
@@ -228,7 +249,7 @@ def test_mode_thresholds_are_inclusive_where_fig3_says_reaching_them(tuning):
 
 
 def test_mode_hysteresis_bands_and_the_margin_move_both_thresholds(tuning):
-    t = tuning.supervisor
+    t = dataclasses.replace(tuning.supervisor, release_delay=0.0)   # one tick below exit leaves
     margin = t.ltr_margin_no_suspension
     sel = ModeSelector(t)
     between = 0.5 * (t.beta_exit + t.beta_act)
@@ -264,12 +285,18 @@ def test_eq16_to_eq19_hand_computed_on_entering_rollover_prevention(vehicle, tun
     assert refs.ltr_desired == pytest.approx(ltr_d, rel=1e-12)
     ay_d = permitted_lateral_accel(ltr_d, roll_s, ay, mu, model)
     assert refs.yaw_rate_ref == pytest.approx(ay_d / vx, rel=1e-12)
-    lag = dt / (t.tau + dt) * (ay_d / yaw_rate - vx)
+    # Eq. (18) lags toward the speed at which the yaw rate gives the a_y that LTR_max less the
+    # same roll cost permits (not the driver's LTR_d).
+    ltr_allowed = t.ltr_max - t.k1 * abs(roll - roll_s) - t.k2 * abs(roll_rate)
+    ay_allowed = permitted_lateral_accel(ltr_allowed, roll_s, ay, mu, model)
+    target = ay_allowed / yaw_rate - vx
+    assert target < 0.0 and ay_allowed > ay_d
+    lag = dt / (t.tau + dt) * target
     assert refs.speed_cap == pytest.approx(vx + lag, rel=1e-12)
     # The second tick continues the lag from the first (eq. 18 is a filter, not a reset).
     refs = sup.update(dt, dt, vx, roll, roll_rate, yaw_rate, ay, delta, 0.0, mu, 0.0, 0.0, 0.9,
                       True)
-    lag += dt / (t.tau + dt) * (ay_d / yaw_rate - vx - lag)
+    lag += dt / (t.tau + dt) * (target - lag)
     assert refs.speed_cap == pytest.approx(vx + lag, rel=1e-12)
 
 
@@ -359,3 +386,63 @@ def test_the_references_read_the_measured_lateral_accel_through_a_first_order_la
     assert filtered < 5.0   # still lagging after 50 ms
     sup.reset()
     assert ref(1.0, 6.0) == pytest.approx(t.k_gamma_s * 6.0 / vx, rel=1e-12)
+
+
+def _hold_rollover(sup: Supervisor, model: VehicleModel, ticks: int, delta: float,
+                   yaw_rate: float, ltr_predicted: float = 0.9, start: int = 0,
+                   ay: float = 7.0, vx: float = 17.0):
+    return [sup.update((start + i) * 0.01, 0.01, vx, model.steady_roll(ay), 0.0, yaw_rate, ay,
+                       delta, 0.0, 1.0, 0.0, 0.0, ltr_predicted, True) for i in range(ticks)]
+
+
+def test_speed_reference_does_not_brake_for_the_drivers_zero_wish_at_a_reversal(vehicle,
+                                                                                 tuning):
+    """Handwheel at zero (eq. 9's wish and LTR_d are zero) with the car still turning at its
+    steady roll: eq. (18) with LTR_d targets -vx (a cap falling toward standstill); with the
+    allowed LTR (LTR_max, no roll cost) it targets the speed whose a_y LTR_max permits, here
+    above the car's speed, so the cap stays at vx."""
+    sup, model = _rollover_supervisor(vehicle, tuning)
+    vx, ay = 17.0, 7.0
+    refs = _hold_rollover(sup, model, 30, 0.0, ay / vx, ay=ay, vx=vx)
+    assert refs[-1].mode is ControlMode.ROLLOVER_PREVENTION
+    assert refs[-1].ltr_desired == 0.0
+    steady = permitted_lateral_accel(tuning.supervisor.ltr_max, model.steady_roll(ay), 1e9, 1.0,
+                                     model)
+    assert steady > ay            # LTR_max permits more than the car's a_y: no speed too high
+    assert refs[-1].speed_cap == vx
+
+
+def test_speed_cap_lags_back_to_vx_when_the_yaw_rate_passes_zero(vehicle, tuning):
+    """A cap built up in the turn does not vanish when the yaw rate crosses zero (eq. 18's
+    a_y / |yaw rate| is undefined there): the lag relaxes toward vx with tau."""
+    sup, model = _rollover_supervisor(vehicle, tuning)
+    t = sup.tuning
+    vx, ay = 17.0, 7.0
+    turning = _hold_rollover(sup, model, 30, 0.08, 0.6, ay=ay, vx=vx)   # a_y / r < vx
+    lag = turning[-1].speed_cap - vx
+    assert lag < -1.0
+    crossing = _hold_rollover(sup, model, 1, 0.08, 0.0, start=30, ay=ay, vx=vx)[0]
+    assert crossing.speed_cap == pytest.approx(vx + lag * t.tau / (t.tau + 0.01), rel=1e-12)
+
+
+def test_leaving_rollover_the_yaw_reference_returns_at_the_rate_limit(vehicle, tuning):
+    """Eq. (19) holds the reference below the driver's eq. (9) wish; when the mode is left,
+    the reference walks back at rollover_yaw_ref_rate and then follows eq. (9) exactly."""
+    sup, model = _rollover_supervisor(vehicle, tuning)
+    t = sup.tuning
+    dt, vx, delta = 0.01, 17.0, 0.08
+    held = _hold_rollover(sup, model, 30, delta, 0.4, vx=vx)[-1]
+    assert held.mode is ControlMode.ROLLOVER_PREVENTION
+    wish = desired_yaw_rate(vx, delta, vehicle.body.wheelbase, t.understeer_quad, 1.0)
+    gap = wish - held.yaw_rate_ref
+    steps = math.ceil(gap / (t.rollover_yaw_ref_rate * dt))
+    assert steps >= 5
+    after = _hold_rollover(sup, model, steps + 5, delta, 0.4, ltr_predicted=0.0, start=30,
+                           vx=vx)
+    left = next(i for i, r in enumerate(after) if r.mode is ControlMode.NORMAL)
+    previous = after[left - 1].yaw_rate_ref
+    for r in after[left:left + steps - 1]:
+        assert r.yaw_rate_ref - previous == pytest.approx(t.rollover_yaw_ref_rate * dt)
+        previous = r.yaw_rate_ref
+    assert after[-1].mode is ControlMode.NORMAL
+    assert after[-1].yaw_rate_ref == wish
