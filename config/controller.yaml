@@ -78,8 +78,11 @@ supervisor:
   ltr_margin_no_suspension: 0.15   # -, chosen
   min_dwell: 0.30              # s, chosen: minimum time in a mode before leaving it (entering
                                # a higher-priority mode is immediate)
-  release_delay: 0.05          # s, chosen: lower modes wanted this long without a break before
-                               # leaving (the one-tick exits at a steering reversal)
+  # Lower modes wanted this long without a break before a mode is left. 0.05 s keeps the 70 km/h
+  # fishhook in ROLLOVER_PREVENTION through its steering reversal (one tick out before): true
+  # max |LTR| L/R 0.805/0.839 at 70/75 km/h against 0.814/0.863; but it also holds the FMVSS
+  # 126 5A run back: lateral displacement 1.82 m < 1.83 m at BOS + 1.07 s (1.87 m at 0). Off.
+  release_delay: 0.0           # s, chosen
   # Eq. (16): desired LTR reduced by k1 |phi - phi_s| + k2 |phi_dot - phi_dot_s|; 1 deg of roll
   # off its steady state costs 0.05 of LTR, 10 deg/s of roll rate costs 0.17. The roll rate
   # (20 deg/s through a fishhook reversal) is what carries the roll overshoot past the steady

@@ -101,8 +101,10 @@ def scripted(selector: ModeSelector, sequence, dt=0.01, beta=0.0):
     return modes
 
 
-def test_mode_enters_rollover_at_once_and_leaves_after_dwell_with_hysteresis(tuning):
-    t = tuning.supervisor
+@pytest.mark.parametrize("release_delay", [0.0, 0.05])
+def test_mode_enters_rollover_at_once_and_leaves_after_dwell_with_hysteresis(tuning,
+                                                                            release_delay):
+    t = dataclasses.replace(tuning.supervisor, release_delay=release_delay)
     sel = ModeSelector(t)
     seq = [0.1] * 10 + [t.ltr_enter + 0.01] * 2 + [t.ltr_exit + 0.01] * 100 + [0.1] * 100
     modes = scripted(sel, seq)
@@ -119,8 +121,7 @@ def test_a_dip_shorter_than_the_release_delay_does_not_leave_the_mode(tuning):
     """The predicted LTR passing through zero at a steering reversal (one or two ticks below
     the exit threshold, long after min_dwell) keeps ROLLOVER_PREVENTION; a dip of the release
     delay leaves it, counted from the dip's start, not from the entry."""
-    t = tuning.supervisor
-    assert t.release_delay >= 0.02
+    t = dataclasses.replace(tuning.supervisor, release_delay=0.05)   # (config.yaml: off)
     ticks = round(t.release_delay / 0.01)
     high, low = t.ltr_enter + 0.05, 0.0
     dwell = round(t.min_dwell / 0.01)
