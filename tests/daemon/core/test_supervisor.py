@@ -441,7 +441,7 @@ def test_leaving_rollover_the_yaw_reference_returns_at_the_rate_limit(vehicle, t
     after = _hold_rollover(sup, model, steps + 5, delta, 0.4, ltr_predicted=0.0, start=30,
                            vx=vx)
     left = next(i for i, r in enumerate(after) if r.mode is ControlMode.NORMAL)
-    previous = after[left - 1].yaw_rate_ref
+    previous = (after[left - 1] if left else held).yaw_rate_ref
     for r in after[left:left + steps - 1]:
         assert r.yaw_rate_ref - previous == pytest.approx(t.rollover_yaw_ref_rate * dt)
         previous = r.yaw_rate_ref
