@@ -7,7 +7,8 @@ FAILSAFE on late inputs (shown beside the run) and measures the host, not the co
 row agrees when the verdict is the same and the speed loss is
 within ``--tolerance-kph`` (1.5 km/h) of the lockstep one. Prints one line per run, a table per
 speed and the share of agreeing runs; writes speed loss against entry speed to
-``--out``/realtime_agreement.png and every run to ``--out``/realtime_agreement.json.
+``--out``/realtime_agreement.png, every run to ``--out``/realtime_agreement.json and the
+candump log of each disagreeing run to ``--out``/disagreeing/.
 
     scripts/with-vcan -- .venv/bin/python bench/bench_realtime_agreement.py \
         [--speeds 45 47.5 50 52.5 55] [--repeats 3] [--out DIR]
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -32,6 +34,8 @@ MANOEUVRE = "iso3888_2"
 def figures(metrics: RunMetrics) -> dict[str, object]:
     return {"verdict": metrics.verdict, "speed_loss_kph": round(metrics.speed_loss_kph, 2),
             "cones": metrics.cones_struck, "max_ltr": round(metrics.max_true_ltr, 3),
+            "max_predicted_ltr": round(metrics.max_predicted_ltr, 3),
+            "rollover_s": round(metrics.mode_time.get("ROLLOVER_PREVENTION", 0.0), 2),
             "failsafe_s": metrics.failsafe_time}
 
 
@@ -63,6 +67,11 @@ def main() -> int:
                           <= args.tolerance_kph)
                 rows.append({"speed_kph": speed, "repeat": repeat, "lockstep": lockstep,
                              "real_time": real_time, "agrees": agrees})
+                if not agrees:   # keep the candump log of a disagreeing run for diagnosis
+                    kept = args.out / "disagreeing" / f"{speed:g}-{repeat}.log"
+                    kept.parent.mkdir(parents=True, exist_ok=True)
+                    shutil.copy(workdir / "active" / "bus.log", kept)
+                    real_time["bus_log"] = str(kept)
                 print(json.dumps(rows[-1]), flush=True)
     print(f"\n{'km/h':>5} {'lockstep':<22} {'real time (each run)':<60} agree")
     for speed in args.speeds:
