@@ -447,3 +447,25 @@ def test_leaving_rollover_the_yaw_reference_returns_at_the_rate_limit(vehicle, t
         previous = r.yaw_rate_ref
     assert after[-1].mode is ControlMode.NORMAL
     assert after[-1].yaw_rate_ref == wish
+
+
+def test_speed_cap_never_rises_above_vx_in_rollover_prevention(vehicle, tuning):
+    """A car yawing less than its a_y implies (a_y / yaw rate above vx: sliding) gives eq. (18)
+    a target above vx; the cap stays at vx (no acceleration asked in rollover prevention)."""
+    sup, model = _rollover_supervisor(vehicle, tuning)
+    vx, ay = 17.0, 7.0
+    refs = _hold_rollover(sup, model, 30, 0.08, 0.3, ay=ay, vx=vx)
+    assert ay / 0.3 > vx
+    assert all(r.speed_cap == vx for r in refs)
+
+
+def test_the_yaw_rate_limit_restarts_after_a_gap_longer_than_a_tenth_of_a_second(vehicle,
+                                                                                tuning):
+    """0.5 s without an update (passive in between): the reference is eq. (19)'s again, not
+    a step from the stale one."""
+    sup, model = _rollover_supervisor(vehicle, tuning)
+    t = sup.tuning
+    held = _hold_rollover(sup, model, 30, 0.08, 0.4)[-1].yaw_rate_ref
+    assert held > 0.0
+    after_gap = _hold_rollover(sup, model, 1, -0.08, 0.4, start=80)[0]
+    assert after_gap.yaw_rate_ref < held - 10 * t.rollover_yaw_ref_rate * 0.01
