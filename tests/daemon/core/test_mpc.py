@@ -158,3 +158,60 @@ def test_the_force_increment_bound_is_the_torque_rate_over_one_step(vehicle, tun
     du = t.torque_rate_max * t.step / vehicle.tyre.effective_radius / KN
     assert mpc.du == pytest.approx(du, rel=1e-12)
     assert [row[0] for row in mpc.reach] == pytest.approx([(j + 1) * du for j in range(mpc.nc)])
+
+
+@pytest.mark.parametrize(("soft", "tight"), [(False, False), (True, True)])
+def test_the_plan_forward_simulated_gives_the_solutions_speeds_and_ltr_peak(vehicle, tuning,
+                                                                           soft, tight):
+    """The returned plan, stepped through eq. (23) by hand (x_(j+1) = x_j + dT (f0 + A (x_j -
+    x0) + B (u_j - u0)) with the full Jacobians, inputs held after the control horizon): the
+    states the QP predicted, every step's vx and the peak |LTR| (eq. 15 + the geometric part
+    at a_y = vx r). Catches a Jacobian entry missing from the QP's sparsity masks, a shifted
+    state or input column, and the peak's own arithmetic."""
+    mpc, problem, solution = solve_tight(vehicle, tuning, soft, tight)
+    assert solution.status is SolverStatus.SOLVED
+    model = VehicleModel(vehicle)
+    lin, x0, u0 = problem.linearisation, np.array(problem.state), np.array(problem.u_operating)
+    a, b, f0 = np.array(lin.a), np.array(lin.b), np.array(lin.xdot)
+    x = x0.copy()
+    speeds, peak = [], 0.0
+    for j in range(mpc.p):
+        u = np.array(solution.plan[min(j, mpc.nc - 1)])
+        x = x + mpc.dt * (f0 + a @ (x - x0) + b @ (u - u0))
+        speeds.append(x[0])
+        peak = max(peak, abs(model.load_transfer_ratio(x[3], x[4], x[0] * x[2])))
+    assert solution.predicted_vx == pytest.approx(speeds, abs=1e-4)
+    assert 0.05 < peak < 1.0
+    assert solution.predicted_ltr_peak == pytest.approx(peak, abs=1e-4)
+
+
+def test_the_soft_ltr_rows_are_the_linearised_eq15_minus_the_slack(vehicle, tuning):
+    """For an arbitrary decision vector, each LTR row of the soft constraint is c_phi phi_j +
+    c_rate phi_dot_j + c_ay (r0 vx_j + vx0 r_j) -/+ s_j (a_y = vx r linearised about x0), the
+    bounds +/-LTR_max less the linearisation's constant -c_ay vx0 r0, and the slacks >= 0."""
+    model = VehicleModel(vehicle)
+    mt = dataclasses.replace(tuning.mpc, ltr_soft_constraint=True)
+    mpc = ModelPredictiveController(model, mt)
+    problem = make_problem(model, False, mpc.p)
+    mpc.load(problem)
+    ax, _, lo, up = mpc.loaded
+    a = sp.csc_matrix((ax, mpc.a_matrix.indices, mpc.a_matrix.indptr),
+                      shape=mpc.a_matrix.shape).toarray()
+    z = np.random.default_rng(11).normal(size=mpc.n)
+    vx0, r0 = problem.state[0], problem.state[2]
+    constant = -mpc.c_ay * vx0 * r0
+    az = a @ z
+    for j in range(1, mpc.p + 1):
+        i = mpc.ix(j)
+        vx, r, phi, rate, slack = z[i], z[i + 2], z[i + 3], z[i + 4], z[mpc.islack(j)]
+        ltr = mpc.c_phi * phi + mpc.c_rate * rate + mpc.c_ay * (r0 * vx + vx0 * r)
+        assert az[mpc.rows_ltr_hi.start + j - 1] == pytest.approx(ltr - slack, rel=1e-12)
+        assert az[mpc.rows_ltr_lo.start + j - 1] == pytest.approx(ltr + slack, rel=1e-12)
+        assert az[mpc.rows_slack.start + j - 1] == pytest.approx(slack, rel=1e-12)
+    assert up[mpc.rows_ltr_hi] == pytest.approx(problem.ltr_max - constant)
+    assert lo[mpc.rows_ltr_lo] == pytest.approx(-problem.ltr_max - constant)
+    assert np.all(lo[mpc.rows_ltr_hi] == -np.inf) and np.all(up[mpc.rows_ltr_lo] == np.inf)
+    assert np.all(lo[mpc.rows_slack] == 0.0) and np.all(up[mpc.rows_slack] == np.inf)
+    p_diag = mpc.p_matrix.diagonal()
+    assert [p_diag[mpc.islack(j)] for j in range(1, mpc.p + 1)] == pytest.approx(
+        [2.0 * mt.ltr_slack_weight] * mpc.p)
