@@ -107,9 +107,12 @@ supervisor:
   # 0.734/0.737 at 1.0, 0.740/0.740 at 0.5, 0.746 (L) at 0.25: the motors are saturated from
   # the reversal to the peak, so only a slower swing of the reference into the new turn lowers
   # the roll overshoot.
-  # Leaving the mode, the reference returns to the new mode's at the same rate (one step
-  # before: the yaw reference jumped at every exit).
   rollover_yaw_ref_rate: 1.0   # rad/s^2, chosen
+  # Leaving the mode, the reference returns to the new mode's at this rate (before: it jumped
+  # at every exit). At 1.0 (the rate inside the mode) FMVSS 126 5A's true max |LTR| fell 0.728
+  # -> 0.644 and the worst holds calmed, but the 65 km/h fishhook rose 0.745 -> 0.753, over
+  # LTR_max (tests/offline/test_claims.py); at 4.0 it stays 0.744 / 0.747 (L/R).
+  exit_yaw_ref_rate: 4.0       # rad/s^2, chosen
   # Beyond the paper: the measured a_y the references read (eq. 13, 14, 16, 17) is low-passed.
   # Raw, its noise reached the yaw reference through eq. (17)'s |a_y| bound and became torque
   # chatter: 65 km/h fishhook, RMS tick-to-tick torque change in the 3 s hold 36.6 -> 25.2 N m

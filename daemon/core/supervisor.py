@@ -165,13 +165,13 @@ class Supervisor:
         self.blending = False
         self.ay_filter.reset()
 
-    def _rate_limited(self, yaw_ref: float, time: float, dt: float) -> float:
-        """``yaw_ref`` within rollover_yaw_ref_rate of the previous reference (unless that is
+    def _rate_limited(self, yaw_ref: float, time: float, dt: float, rate: float) -> float:
+        """``yaw_ref`` within ``rate`` (rad/s^2) of the previous reference (unless that is
         missing or older than _MAX_REF_GAP)."""
         previous = self.yaw_ref
         if previous is None or time - self.yaw_ref_time > _MAX_REF_GAP:
             return yaw_ref
-        step = self.tuning.rollover_yaw_ref_rate * dt
+        step = rate * dt
         return max(previous - step, min(previous + step, yaw_ref))
 
     def update(self, time: float, dt: float, vx: float, roll: float, roll_rate: float,
@@ -218,7 +218,8 @@ class Supervisor:
             # yaw rate, so through a reversal the MPC helped the car swing into the new turn and
             # built the roll rate of the overshoot. Rate-limited from the previous reference
             # (continuous through the mode entry), it holds the car back instead.
-            yaw_ref = self._rate_limited(math.copysign(ay_d / vx, delta), time, dt)   # eq. (19)
+            yaw_ref = self._rate_limited(math.copysign(ay_d / vx, delta), time, dt,   # eq. (19)
+                                         t.rollover_yaw_ref_rate)
         else:
             if mode is ControlMode.LATERAL_STABILITY:
                 yaw_s = stable_yaw_rate(ay, vx, yaw_d, t.k_gamma_s, mu)
@@ -227,12 +228,12 @@ class Supervisor:
                     speed_cap = abs(ay / yaw_ref)
             else:
                 yaw_ref = yaw_d
-            # Leaving rollover prevention the reference returns to this mode's at the same
-            # rate, not in one step (blended until it has caught up).
+            # Leaving rollover prevention the reference returns to this mode's at
+            # exit_yaw_ref_rate, not in one step (blended until it has caught up).
             if previous is ControlMode.ROLLOVER_PREVENTION:
                 self.blending = True
             if self.blending:
-                limited = self._rate_limited(yaw_ref, time, dt)
+                limited = self._rate_limited(yaw_ref, time, dt, t.exit_yaw_ref_rate)
                 self.blending = limited != yaw_ref
                 yaw_ref = limited
         self.yaw_ref, self.yaw_ref_time = yaw_ref, time

@@ -66,6 +66,7 @@ class SupervisorTuning:
     k2: float = field(metadata=bounds(0.0, 100.0))
     tau: float = field(metadata=bounds(0.001, 5.0))
     rollover_yaw_ref_rate: float = field(metadata=bounds(0.1, 100.0))
+    exit_yaw_ref_rate: float = field(metadata=bounds(0.1, 100.0))
     accel_filter_time: float = field(metadata=bounds(0.0, 1.0))
 
     @property

@@ -426,24 +426,25 @@ def test_speed_cap_lags_back_to_vx_when_the_yaw_rate_passes_zero(vehicle, tuning
     assert crossing.speed_cap == pytest.approx(vx + lag * t.tau / (t.tau + 0.01), rel=1e-12)
 
 
-def test_leaving_rollover_the_yaw_reference_returns_at_the_rate_limit(vehicle, tuning):
+def test_leaving_rollover_the_yaw_reference_returns_at_the_exit_rate(vehicle, tuning):
     """Eq. (19) holds the reference below the driver's eq. (9) wish; when the mode is left,
-    the reference walks back at rollover_yaw_ref_rate and then follows eq. (9) exactly."""
+    the reference walks back at exit_yaw_ref_rate and then follows eq. (9) exactly."""
     sup, model = _rollover_supervisor(vehicle, tuning)
     t = sup.tuning
-    dt, vx, delta = 0.01, 17.0, 0.08
+    assert t.exit_yaw_ref_rate != t.rollover_yaw_ref_rate   # else a swap would not show
+    dt, vx, delta = 0.01, 17.0, 0.15
     held = _hold_rollover(sup, model, 30, delta, 0.4, vx=vx)[-1]
     assert held.mode is ControlMode.ROLLOVER_PREVENTION
     wish = desired_yaw_rate(vx, delta, vehicle.body.wheelbase, t.understeer_quad, 1.0)
     gap = wish - held.yaw_rate_ref
-    steps = math.ceil(gap / (t.rollover_yaw_ref_rate * dt))
-    assert steps >= 5
+    steps = math.ceil(gap / (t.exit_yaw_ref_rate * dt))
+    assert steps >= 4
     after = _hold_rollover(sup, model, steps + 5, delta, 0.4, ltr_predicted=0.0, start=30,
                            vx=vx)
     left = next(i for i, r in enumerate(after) if r.mode is ControlMode.NORMAL)
     previous = (after[left - 1] if left else held).yaw_rate_ref
     for r in after[left:left + steps - 1]:
-        assert r.yaw_rate_ref - previous == pytest.approx(t.rollover_yaw_ref_rate * dt)
+        assert r.yaw_rate_ref - previous == pytest.approx(t.exit_yaw_ref_rate * dt)
         previous = r.yaw_rate_ref
     assert after[-1].mode is ControlMode.NORMAL
     assert after[-1].yaw_rate_ref == wish
