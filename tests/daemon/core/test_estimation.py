@@ -12,6 +12,7 @@ Accuracy reached (seed 3, passive vehicle, samples with true vx > 5 m/s), assert
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -181,3 +182,31 @@ def test_fused_yaw_rate_is_quieter_than_the_gyro_and_does_not_lag_it():
     fast = np.abs(np.gradient(true, 0.01)) > 1.0
     assert fast.sum() > 20
     assert np.max(np.abs(fused[fast])) < 0.02
+
+
+def test_each_wheel_speed_is_moved_to_the_cog_by_rigid_body_kinematics(vehicle):
+    """Wheel speeds made from a known rigid-body motion (vx, vy, yaw rate, front steer) with no
+    tyre force (the slip of zero force): every wheel's reference speed is the body's vx. A
+    wheel's contact point moves at (vx - r y_i, vy + r x_i); a front wheel rolls along its
+    plane, turned by delta; y_i is + to the left (FL, RL), x_i + to the front."""
+    from fwid.daemon.core.estimation.velocity import LongitudinalVelocityEstimator
+    from fwid.daemon.core.vehicle_model import VehicleModel
+
+    tuning = load_tuning().estimation
+    estimator = LongitudinalVelocityEstimator(vehicle, VehicleModel(vehicle).tyre, tuning)
+    body, radius = vehicle.body, vehicle.tyre.effective_radius
+    vx, vy, r, delta = 20.0, 0.6, 0.5, 0.08
+    slip = estimator.tyre.slip_from_force(0.0, 4000.0, 1.0)   # MF's horizontal shift, ~0.3 %
+    positions = ((body.cg_to_front_axle, body.track_front / 2),
+                 (body.cg_to_front_axle, -body.track_front / 2),
+                 (-body.cg_to_rear_axle, body.track_rear / 2),
+                 (-body.cg_to_rear_axle, -body.track_rear / 2))
+    speeds = []
+    for i, (x_i, y_i) in enumerate(positions):
+        u, w = vx - r * y_i, vy + r * x_i
+        steer = delta if i < 2 else 0.0
+        speeds.append((u * math.cos(steer) + w * math.sin(steer)) * (1.0 + slip) / radius)
+    assert max(speeds) - min(speeds) > 0.5 / radius     # the corners really differ
+    refs = estimator.wheel_reference_speeds(tuple(speeds), (0.0,) * 4, (4000.0,) * 4, 1.0,
+                                            delta, vy, r)
+    assert refs == pytest.approx([vx] * 4, abs=1e-9)
