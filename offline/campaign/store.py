@@ -1,10 +1,11 @@
 """A campaign's results on disk: one small Parquet part-file per finished case, compacted.
 
 ``OUT/parts/case-<id>.parquet`` is written to a temporary name and renamed, so a part is whole or
-absent whatever kills the run; ``compact`` merges the parts into ``OUT/results.parquet`` (written
-the same way, then the parts removed), keeping one row per case id. A rerun reads both and runs
-only the cases in neither: an interrupted campaign resumes where it stopped. ``OUT/campaign.json``
-holds the campaign file's digest: results of another campaign are never mixed in.
+absent whatever kills the run (the next run removes a killed writer's temporary); ``compact``
+merges the parts into ``OUT/results.parquet`` (written the same way, then the parts removed),
+keeping one row per case id. A rerun reads both and runs only the cases in neither: an
+interrupted campaign resumes where it stopped. ``OUT/campaign.json`` holds the campaign file's
+digest: results of another campaign are never mixed in.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ class ResultStore:
         self.parts = out / "parts"
         self.results = out / RESULTS
         self.parts.mkdir(parents=True, exist_ok=True)
+        _remove_orphaned_temporaries(self.parts)
         stamp = out / "campaign.json"
         digest = hashlib.sha256(campaign_text.encode("utf-8")).hexdigest()
         if stamp.exists():
@@ -70,6 +72,25 @@ class ResultStore:
             for part in parts:
                 part.unlink()
         return merged
+
+
+def _remove_orphaned_temporaries(folder: Path) -> None:
+    """Delete the ``_atomic`` temporaries of writers that no longer run (a run SIGKILLed while
+    it wrote a part leaves ``.case-<id>.parquet.<pid>.tmp``; its case is run again)."""
+    for temporary in folder.glob(".*.tmp"):
+        pid = temporary.suffixes[-2].lstrip(".") if len(temporary.suffixes) >= 2 else ""
+        if pid.isdigit() and not _running(int(pid)):
+            temporary.unlink(missing_ok=True)
+
+
+def _running(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def _atomic(path: Path, write) -> None:

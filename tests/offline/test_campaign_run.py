@@ -252,3 +252,22 @@ def test_a_scheduler_and_two_workers_over_tcp_give_the_local_rows(tiny, cluster,
     assert invocation.threads == 2 and invocation.cases_run == 4
     pids = {r["worker"].rsplit(":", 1)[1] for r in rows}
     assert len(pids) == 2 and str(os.getpid()) not in pids     # both workers ran cases
+
+
+def test_a_killed_writers_temporary_is_removed_by_the_next_run(tiny, tmp_path):
+    """SIGKILLed while writing a part, a run leaves ``.case-<id>.parquet.<pid>.tmp``: the next
+    store on the folder deletes it (its writer is gone; the case has no part and runs again)
+    and keeps a live writer's temporary."""
+    file, _, _ = tiny
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    parts = tmp_path / "parts"
+    parts.mkdir()
+    orphan = parts / f".case-1.parquet.{dead.pid}.tmp"
+    live = parts / f".case-2.parquet.{os.getpid()}.tmp"
+    orphan.write_bytes(b"half a parquet file")
+    live.write_bytes(b"being written")
+    store = ResultStore(tmp_path, file.read_text())
+    assert not orphan.exists()
+    assert live.exists()
+    assert store.done() == set()
