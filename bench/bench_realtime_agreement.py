@@ -93,9 +93,7 @@ def main() -> int:
 
 
 def plot(rows: list[dict[str, object]], tolerance: float, path: Path) -> Path:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from fwid.offline.figures import plt, save_figure
 
     figure, axes = plt.subplots(figsize=(8, 4.5))
     speeds = sorted({float(r["speed_kph"]) for r in rows})  # type: ignore[arg-type]
@@ -113,10 +111,7 @@ def plot(rows: list[dict[str, object]], tolerance: float, path: Path) -> Path:
     axes.set(xlabel="entry speed [km/h]", ylabel="speed loss [km/h]",
              title="ISO 3888-2, controlled: real time over vcan0 against lockstep")
     axes.legend()
-    figure.tight_layout()
-    figure.savefig(path, dpi=120)
-    plt.close(figure)
-    return path
+    return save_figure(figure, path)
 
 
 if __name__ == "__main__":

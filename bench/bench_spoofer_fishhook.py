@@ -100,11 +100,8 @@ def main() -> int:
 
 
 def plot(rows: list[dict[str, object]], path: Path) -> Path:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from fwid.offline.figures import plt, save_figure
 
-    path.parent.mkdir(parents=True, exist_ok=True)
     figure, axes = plt.subplots(figsize=(9, 4.5))
     for r in rows:
         times, ltr = r["ltr"]  # type: ignore[misc]
@@ -114,10 +111,7 @@ def plot(rows: list[dict[str, object]], path: Path) -> Path:
     axes.set(xlabel="time [s]", ylabel="true LTR",
              title="65 km/h fishhook (left), controlled, with and without spoofers on vcan0")
     axes.legend(loc="lower left")
-    figure.tight_layout()
-    figure.savefig(path, dpi=120)
-    plt.close(figure)
-    return path
+    return save_figure(figure, path)
 
 
 if __name__ == "__main__":

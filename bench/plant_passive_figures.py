@@ -37,10 +37,7 @@ def run_passive(plant: Plant, limit: float = 60.0, trace: list | None = None) ->
 
 
 def plot(rows: list[tuple], traces: dict[str, list], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from fwid.offline.figures import plt, save_figure
 
     fig, axes = plt.subplots(2, 3, figsize=(14, 7))
     for direction, marker in (("left", "o"), ("right", "s")):
@@ -67,10 +64,7 @@ def plot(rows: list[tuple], traces: dict[str, list], path: Path) -> None:
     for ax in axes.flat:
         ax.legend(fontsize=7)
     fig.suptitle("Passive plant: fishhook (issue 12: corner suspensions, compliant tyres)")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    print(f"wrote {path}")
+    print(f"wrote {save_figure(fig, path)}")
 
 
 def main() -> None:

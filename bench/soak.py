@@ -855,9 +855,7 @@ def report(figures: dict[str, object]) -> None:
 
 def plot(figures: dict[str, object], path: Path) -> None:
     try:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        from fwid.offline.figures import plt, save_figure
     except ImportError:
         print("matplotlib not installed: no plot")
         return
@@ -879,9 +877,7 @@ def plot(figures: dict[str, object], path: Path) -> None:
     bottom.set_yticks(range(len(Soak.KINDS)), Soak.KINDS, fontsize=7)
     bottom.set_xlabel("minutes")
     bottom.set_title("faults (green: reaction as documented)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    print(f"plot: {path}")
+    print(f"plot: {save_figure(fig, path)}")
 
 
 def main() -> int:

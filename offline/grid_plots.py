@@ -5,13 +5,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
-
 from fwid.offline import envelope as env
 from fwid.offline import fmvss126
+from fwid.offline.figures import plt, save_figure
 from fwid.offline.plots import STYLES
 
 OFFSET = {"passive": -0.006, "active": 0.006}    # mu, so coinciding markers stay visible
@@ -59,11 +55,7 @@ def plot_envelope(records: dict[str, dict], path: Path) -> Path:
         ax.legend(fontsize=7, loc="upper left")
     fig.suptitle("Safety envelope: highest entry speed passed below the first failure\n"
                  "(v: fails at the lowest speed; dotted: the grid's speed range)", fontsize=10)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def plot_series(records: dict[str, dict], path: Path) -> Path:
@@ -103,8 +95,4 @@ def plot_series(records: dict[str, dict], path: Path) -> Path:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, loc="best")
     fig.suptitle(f"FMVSS 126 sine with dwell series, 80 km/h (A = {a_deg or 0:.1f} deg)")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

@@ -4,12 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 
+from fwid.offline.figures import plt, save_figure
 from fwid.offline.metrics import MODE_NAMES
 from fwid.offline.trace import BusTrace
 
@@ -66,11 +63,7 @@ def plot_comparison(traces: dict[str, BusTrace], title: str, path: Path) -> Path
     for a in axes[-1]:
         a.set_xlabel("time (s)")
     fig.suptitle(title)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def plot_path(traces: dict[str, BusTrace], manoeuvre: str, speed_kph: float, direction: str,
@@ -110,8 +103,4 @@ def plot_path(traces: dict[str, BusTrace], manoeuvre: str, speed_kph: float, dir
         a.grid(True, alpha=0.3)
         a.legend(fontsize=8, loc="best")
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

@@ -110,10 +110,7 @@ def verdict_map(ax, group: list[Row], manoeuvre: str) -> None:
 
 
 def plot(rows: list[Row], parameters: list[str], path: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from fwid.offline.figures import plt, save_figure
 
     sens = stats.sensitivities(rows, parameters)
     manoeuvres = sorted(sens) or ["(no case ran)"]
@@ -131,7 +128,4 @@ def plot(rows: list[Row], parameters: list[str], path: Path) -> Path:
         bars.set(xlim=(-1, 1), title=f"{manoeuvre}: Spearman's rho")
         bars.axvline(0.0, color="black", lw=0.5)
         bars.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
