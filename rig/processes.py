@@ -7,6 +7,7 @@ drive exactly what an integrator runs.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import signal
@@ -24,6 +25,13 @@ from fwid.config.keys import TEST_KEY_DIR
 # The plant runs below the daemon (daemon.yaml: 40) and above everything else, as a HIL rig's
 # real-time model would.
 PLANT_PRIORITY = 30
+# The recorder runs below the plant and above every ordinary process, so that a flood from one
+# (cangen -g 0) cannot starve it. Starved, candump fell 1.5 s behind the bus in
+# tests/hil/test_daemon_lifecycle.py's flood, and stopping it discarded the frames still queued
+# in its socket: the recording lost its last 1.5 s, and the test counted 74 % of the commands
+# the daemon had sent (an earlier 38 % on a slower guest looks like the same loss). At nice
+# -10 it still fell behind in 1 of 4 runs.
+RECORDER_PRIORITY = 20
 SPOOL_DIR = "/dev/shm"
 CANDUMP_BUFFER = 4 << 20   # bytes of socket receive buffer: no frame lost while starved
 
@@ -109,6 +117,8 @@ class Rig:
             popen = subprocess.Popen(["candump", "-L", "-r", str(CANDUMP_BUFFER), self.channel],
                                      stdout=handle, stderr=subprocess.DEVNULL,
                                      stdin=subprocess.DEVNULL)
+        with contextlib.suppress(PermissionError):   # unprivileged native vcan: as it is
+            os.sched_setscheduler(popen.pid, os.SCHED_FIFO, os.sched_param(RECORDER_PRIORITY))
         recorder = Recorder("candump", popen, path, spool if spool != path else None)
         self.processes.append(recorder)
         time.sleep(0.2)

@@ -166,6 +166,9 @@ def test_flood_from_cangen_keeps_the_loop_alive_without_catch_up_bursts(running)
           f"({len(during)} recorded) of {expected:.0f} ticks ({sent / expected:.0%}), "
           f"{overruns:.0f} overruns; worst lateness per 100 ms: median "
           f"{1e3 * np.median(lateness):.1f} ms, max {1e3 * lateness.max():.1f} ms")
+    # The recording must cover the flood: a starved recorder loses its socket's backlog when
+    # it is stopped, and the commands of that last stretch would be counted as never sent.
+    assert cmd_t.max() >= end - 2 * PERIOD, f"recording ends {end - cmd_t.max():.2f} s early"
     assert sent >= 0.5 * expected
     # No catch-up bursts: the schedule keeps the due times of any three consecutive ticks at
     # least one period apart; a command leaves its tick's due time late by at most the
