@@ -314,12 +314,64 @@ def test_the_supervisor_gets_the_estimated_roll_roll_rate_and_speed(vehicle, tun
 
 
 def test_stage_timings_come_from_the_timer_only(vehicle, tuning, recording):
-    ticks = iter(range(1000))
+    # A clock far from zero: each stage is a difference of two readings (t1 + t0 would show).
+    ticks = iter(range(100, 1000))
     c = StabilityController(vehicle, tuning, timer=lambda: float(next(ticks)))
     status = c.step(recording[10])[1]
     assert status.solver_status is SolverStatus.SOLVED and status.timings == (1.0,) * 4
     slow = dataclasses.replace(recording[11], wheel_speeds=(0.1,) * 4, time=recording[11].time)
     c.reset()
     assert c.step(slow)[1].timings == (1.0, 0.0, 0.0, 0.0)   # below min_speed: estimation only
+    c.reset()
+    off = dataclasses.replace(recording[12], enable_request=False)
+    assert c.step(off)[1].timings == (1.0, 1.0, 0.0, 0.0)    # not enabled: no MPC stages
     untimed = StabilityController(vehicle, tuning).step(recording[10])[1]
     assert untimed.timings == (0.0, 0.0, 0.0, 0.0)
+
+
+def test_the_mpc_plans_from_the_forces_a_passive_tick_sent(vehicle, tuning, recording):
+    """After passive ticks (here: not enabled) the next plan's increments start from the sent
+    torques as wheel forces, T / r, not from an older plan or the torques themselves."""
+    c = StabilityController(vehicle, tuning)
+    problems = []
+    load = c.mpc.load
+
+    def spy(problem):
+        problems.append(problem)
+        load(problem)
+
+    c.mpc.load = spy
+    for m in recording[:10]:
+        sent = c.step(dataclasses.replace(m, enable_request=False, accel_pedal=0.3))[0].torques
+    assert not problems and min(sent) > 100.0   # N m: a force r would change
+    c.step(recording[10])
+    r = vehicle.tyre.effective_radius
+    assert problems[0].u_previous == pytest.approx([t / r for t in sent], rel=1e-12)
+
+
+def test_valid_suspension_displacements_reach_the_loads(vehicle, tuning, recording):
+    """Valid displacements are used (the damper and spring terms of eq. 21); only invalid ones
+    are replaced. Zeroed but valid displacements must give other loads than the measured."""
+    measured, zeroed = StabilityController(vehicle, tuning), StabilityController(vehicle, tuning)
+    for m in recording[:60]:
+        a = measured.step(m)[1]
+        b = zeroed.step(dataclasses.replace(m, suspension_displacements=(0.0,) * 4))[1]
+    assert a.loads_from_suspension and b.loads_from_suspension
+    assert max(abs(x - y) for x, y in zip(a.fz, b.fz, strict=True)) > 100.0   # N
+    assert abs(a.roll - b.roll) > math.radians(0.5)
+
+
+def test_each_wheel_is_rate_limited_toward_its_own_request(vehicle, tuning):
+    c = StabilityController(vehicle, tuning)
+    c.last_torques = (0.0, 100.0, 200.0, 300.0)
+    step = tuning.mpc.torque_rate_max * 0.01
+    limited = c._rate_limited((1000.0, -1000.0, 1000.0, 250.0), 0.01)
+    assert limited == (step, 100.0 - step, 200.0 + step, 250.0)
+
+
+def test_the_status_reports_the_estimated_lateral_speed(vehicle, tuning, recording):
+    c = StabilityController(vehicle, tuning)
+    for m in recording[:80]:
+        status = c.step(m)[1]
+    assert status.vy != 0.0
+    assert status.sideslip == pytest.approx(math.atan2(status.vy, status.vx), abs=1e-6)
