@@ -183,6 +183,38 @@ def test_the_plan_forward_simulated_gives_the_solutions_speeds_and_ltr_peak(vehi
     assert solution.predicted_vx == pytest.approx(speeds, abs=1e-4)
     assert 0.05 < peak < 1.0
     assert solution.predicted_ltr_peak == pytest.approx(peak, abs=1e-4)
+    # Every state of every step, not only vx and the peak (a roll angle that never integrates
+    # its roll rate, A[3][4] missing, leaves both nearly as they are).
+    z = mpc.solver.solve(raise_error=False).x   # the same problem again: the primal vector
+    x = x0.copy()
+    for j in range(1, mpc.p + 1):
+        u = np.array(solution.plan[min(j - 1, mpc.nc - 1)])
+        x = x + mpc.dt * (f0 + a @ (x - x0) + b @ (u - u0))
+        np.testing.assert_allclose(z[mpc.ix(j):mpc.ix(j) + 5], x, rtol=1e-4, atol=1e-5)
+
+
+def test_the_increment_rows_are_each_input_less_its_predecessor(vehicle, tuning):
+    """Eq. (26) rows for an arbitrary decision vector: u_0 within du of the last command, then
+    u_j - u_(j-1) within +/-du, wheel by wheel (kN)."""
+    model = VehicleModel(vehicle)
+    mpc = ModelPredictiveController(model, tuning.mpc)
+    problem = make_problem(model, False, mpc.p)
+    mpc.load(problem)
+    ax, _, lo, up = mpc.loaded
+    a = sp.csc_matrix((ax, mpc.a_matrix.indices, mpc.a_matrix.indptr),
+                      shape=mpc.a_matrix.shape).toarray()
+    z = np.random.default_rng(5).normal(size=mpc.n)
+    az = a @ z
+    u_prev = np.array(problem.u_previous) / KN
+    inc = mpc.rows_inc.start
+    assert mpc.rows_inc.stop - inc == NU * mpc.nc
+    for j in range(mpc.nc):
+        for k in range(NU):
+            row = inc + NU * j + k
+            before = z[mpc.iu(j - 1) + k] if j else 0.0
+            assert az[row] == pytest.approx(z[mpc.iu(j) + k] - before, rel=1e-12)
+            centre = u_prev[k] if j == 0 else 0.0
+            assert (lo[row], up[row]) == pytest.approx((centre - mpc.du, centre + mpc.du))
 
 
 def test_the_soft_ltr_rows_are_the_linearised_eq15_minus_the_slack(vehicle, tuning):
