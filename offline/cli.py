@@ -56,9 +56,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         write_csv,
         write_json,
     )
-    from fwid.offline.runner import Case, expected_duration, run_case
+    from fwid.offline.runner import Case, expected_duration, run_case, use_controller_config
     from fwid.offline.table import text_table
 
+    if args.controller is not None:
+        use_controller_config(args.controller)
+        print(f"controller tuning: {args.controller}")
     modes = ("passive", "active") if args.mode == "both" else (args.mode,)
     case = Case(args.manoeuvre, args.speed_kph, args.direction,
                 _mismatch(args.mismatch, args.mu_scale), args.seed, modes,
@@ -264,6 +267,9 @@ def build_parser() -> argparse.ArgumentParser:
                            help="handwheel amplitude x the 0.3 g angle (default: the file's)")
     amplitude.add_argument("--amplitude-deg", type=float, default=None,
                            help="handwheel amplitude in deg (default: the file's factor x A)")
+    run.add_argument("--controller", type=Path, default=None, metavar="YAML",
+                     help="controller tuning instead of config/controller.yaml (a calibration "
+                          "copy; checked against the same schema)")
     run.add_argument("--out", type=Path, default=Path("reports/run"))
     run.set_defaults(func=cmd_run)
 

@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import re
 from collections.abc import Callable
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
+from fwid.daemon.core.tuning import load_tuning
 from fwid.offline.lockstep import Configs, RunResult, RunSpec, amplitude_label, run_lockstep
 from fwid.offline.metrics import RunMetrics, compute_metrics
 from fwid.offline.trace import BusTrace
@@ -29,6 +30,14 @@ def configs() -> Configs:
     if _CONFIGS is None:
         _CONFIGS = Configs.load()
     return _CONFIGS
+
+
+def use_controller_config(path: Path) -> None:
+    """Run this process's cases (and those of worker processes forked after it) with the
+    controller tuning of ``path`` (a calibration copy of config/controller.yaml), checked
+    against the same schema; raises ConfigError, with the file and key, if it does not fit."""
+    global _CONFIGS
+    _CONFIGS = replace(configs(), tuning=load_tuning(path))
 
 
 def mismatch_label(mismatch: Mismatch) -> str:

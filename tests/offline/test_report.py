@@ -61,6 +61,41 @@ def test_cli_rejects_an_unknown_mismatch_key(capsys):
     assert "mass_scale" in capsys.readouterr().err
 
 
+def test_cli_run_uses_a_calibration_copy_of_the_controller_tuning(tmp_path, monkeypatch, capsys):
+    """--controller FILE: the controlled run uses that file. With the rollover entry threshold
+    above any reachable LTR the 65 km/h fishhook never enters ROLLOVER_PREVENTION, which it
+    does with config/controller.yaml."""
+    from fwid.config.vehicle import CONFIG_DIR
+    from fwid.offline import runner
+
+    monkeypatch.setattr(runner, "_CONFIGS", None)   # the file's tuning stays in this test
+    text = (CONFIG_DIR / "controller.yaml").read_text()
+    assert "  ltr_enter: 0.70 " in text
+    calibration = tmp_path / "controller.yaml"
+    calibration.write_text(text.replace("  ltr_enter: 0.70 ", "  ltr_enter: 1.50 "))
+    args = ["run", "fishhook", "--speed-kph", "65", "--mode", "active"]
+    rollover = []
+    for extra, out in (([], "default"), (["--controller", str(calibration)], "copy")):
+        assert main([*args, *extra, "--out", str(tmp_path / out)]) == 0
+        row, = json.loads(next((tmp_path / out).glob("*.json")).read_text())
+        rollover.append(row["mode_time_ROLLOVER_PREVENTION"])
+    assert rollover[0] > 0.5 and rollover[1] == 0.0
+    assert f"controller tuning: {calibration}" in capsys.readouterr().out
+
+
+def test_cli_run_rejects_a_controller_file_off_its_schema(tmp_path, monkeypatch, capsys):
+    from fwid.config.vehicle import CONFIG_DIR
+    from fwid.offline import runner
+
+    monkeypatch.setattr(runner, "_CONFIGS", None)
+    bad = tmp_path / "controller.yaml"
+    bad.write_text((CONFIG_DIR / "controller.yaml").read_text().replace(
+        "  ltr_enter: 0.70 ", "  ltr_entry: 0.70 "))
+    assert main(["run", "fishhook", "--controller", str(bad)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "ltr_entry" in err[0]
+
+
 def test_run_case_without_out_writes_nothing(tmp_path):
     result = run_case(Case("straight_braking", 40.0, modes=("active",)))
     assert result.plots == [] and set(result.metrics) == {"active"}
