@@ -14,7 +14,9 @@ from fwid.offline.lockstep import RunSpec
 from fwid.offline.metrics import (
     MODE_NAMES,
     false_alarm,
+    hold_mask,
     ltr_prediction_errors,
+    outcome,
     torque_smoothness,
 )
 from fwid.offline.path import course_path
@@ -216,3 +218,47 @@ def test_torque_smoothness_against_the_analytic_sine():
     assert torque_smoothness(t, jump, gap)[0] == pytest.approx(step, rel=0.05)
     assert math.isnan(torque_smoothness(t, torques, short)[1])
     assert all(math.isnan(x) for x in torque_smoothness(t, torques, np.zeros(200, bool)))
+
+
+def _summary(**events) -> dict:
+    quiet = {"rolled_over": False, "spun_out": False, "tip_up": False, "two_wheel_lift": False,
+             "max_abs_sideslip_deg": 3.0}
+    return {**quiet, **events}
+
+
+@pytest.mark.parametrize(("events", "expected"), [
+    ({}, "stable"),
+    ({"max_abs_sideslip_deg": 10.0}, "stable"),                    # 10 deg is not beyond
+    ({"max_abs_sideslip_deg": 10.5}, "|beta| > 10 deg"),
+    ({"two_wheel_lift": True}, "two-wheel lift"),
+    ({"two_wheel_lift": True, "tip_up": True}, "tip-up"),           # the worse name alone
+    ({"spun_out": True, "max_abs_sideslip_deg": 170.0}, "spin-out"),  # no |beta| beside it
+    ({"rolled_over": True, "two_wheel_lift": True, "max_abs_sideslip_deg": 12.0},
+     "rollover+two-wheel lift+|beta| > 10 deg"),
+])
+def test_the_outcome_names_what_happened_worst_first(events, expected):
+    assert outcome(_summary(**events)) == expected
+
+
+class _Steering:
+    """A handwheel angle series, as hold_mask reads it (a unit test of one function)."""
+
+    def __init__(self, t, angle):
+        self.t, self.angle = t, angle
+
+    def at(self, _message, _name, times):
+        return np.interp(times, self.t, self.angle)
+
+
+def test_a_hold_is_an_angle_off_centre_and_within_a_degree_of_its_value_100_ms_before():
+    t = np.arange(0.0, 3.0, 0.01)
+    deg = np.radians
+    # 0-1 s at 4 deg (centred), 1-2 s at 5.5 deg (held after 0.1 s), 2-3 s a 9 deg/s creep:
+    # 0.9 deg per 0.1 s is held, 12 deg/s (1.2 deg per 0.1 s) is not.
+    creep = np.where(t < 2.0, 0.0, t - 2.0)
+    angle = np.where(t < 1.0, deg(4.0), deg(5.5)) + deg(9.0) * creep
+    hold = hold_mask(_Steering(t, angle), t)
+    assert not hold[(t > 0.2) & (t < 1.0)].any()
+    assert hold[(t > 1.11) & (t < 3.0)].all() and not hold[(t > 1.0) & (t < 1.09)].any()
+    faster = np.where(t < 1.0, deg(4.0), deg(5.5)) + deg(12.0) * creep
+    assert not hold_mask(_Steering(t, faster), t)[t > 2.11].any()
