@@ -1,5 +1,5 @@
 # The front door: `make demo` runs the HIL demo, `make test` runs every test.
-.PHONY: demo test unit bench lint setup mutation
+.PHONY: demo test unit bench lint setup mutation named-mutants
 
 setup:
 	scripts/bootstrap
@@ -24,3 +24,8 @@ lint: setup
 mutation: setup
 	test -x .venv/bin/mutmut || .venv/bin/python -m pip install -q -e '.[mutation]'
 	nice -n 15 scripts/mutation $(MODULES)
+
+# The eight wrong implementations issue 13 named (signs, a swapped weight pair, a dropped lag or
+# bound), each applied alone to a copy of the tree: do the fast core tests fail? (~2 min)
+named-mutants: setup
+	.venv/bin/python scripts/named_mutants.py
