@@ -1,6 +1,7 @@
 """``fwid-offline``: run manoeuvres with plant and controller in one process, lockstep.
 
   run MANOEUVRE     one manoeuvre, passive and/or controlled: table, CSV/JSON, plots
+  trace MANOEUVRE   one run tick by tick: handwheel, predicted / true LTR, mode, torques
   suite             the standard suite passive vs controlled: report.md, runs.csv, runs.json
   sweep MANOEUVRE   highest entry speed passed, by bisection (plus a grid check)
   sweeps            the issue's sweeps: fishhook left/right and ISO 3888-2 at mu 1.0 and 0.5
@@ -14,12 +15,17 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import os
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from fwid.config.loader import ConfigError
 from fwid.plant_emulator.settings import Mismatch
+
+if TYPE_CHECKING:
+    from fwid.offline.runner import Case
 
 MISMATCH_KEYS = [f.name for f in dataclasses.fields(Mismatch)]
 
@@ -46,6 +52,34 @@ def _mismatch(pairs: list[str], mu_scale: float | None) -> Mismatch:
     return mismatch
 
 
+def _case(args: argparse.Namespace, modes: tuple[str, ...]) -> Case:
+    """The run the case arguments describe; loads the --controller tuning first."""
+    from fwid.offline.runner import Case, use_controller_config
+
+    if args.controller is not None:
+        use_controller_config(args.controller)
+        print(f"controller tuning: {args.controller}")
+    return Case(args.manoeuvre, args.speed_kph, args.direction,
+                _mismatch(args.mismatch, args.mu_scale), args.seed, modes,
+                amplitude_factor=args.amplitude_factor, amplitude_deg=args.amplitude_deg)
+
+
+def cmd_trace(args: argparse.Namespace) -> int:
+    from fwid.offline.runner import configs, run_one
+    from fwid.offline.tick_trace import format_rows, tick_rows, write_rows
+
+    case = _case(args, (args.mode,))
+    _, trace, _ = run_one(case.spec(args.mode))
+    prediction = configs().tuning.prediction
+    rows = tick_rows(trace, args.start, args.end, prediction.n_predict * prediction.step)
+    print(f"{case.label} {args.mode}: {len(rows)} ticks")
+    print(format_rows(rows))
+    if args.csv is not None:
+        write_rows(rows, args.csv)
+        print(f"rows: {args.csv}")
+    return 0
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from fwid.offline.progress import ProgressBar
     from fwid.offline.report import (
@@ -56,16 +90,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         write_csv,
         write_json,
     )
-    from fwid.offline.runner import Case, expected_duration, run_case, use_controller_config
+    from fwid.offline.runner import expected_duration, run_case
     from fwid.offline.table import text_table
 
-    if args.controller is not None:
-        use_controller_config(args.controller)
-        print(f"controller tuning: {args.controller}")
     modes = ("passive", "active") if args.mode == "both" else (args.mode,)
-    case = Case(args.manoeuvre, args.speed_kph, args.direction,
-                _mismatch(args.mismatch, args.mu_scale), args.seed, modes,
-                amplitude_factor=args.amplitude_factor, amplitude_deg=args.amplitude_deg)
+    case = _case(args, modes)
     total = expected_duration(args.manoeuvre, args.speed_kph)
     bars: dict[str, ProgressBar] = {}
 
@@ -243,6 +272,28 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     return run(args.file, args.scheduler, args.workers, args.out, args.case)
 
 
+def _add_case_arguments(parser: argparse.ArgumentParser) -> None:
+    """What one run is: the manoeuvre, its speed, direction, road, mismatch and tuning."""
+    parser.add_argument("manoeuvre", help="name in config/manoeuvres/ (or a .yaml path)")
+    parser.add_argument("--speed-kph", type=float, default=None,
+                        help="entry speed (default: the manoeuvre file's)")
+    parser.add_argument("--direction", choices=["left", "right"], default="left")
+    parser.add_argument("--mu-scale", type=float, default=None,
+                        help="plant road friction scale (Mismatch.friction_scale); the "
+                             "controller is not told")
+    parser.add_argument("--mismatch", nargs="*", default=[], metavar="KEY=VALUE",
+                        help=f"plant mismatch, KEY one of {', '.join(MISMATCH_KEYS)}")
+    parser.add_argument("--seed", type=int, default=0)
+    amplitude = parser.add_mutually_exclusive_group()
+    amplitude.add_argument("--amplitude-factor", type=float, default=None,
+                           help="handwheel amplitude x the 0.3 g angle (default: the file's)")
+    amplitude.add_argument("--amplitude-deg", type=float, default=None,
+                           help="handwheel amplitude in deg (default: the file's factor x A)")
+    parser.add_argument("--controller", type=Path, default=None, metavar="YAML",
+                        help="controller tuning instead of config/controller.yaml (a "
+                             "calibration copy; checked against the same schema)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="fwid-offline", formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -251,27 +302,22 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="one manoeuvre, passive and/or controlled")
-    run.add_argument("manoeuvre", help="name in config/manoeuvres/ (or a .yaml path)")
-    run.add_argument("--speed-kph", type=float, default=None,
-                     help="entry speed (default: the manoeuvre file's)")
-    run.add_argument("--direction", choices=["left", "right"], default="left")
+    _add_case_arguments(run)
     run.add_argument("--mode", choices=["passive", "active", "both"], default="both")
-    run.add_argument("--mu-scale", type=float, default=None,
-                     help="plant road friction scale (Mismatch.friction_scale); the controller "
-                          "is not told")
-    run.add_argument("--mismatch", nargs="*", default=[], metavar="KEY=VALUE",
-                     help=f"plant mismatch, KEY one of {', '.join(MISMATCH_KEYS)}")
-    run.add_argument("--seed", type=int, default=0)
-    amplitude = run.add_mutually_exclusive_group()
-    amplitude.add_argument("--amplitude-factor", type=float, default=None,
-                           help="handwheel amplitude x the 0.3 g angle (default: the file's)")
-    amplitude.add_argument("--amplitude-deg", type=float, default=None,
-                           help="handwheel amplitude in deg (default: the file's factor x A)")
-    run.add_argument("--controller", type=Path, default=None, metavar="YAML",
-                     help="controller tuning instead of config/controller.yaml (a calibration "
-                          "copy; checked against the same schema)")
     run.add_argument("--out", type=Path, default=Path("reports/run"))
     run.set_defaults(func=cmd_run)
+
+    trace = sub.add_parser("trace", help="one run tick by tick: handwheel, predicted and true "
+                                         "LTR, mode, commanded torques")
+    _add_case_arguments(trace)
+    trace.add_argument("--mode", choices=["passive", "active"], default="active")
+    trace.add_argument("--from", dest="start", type=float, default=0.0, metavar="T0",
+                       help="first tick printed, s since the run's first frame")
+    trace.add_argument("--to", dest="end", type=float, default=math.inf, metavar="T1",
+                       help="last tick printed (default: the end)")
+    trace.add_argument("--csv", type=Path, default=None,
+                       help="also write the rows there")
+    trace.set_defaults(func=cmd_trace)
 
     suite = sub.add_parser("suite", help="the whole suite, passive vs controlled, with a report")
     suite.add_argument("--out", type=Path, default=Path("reports/suite"))
