@@ -19,6 +19,8 @@ import pytest
 
 from fwid.config.vehicle import load_vehicle
 from fwid.daemon.core.controller import StabilityController
+from fwid.daemon.core.estimation.roll import RollEstimator, roll_from_displacements
+from fwid.daemon.core.estimation.wheel_forces import rolling_resistance_moment
 from fwid.daemon.core.measurements import InputValidity
 from fwid.daemon.core.tuning import load_tuning
 
@@ -210,3 +212,49 @@ def test_each_wheel_speed_is_moved_to_the_cog_by_rigid_body_kinematics(vehicle):
     refs = estimator.wheel_reference_speeds(tuple(speeds), (0.0,) * 4, (4000.0,) * 4, 1.0,
                                             delta, vy, r)
     assert refs == pytest.approx([vx] * 4, abs=1e-9)
+
+
+FUSION_TIME, LEAK_TIME, STEP = 0.05, 0.8, 0.01
+
+
+@pytest.mark.parametrize("suspension", [True, False])
+def test_roll_is_pulled_toward_the_displacements_or_else_the_steady_roll(vehicle, suspension):
+    """With zero gyro rate the complementary filter closes the gap by dt / tau per step: tau
+    the fusion time toward the suspension roll, the (slower) leak time toward the steady roll
+    of the measured a_y once the suspension group is invalid."""
+    before = (0.0, 0.004, -0.002, 0.006)         # m, right side down: roll > 0
+    after = (0.003, -0.001, 0.002, 0.0)          # m, left side down
+    steady_roll = -0.03                          # rad, unlike either suspension roll
+    estimator = RollEstimator(vehicle, FUSION_TIME, LEAK_TIME)
+    start = roll_from_displacements(before, vehicle)
+    assert estimator.update(0.0, before, steady_roll, STEP) == pytest.approx(start, rel=1e-12)
+    if suspension:
+        target, tau = roll_from_displacements(after, vehicle), FUSION_TIME
+    else:
+        target, tau = steady_roll, LEAK_TIME
+    for k in range(1, 6):
+        roll = estimator.update(0.0, after if suspension else None, steady_roll, STEP)
+        assert roll == pytest.approx(target + (start - target) * (1.0 - STEP / tau) ** k,
+                                     rel=1e-12)
+    assert estimator.roll == roll
+    estimator.reset()
+    assert estimator.roll is None
+    assert estimator.update(0.0, None, steady_roll, STEP) == steady_roll   # starts afresh
+
+
+def test_roll_integrates_the_gyro_between_the_measurements(vehicle):
+    estimator = RollEstimator(vehicle, FUSION_TIME, LEAK_TIME)
+    estimator.update(0.0, None, 0.0, STEP)
+    rate = 0.2                                   # rad/s, steady roll held at 0
+    roll = estimator.update(rate, None, 0.0, STEP)
+    assert roll == pytest.approx(rate * STEP * (1.0 - STEP / LEAK_TIME), rel=1e-12)
+
+
+def test_rolling_resistance_opposes_the_rotation_and_fades_linearly_through_standstill(vehicle):
+    fz = 4000.0
+    full = vehicle.tyre.rolling_resistance * fz * vehicle.tyre.effective_radius   # f_rr Fz r
+    assert rolling_resistance_moment(fz, 40.0, vehicle) == pytest.approx(full)
+    assert rolling_resistance_moment(fz, -40.0, vehicle) == pytest.approx(-full)   # reversing
+    assert rolling_resistance_moment(fz, 0.5, vehicle) == pytest.approx(0.5 * full)
+    assert rolling_resistance_moment(fz, -0.25, vehicle) == pytest.approx(-0.25 * full)
+    assert rolling_resistance_moment(fz, 0.0, vehicle) == 0.0

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from fwid.daemon.core.estimation.filters import ComplementaryFilter, LowPass
+from fwid.daemon.core.estimation.filters import ComplementaryFilter, FilteredDerivative, LowPass
 
 DT = 0.01
 TAU = 0.02
@@ -60,3 +60,34 @@ def test_complementary_filter_with_a_time_constant_below_dt_is_the_measurement()
     fused = ComplementaryFilter()
     fused.update(0.0, 0.0, DT, TAU)
     assert fused.update(0.5, 7.0, DT, DT / 2) == 0.5
+
+
+def test_filtered_derivative_steps_by_dt_over_tau_plus_dt_toward_the_backward_difference():
+    derivative = FilteredDerivative(TAU)
+    assert derivative.update(1.0, DT) == 0.0            # no previous sample: no difference yet
+    gain = DT / (TAU + DT)
+    assert derivative.update(1.5, DT) == pytest.approx(gain * 0.5 / DT, rel=1e-12)
+    for k in range(2, 300):                             # a ramp of 50/s: settles on its slope
+        value = derivative.update(1.0 + 0.5 * k, DT)
+    assert value == pytest.approx(0.5 / DT, rel=1e-9)
+
+
+def test_filtered_derivative_takes_a_zero_dt_sample_as_the_next_reference_only():
+    derivative = FilteredDerivative(TAU)
+    derivative.update(0.0, DT)
+    first = derivative.update(1.0, DT)
+    assert derivative.update(3.0, 0.0) == first         # no division by a zero interval
+    gain = DT / (TAU + DT)
+    # the next difference is taken from 3.0, the zero-dt sample
+    assert derivative.update(3.0, DT) == pytest.approx(first * (1.0 - gain), rel=1e-12)
+
+
+def test_filtered_derivative_forgets_value_and_sample_on_reset():
+    derivative = FilteredDerivative(TAU)
+    for k in range(50):
+        derivative.update(2.0 * k, DT)
+    derivative.reset()
+    assert derivative.value == 0.0
+    assert derivative.update(-7.0, DT) == 0.0           # the old samples give no difference
+    gain = DT / (TAU + DT)
+    assert derivative.update(-7.0 + 0.1, DT) == pytest.approx(gain * 0.1 / DT, rel=1e-12)
