@@ -216,6 +216,11 @@ def test_torque_smoothness_against_the_analytic_sine():
     jump = torques.copy()
     jump[:, 100:] += 1000.0        # a step exactly where the hold is interrupted
     assert torque_smoothness(t, jump, gap)[0] == pytest.approx(step, rel=0.05)
+    late = hold.copy()
+    late[0] = False                # the hold starts at the second sample, after a jump
+    early_jump = torques.copy()
+    early_jump[:, 0] -= 1000.0
+    assert torque_smoothness(t, early_jump, late)[0] == pytest.approx(step, rel=0.05)
     assert math.isnan(torque_smoothness(t, torques, short)[1])
     assert all(math.isnan(x) for x in torque_smoothness(t, torques, np.zeros(200, bool)))
 
