@@ -38,13 +38,27 @@ def solve_tight(vehicle, tuning, soft: bool, tight: bool):
     return mpc, problem, solution
 
 
+
+def loaded_constraints(model: VehicleModel, mpc_tuning) -> tuple:
+    """A controller with ``make_problem`` loaded: (mpc, problem, dense A, lower, upper)."""
+    mpc = ModelPredictiveController(model, mpc_tuning)
+    problem = make_problem(model, False, mpc.p)
+    mpc.load(problem)
+    ax, _, lo, up = mpc.loaded
+    return mpc, problem, dense(mpc, ax), lo, up
+
+
+def dense(mpc: ModelPredictiveController, ax: np.ndarray) -> np.ndarray:
+    """The constraint matrix with this tick's values ``ax``, dense."""
+    return sp.csc_matrix((ax, mpc.a_matrix.indices, mpc.a_matrix.indptr),
+                         shape=mpc.a_matrix.shape).toarray()
+
 @pytest.mark.parametrize(("soft", "tight"), [(False, False), (False, True), (True, True)])
 def test_osqp_matches_kkt_solution_on_active_set(vehicle, tuning, soft, tight):
     mpc, _problem, solution = solve_tight(vehicle, tuning, soft, tight)
     assert solution.status is SolverStatus.SOLVED
     ax, q, lo, up = mpc.loaded
-    a = sp.csc_matrix((ax, mpc.a_matrix.indices, mpc.a_matrix.indptr),
-                      shape=mpc.a_matrix.shape).toarray()
+    a = dense(mpc, ax)
     z = mpc.solver.solve(raise_error=False).x   # same problem again: the primal vector
     az = a @ z
     assert np.all(az >= lo - 1e-5) and np.all(az <= up + 1e-5)
@@ -196,13 +210,7 @@ def test_the_plan_forward_simulated_gives_the_solutions_speeds_and_ltr_peak(vehi
 def test_the_increment_rows_are_each_input_less_its_predecessor(vehicle, tuning):
     """Eq. (26) rows for an arbitrary decision vector: u_0 within du of the last command, then
     u_j - u_(j-1) within +/-du, wheel by wheel (kN)."""
-    model = VehicleModel(vehicle)
-    mpc = ModelPredictiveController(model, tuning.mpc)
-    problem = make_problem(model, False, mpc.p)
-    mpc.load(problem)
-    ax, _, lo, up = mpc.loaded
-    a = sp.csc_matrix((ax, mpc.a_matrix.indices, mpc.a_matrix.indptr),
-                      shape=mpc.a_matrix.shape).toarray()
+    mpc, problem, a, lo, up = loaded_constraints(VehicleModel(vehicle), tuning.mpc)
     z = np.random.default_rng(5).normal(size=mpc.n)
     az = a @ z
     u_prev = np.array(problem.u_previous) / KN
@@ -221,14 +229,8 @@ def test_the_soft_ltr_rows_are_the_linearised_eq15_minus_the_slack(vehicle, tuni
     """For an arbitrary decision vector, each LTR row of the soft constraint is c_phi phi_j +
     c_rate phi_dot_j + c_ay (r0 vx_j + vx0 r_j) -/+ s_j (a_y = vx r linearised about x0), the
     bounds +/-LTR_max less the linearisation's constant -c_ay vx0 r0, and the slacks >= 0."""
-    model = VehicleModel(vehicle)
-    mt = dataclasses.replace(tuning.mpc, ltr_soft_constraint=True)
-    mpc = ModelPredictiveController(model, mt)
-    problem = make_problem(model, False, mpc.p)
-    mpc.load(problem)
-    ax, _, lo, up = mpc.loaded
-    a = sp.csc_matrix((ax, mpc.a_matrix.indices, mpc.a_matrix.indptr),
-                      shape=mpc.a_matrix.shape).toarray()
+    soft = dataclasses.replace(tuning.mpc, ltr_soft_constraint=True)
+    mpc, problem, a, lo, up = loaded_constraints(VehicleModel(vehicle), soft)
     z = np.random.default_rng(11).normal(size=mpc.n)
     vx0, r0 = problem.state[0], problem.state[2]
     constant = -mpc.c_ay * vx0 * r0
@@ -246,4 +248,4 @@ def test_the_soft_ltr_rows_are_the_linearised_eq15_minus_the_slack(vehicle, tuni
     assert np.all(lo[mpc.rows_slack] == 0.0) and np.all(up[mpc.rows_slack] == np.inf)
     p_diag = mpc.p_matrix.diagonal()
     assert [p_diag[mpc.islack(j)] for j in range(1, mpc.p + 1)] == pytest.approx(
-        [2.0 * mt.ltr_slack_weight] * mpc.p)
+        [2.0 * soft.ltr_slack_weight] * mpc.p)
