@@ -17,12 +17,14 @@ import math
 import numpy as np
 import pytest
 
-from fwid.config.vehicle import load_vehicle
+from fwid.config.vehicle import GRAVITY, load_vehicle
 from fwid.daemon.core.controller import StabilityController
+from fwid.daemon.core.estimation.estimator import StateEstimator
 from fwid.daemon.core.estimation.roll import RollEstimator, roll_from_displacements
 from fwid.daemon.core.estimation.wheel_forces import rolling_resistance_moment
-from fwid.daemon.core.measurements import InputValidity
+from fwid.daemon.core.measurements import InputValidity, Measurements
 from fwid.daemon.core.tuning import load_tuning
+from fwid.daemon.core.vehicle_model import VehicleModel
 
 
 def run_estimator(to_measurements, manoeuvre: str, friction_scale: float = 1.0,
@@ -258,3 +260,89 @@ def test_rolling_resistance_opposes_the_rotation_and_fades_linearly_through_stan
     assert rolling_resistance_moment(fz, 0.5, vehicle) == pytest.approx(0.5 * full)
     assert rolling_resistance_moment(fz, -0.25, vehicle) == pytest.approx(-0.25 * full)
     assert rolling_resistance_moment(fz, 0.0, vehicle) == 0.0
+
+
+ALL_VALID = InputValidity()
+
+
+def _steady_turn(time: float, validity: InputValidity = ALL_VALID) -> Measurements:
+    """A left turn at about 20 m/s, 0.3 rad/s, 5 m/s^2, rolled right side down by the springs."""
+    return Measurements(time=time, wheel_speeds=(54.5, 56.5, 54.5, 56.5),
+                        motor_torques=(80.0, 120.0, 80.0, 120.0),
+                        suspension_displacements=(-0.006, 0.009, -0.005, 0.008), yaw_rate=0.3,
+                        lateral_accel=5.0, longitudinal_accel=0.2, roll_rate=0.01,
+                        steering_wheel_angle=0.9, steering_wheel_rate=0.0, accel_pedal=0.2,
+                        brake_pedal=0.0, enable_request=True, validity=validity)
+
+
+def _estimate_after(vehicle, ticks: int, validity: InputValidity = ALL_VALID):
+    estimator = StateEstimator(vehicle, VehicleModel(vehicle), load_tuning().estimation)
+    for k in range(ticks):
+        estimate = estimator.update(_steady_turn(k * STEP, validity), STEP)
+    return estimator, estimate
+
+
+def test_the_estimate_is_assembled_from_its_parts_as_defined(vehicle):
+    """The derived outputs against their definitions, from the estimate's own states: a_y,kin
+    = a_y - g sin(roll), LTR = (right - left) / total load, the rear slip angle of eq. (12)
+    (vy - l_r r) / vx, the sideslip atan2(vy, vx); in a left turn vy, roll, LTR are signed."""
+    _, est = _estimate_after(vehicle, 60)
+    vx, vy, r, roll = est.state[0], est.state[1], est.state[2], est.state[3]
+    assert vx > 15.0 and abs(vy) > 0.05 and r > 0.2 and roll > 0.005
+    assert est.ay_kin == pytest.approx(5.0 - GRAVITY * math.sin(roll), rel=1e-12)
+    fz = est.fz
+    assert est.ltr_now == pytest.approx((fz[1] + fz[3] - fz[0] - fz[2]) / sum(fz), rel=1e-12)
+    assert est.ltr_now > 0.1                   # a left turn loads the right wheels
+    lr = vehicle.body.cg_to_rear_axle
+    assert est.rear_slip_angle == pytest.approx(math.atan((vy - lr * r) / vx), rel=1e-12)
+    assert est.sideslip == pytest.approx(math.atan2(vy, vx), rel=1e-12)
+    assert est.delta == pytest.approx(0.9 / vehicle.driveline.steering_ratio, rel=1e-12)
+    assert est.loads_from_suspension
+
+
+def test_without_suspension_the_loads_come_from_the_model_at_the_estimated_roll(vehicle):
+    no_suspension = InputValidity(suspension=False)
+    estimator, est = _estimate_after(vehicle, 60, no_suspension)
+    assert not est.loads_from_suspension
+    expected = estimator.model.wheel_loads(est.state[3], 0.01, est.ay_kin, 0.2)
+    assert est.fz == pytest.approx(expected, rel=1e-12)
+    _, with_springs = _estimate_after(vehicle, 60)
+    assert est.state[3] != pytest.approx(with_springs.state[3], rel=1e-3)   # steady roll, not S
+
+
+def test_invalid_torque_feedback_counts_as_zero_torque(vehicle):
+    """Eq. (20) without the inverters' feedback: the forces of zero motor torque, not the
+    stale values in the frame."""
+    _, stale = _estimate_after(vehicle, 3, InputValidity(motor_torques=False))
+    zero = StateEstimator(vehicle, VehicleModel(vehicle), load_tuning().estimation)
+    for k in range(3):
+        measured = dataclasses.replace(_steady_turn(k * STEP), motor_torques=(0.0,) * 4)
+        reference = zero.update(measured, STEP)
+    assert stale.fx == pytest.approx(reference.fx, rel=1e-12)
+    assert all(f < 0.0 for f in stale.fx)     # rolling resistance only: a retarding force
+
+
+def test_without_suspension_the_roll_follows_the_steady_roll_of_the_kinematic_a_y(vehicle):
+    """Tick 1 starts at the steady roll of a_y (no roll yet to take gravity's part out); tick 2
+    integrates the roll rate and leaks toward the steady roll of a_y - g sin(roll_1)."""
+    tuning = load_tuning().estimation
+    estimator = StateEstimator(vehicle, VehicleModel(vehicle), tuning)
+    no_suspension = InputValidity(suspension=False)
+    first = estimator.update(_steady_turn(0.0, no_suspension), STEP)
+    roll_1 = estimator.model.steady_roll(5.0)
+    assert first.state[3] == pytest.approx(roll_1, rel=1e-12)
+    second = estimator.update(_steady_turn(STEP, no_suspension), STEP)
+    target = estimator.model.steady_roll(5.0 - GRAVITY * math.sin(roll_1))
+    integrated = roll_1 + STEP * 0.01
+    expected = integrated + STEP / tuning.roll_leak_time * (target - integrated)
+    assert second.state[3] == pytest.approx(expected, rel=1e-12)
+
+
+def test_at_standstill_there_is_no_slip_and_the_yaw_rate_is_the_gyros(vehicle):
+    estimator = StateEstimator(vehicle, VehicleModel(vehicle), load_tuning().estimation)
+    for k in range(5):
+        est = estimator.update(dataclasses.replace(
+            _steady_turn(k * STEP), wheel_speeds=(0.0,) * 4, lateral_accel=0.0), STEP)
+    assert est.state[0] < 1.0
+    assert est.fy == (0.0, 0.0, 0.0, 0.0) and est.state[1] == 0.0
+    assert est.state[2] == pytest.approx(0.3, rel=1e-12)   # no model yaw acceleration fused
