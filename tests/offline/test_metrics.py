@@ -10,11 +10,14 @@ import pytest
 
 from fwid.config.vehicle import load_vehicle
 from fwid.dbc.enums import ControlMode
+from fwid.offline.fmvss126 import RULE, Fmvss126Score
 from fwid.offline.lockstep import RunSpec
 from fwid.offline.metrics import (
     MODE_NAMES,
+    STABLE_SIDESLIP_DEG,
     false_alarm,
     hold_mask,
+    judge,
     ltr_prediction_errors,
     outcome,
     torque_smoothness,
@@ -267,3 +270,62 @@ def test_a_hold_is_an_angle_off_centre_and_within_a_degree_of_its_value_100_ms_b
     assert hold[(t > 1.11) & (t < 3.0)].all() and not hold[(t > 1.0) & (t < 1.09)].any()
     faster = np.where(t < 1.0, deg(4.0), deg(5.5)) + deg(12.0) * creep
     assert not hold_mask(_Steering(t, faster), t)[t > 2.11].any()
+
+
+def _rules_summary(**events) -> dict:
+    return {**_summary(), "cones_struck": 0, "aborted": False, **events}
+
+
+@pytest.mark.parametrize(("kind", "events", "verdict"), [
+    ("fishhook", {}, "pass"),
+    ("fishhook", {"two_wheel_lift": True}, "fail"),
+    ("fishhook", {"max_abs_sideslip_deg": STABLE_SIDESLIP_DEG}, "pass"),   # not beyond
+    ("fishhook", {"max_abs_sideslip_deg": STABLE_SIDESLIP_DEG + 0.1}, "fail"),
+    ("lane_change", {}, "pass"),
+    ("lane_change", {"cones_struck": 1}, "fail"),
+    ("lane_change", {"aborted": True}, "fail"),
+    ("lane_change", {"two_wheel_lift": True}, "fail"),
+    ("lane_change", {"max_abs_sideslip_deg": STABLE_SIDESLIP_DEG + 0.1}, "fail"),
+    ("sine_with_dwell", {}, "n/a"),          # no 1 ms truth: not scored
+    ("step_steer", {"two_wheel_lift": True}, "n/a"),
+])
+def test_each_kind_is_judged_by_its_own_rule(kind, events, verdict):
+    assert judge(kind, _rules_summary(**events))[0] == verdict
+
+
+def test_a_sine_with_dwell_takes_the_fmvss126_verdict():
+    score = Fmvss126Score(amplitude_deg=100.0, factor=5.0, direction="left", bos=2.0,
+                          cos=3.1, peak_time=3.4, peak_yaw_rate_dps=30.0, ratio_1s=0.5,
+                          ratio_175s=0.1, displacement=2.0, displacement_required=True,
+                          verdict="fail", failures="yaw ratio")
+    assert judge("sine_with_dwell", _rules_summary(), score) == ("fail", RULE)
+
+
+def test_the_run_figures_are_their_definitions_on_the_bus(lockstep):
+    """Yaw-rate tracking error, rear slip (eq. 12 sign), torque RMS, fail-safe time and the LTR
+    prediction's RMS error recomputed from the raw bus signals of the run window."""
+    _, trace, m = lockstep(FISHHOOK)
+    start, end = _run_window(trace)
+    status_t = trace.time("CTRL_STATUS")
+    run = (status_t >= start) & (status_t <= end)
+    error = (np.interp(status_t, trace.time("IMU"), trace.signal("IMU", "YAW_RATE"))
+             - trace.signal("CTRL_STATUS", "YAW_RATE_REF"))[run]
+    assert m.yaw_rate_rms_error_dps == pytest.approx(
+        math.degrees(math.sqrt(np.mean(error ** 2))), rel=1e-9)
+    motion_t = trace.time("RIG_TRUTH_MOTION")
+    inside = (motion_t >= start) & (motion_t <= end)
+    vx = trace.signal("RIG_TRUTH_MOTION", "TRUE_VX")[inside]
+    vy = trace.signal("RIG_TRUTH_MOTION", "TRUE_VY")[inside]
+    r = np.interp(motion_t[inside], trace.time("IMU"), trace.signal("IMU", "YAW_RATE"))
+    lr = load_vehicle().body.cg_to_rear_axle
+    rear = np.degrees(np.arctan((vy - lr * r) / vx))   # vx > 1 m/s throughout the run
+    assert m.max_rear_slip_deg == pytest.approx(np.max(np.abs(rear)), rel=1e-9)
+    cmd_t = trace.time("MOTOR_TORQUE_CMD")
+    sent = np.stack([trace.signal("MOTOR_TORQUE_CMD", f"TORQUE_CMD_{w}")
+                     for w in ("FL", "FR", "RL", "RR")])[:, (cmd_t >= start) & (cmd_t <= end)]
+    assert m.rms_torque == pytest.approx(math.sqrt(np.mean(sent ** 2)), rel=1e-9)
+    assert m.peak_torque == np.max(np.abs(sent))
+    assert m.failsafe_time == 0.0                       # a healthy run never fails safe
+    errors = ltr_prediction_errors(trace, (start, end), 0.5)
+    assert m.ltr_prediction_rms_error == pytest.approx(math.sqrt(np.mean(errors ** 2)),
+                                                       rel=1e-9)
