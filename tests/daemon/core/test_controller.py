@@ -223,6 +223,11 @@ def test_a_status_without_an_estimate_reports_zeros(vehicle, tuning, recording):
             status.mu) == (0.0,) * 6
     assert status.fz == status.fx == (0.0,) * 4
     assert status.solver_status is SolverStatus.NOT_RUN and not status.solver_fallback
+    assert (status.ltr_predicted, status.yaw_rate_ref, status.speed_ref, status.ltr_now,
+            status.vx_confidence, status.mu_confidence) == (0.0,) * 6
+    assert math.isnan(status.ltr_desired) and status.timings == (0.0,) * 4
+    assert status.inputs_degraded and status.solver_iterations == 0
+    assert status.mode is ControlMode.PASSIVE
 
 
 def test_non_finite_pedals_give_zero_torque(vehicle, tuning, recording):
