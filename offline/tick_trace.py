@@ -16,10 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
+from fwid.daemon.core.measurements import WHEELS
 from fwid.dbc.enums import ControlMode
 from fwid.offline.trace import BusTrace
 
-TORQUE_SIGNALS = ("TORQUE_CMD_FL", "TORQUE_CMD_FR", "TORQUE_CMD_RL", "TORQUE_CMD_RR")
+TORQUE_SIGNALS = tuple(f"TORQUE_CMD_{wheel}" for wheel in WHEELS)
 
 
 @dataclass(frozen=True)
@@ -33,31 +34,24 @@ class TickRow:
     torques: tuple[float, float, float, float]   # N m, MOTOR_TORQUE_CMD FL FR RL RR
 
 
-def held(trace: BusTrace, message: str, signal: str, times: np.ndarray) -> np.ndarray:
-    """``signal`` of the newest ``message`` frame at or before each time (nan before the first)."""
-    frame_times = trace.time(message)
-    index = np.searchsorted(frame_times, times, side="right") - 1
-    values = trace.signal(message, signal)
-    return np.where(index >= 0, values[np.maximum(index, 0)], math.nan)
-
-
 def tick_rows(trace: BusTrace, start: float, end: float, lookahead: float) -> list[TickRow]:
     """The ticks with ``start <= t <= end``; ``lookahead`` (s) is the prediction's horizon."""
     if end < start:
         raise ValueError(f"trace window: end {end:g} s is before start {start:g} s")
     status_t = trace.time("CTRL_STATUS")
-    times = status_t[(status_t >= start) & (status_t <= end)]
+    in_window = (status_t >= start) & (status_t <= end)
+    times = status_t[in_window]
     truth_end = trace.time("RIG_TRUTH_EVENTS")[-1]
     ahead = times + lookahead
     true_ahead = np.where(ahead <= truth_end,
-                          held(trace, "RIG_TRUTH_EVENTS", "TRUE_LTR", ahead), math.nan)
+                          trace.held("RIG_TRUTH_EVENTS", "TRUE_LTR", ahead), math.nan)
     columns = (
-        np.degrees(held(trace, "STEERING", "STEER_WHEEL_ANGLE", times)),
-        held(trace, "CTRL_STATUS", "CTRL_MODE", times),
-        held(trace, "CTRL_STATUS", "LTR_PREDICTED", times),
-        held(trace, "RIG_TRUTH_EVENTS", "TRUE_LTR", times),
+        np.degrees(trace.held("STEERING", "STEER_WHEEL_ANGLE", times)),
+        trace.signal("CTRL_STATUS", "CTRL_MODE")[in_window],      # the tick's own frame
+        trace.signal("CTRL_STATUS", "LTR_PREDICTED")[in_window],
+        trace.held("RIG_TRUTH_EVENTS", "TRUE_LTR", times),
         true_ahead,
-        *(held(trace, "MOTOR_TORQUE_CMD", s, times) for s in TORQUE_SIGNALS),
+        *(trace.held("MOTOR_TORQUE_CMD", s, times) for s in TORQUE_SIGNALS),
     )
     return [TickRow(float(t), float(hw), ControlMode(int(mode)).name, float(pred),
                     float(now), float(later), (float(fl), float(fr), float(rl), float(rr)))

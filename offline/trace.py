@@ -48,3 +48,10 @@ class BusTrace:
     def at(self, message: str, name: str, times: np.ndarray) -> np.ndarray:
         """``name`` interpolated onto ``times`` (trace seconds)."""
         return np.interp(times, self.time(message), self.signal(message, name))
+
+    def held(self, message: str, name: str, times: np.ndarray) -> np.ndarray:
+        """``name`` of the newest ``message`` frame at or before each of ``times`` (what a
+        receiver has then: a zero-order hold, not an interpolation); nan before the first."""
+        index = np.searchsorted(self.time(message), times, side="right") - 1
+        values = self.signal(message, name)
+        return np.where(index >= 0, values[np.maximum(index, 0)], np.nan)
