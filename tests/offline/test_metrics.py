@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from fwid.config.vehicle import load_vehicle
+from fwid.daemon.core.measurements import WHEELS
 from fwid.dbc.enums import ControlMode
 from fwid.offline.fmvss126 import RULE, Fmvss126Score
 from fwid.offline.lockstep import RunSpec
@@ -322,7 +323,7 @@ def test_the_run_figures_are_their_definitions_on_the_bus(lockstep):
     assert m.max_rear_slip_deg == pytest.approx(np.max(np.abs(rear)), rel=1e-9)
     cmd_t = trace.time("MOTOR_TORQUE_CMD")
     sent = np.stack([trace.signal("MOTOR_TORQUE_CMD", f"TORQUE_CMD_{w}")
-                     for w in ("FL", "FR", "RL", "RR")])[:, (cmd_t >= start) & (cmd_t <= end)]
+                     for w in WHEELS])[:, (cmd_t >= start) & (cmd_t <= end)]
     assert m.rms_torque == pytest.approx(math.sqrt(np.mean(sent ** 2)), rel=1e-9)
     assert m.peak_torque == np.max(np.abs(sent))
     assert m.failsafe_time == 0.0                       # a healthy run never fails safe

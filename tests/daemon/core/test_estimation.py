@@ -275,10 +275,17 @@ def _steady_turn(time: float, validity: InputValidity = ALL_VALID) -> Measuremen
                         brake_pedal=0.0, enable_request=True, validity=validity)
 
 
-def _estimate_after(vehicle, ticks: int, validity: InputValidity = ALL_VALID):
-    estimator = StateEstimator(vehicle, VehicleModel(vehicle), load_tuning().estimation)
+def _estimator(vehicle) -> StateEstimator:
+    return StateEstimator(vehicle, VehicleModel(vehicle), load_tuning().estimation)
+
+
+def _estimate_after(vehicle, ticks: int, validity: InputValidity = ALL_VALID, **changes):
+    """The estimator and its last estimate after ``ticks`` of the steady turn (its fields
+    ``changes`` replaced)."""
+    estimator = _estimator(vehicle)
     for k in range(ticks):
-        estimate = estimator.update(_steady_turn(k * STEP, validity), STEP)
+        measured = dataclasses.replace(_steady_turn(k * STEP, validity), **changes)
+        estimate = estimator.update(measured, STEP)
     return estimator, estimate
 
 
@@ -314,10 +321,7 @@ def test_invalid_torque_feedback_counts_as_zero_torque(vehicle):
     """Eq. (20) without the inverters' feedback: the forces of zero motor torque, not the
     stale values in the frame."""
     _, stale = _estimate_after(vehicle, 3, InputValidity(motor_torques=False))
-    zero = StateEstimator(vehicle, VehicleModel(vehicle), load_tuning().estimation)
-    for k in range(3):
-        measured = dataclasses.replace(_steady_turn(k * STEP), motor_torques=(0.0,) * 4)
-        reference = zero.update(measured, STEP)
+    _, reference = _estimate_after(vehicle, 3, motor_torques=(0.0,) * 4)
     assert stale.fx == pytest.approx(reference.fx, rel=1e-12)
     assert all(f < 0.0 for f in stale.fx)     # rolling resistance only: a retarding force
 
@@ -325,8 +329,8 @@ def test_invalid_torque_feedback_counts_as_zero_torque(vehicle):
 def test_without_suspension_the_roll_follows_the_steady_roll_of_the_kinematic_a_y(vehicle):
     """Tick 1 starts at the steady roll of a_y (no roll yet to take gravity's part out); tick 2
     integrates the roll rate and leaks toward the steady roll of a_y - g sin(roll_1)."""
-    tuning = load_tuning().estimation
-    estimator = StateEstimator(vehicle, VehicleModel(vehicle), tuning)
+    leak_time = load_tuning().estimation.roll_leak_time
+    estimator = _estimator(vehicle)
     no_suspension = InputValidity(suspension=False)
     first = estimator.update(_steady_turn(0.0, no_suspension), STEP)
     roll_1 = estimator.model.steady_roll(5.0)
@@ -334,15 +338,12 @@ def test_without_suspension_the_roll_follows_the_steady_roll_of_the_kinematic_a_
     second = estimator.update(_steady_turn(STEP, no_suspension), STEP)
     target = estimator.model.steady_roll(5.0 - GRAVITY * math.sin(roll_1))
     integrated = roll_1 + STEP * 0.01
-    expected = integrated + STEP / tuning.roll_leak_time * (target - integrated)
+    expected = integrated + STEP / leak_time * (target - integrated)
     assert second.state[3] == pytest.approx(expected, rel=1e-12)
 
 
 def test_at_standstill_there_is_no_slip_and_the_yaw_rate_is_the_gyros(vehicle):
-    estimator = StateEstimator(vehicle, VehicleModel(vehicle), load_tuning().estimation)
-    for k in range(5):
-        est = estimator.update(dataclasses.replace(
-            _steady_turn(k * STEP), wheel_speeds=(0.0,) * 4, lateral_accel=0.0), STEP)
+    _, est = _estimate_after(vehicle, 5, wheel_speeds=(0.0,) * 4, lateral_accel=0.0)
     assert est.state[0] < 1.0
     assert est.fy == (0.0, 0.0, 0.0, 0.0) and est.state[1] == 0.0
     assert est.state[2] == pytest.approx(0.3, rel=1e-12)   # no model yaw acceleration fused
