@@ -1,9 +1,14 @@
 """The plant as a CAN node in real time: sensor and ground-truth frames at their DBC cycle
 times, torque commands applied the moment they arrive.
 
-Event-driven: the node sleeps in ``recv`` until a command arrives or the next frame is due,
-advances the plant to the wall clock in whole integration steps, applies the command and sends
-what is due (:class:`plant_emulator.endpoint.PlantEndpoint`).
+Event-driven: the node sleeps in ``recv`` until a command arrives or the next frame is due.
+Then it takes every command waiting in the socket, oldest first, each after advancing the plant
+to the moment the kernel received it; then it advances the plant to the wall clock in whole
+integration steps and sends what is due (:class:`plant_emulator.endpoint.PlantEndpoint`).
+
+A node running late on its send schedule still reads every command: it once read the socket
+only when it was ahead of schedule, and in a loaded user-mode Linux guest it left commands
+queued for up to 0.4 s, so its motors timed out while the controller sent on time.
 """
 
 from __future__ import annotations
@@ -11,6 +16,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Callable
 
 import can
 
@@ -19,12 +25,17 @@ from fwid.plant_emulator.endpoint import PlantEndpoint
 
 log = logging.getLogger("fwid.plant")
 
-MAX_LAG = 0.05   # s behind the wall clock before the plant gives up catching up
+MAX_LAG = 0.05        # s behind the wall clock before the plant gives up catching up
+RECEIVE_BATCH = 64    # frames read per pass at most: a flood must not stop the sensor frames
 
 
 class PlantNode:
     def __init__(self, endpoint: PlantEndpoint, bus: can.BusABC,
-                 duration: float | None = None) -> None:
+                 duration: float | None = None,
+                 clock: Callable[[], float] = time.monotonic,
+                 wall_clock: Callable[[], float] = time.time) -> None:
+        """``clock``: the monotonic clock the plant keeps pace with; ``wall_clock``: the clock
+        of the kernel's receive timestamps (SocketCAN stamps frames in CLOCK_REALTIME)."""
         self.endpoint = endpoint
         self.plant = endpoint.plant
         self.bus = bus
@@ -34,6 +45,8 @@ class PlantNode:
         self.resyncs = 0
         self.stop_requested = False
         self._integration_step = self.plant.settings.integration_step
+        self._clock = clock
+        self._wall_clock = wall_clock
 
     def request_stop(self) -> None:
         self.stop_requested = True
@@ -48,34 +61,47 @@ class PlantNode:
                 log.warning("send 0x%03X failed (%d so far): %s", frame_id,
                             self.send_failures, exc)
 
-    def _catch_up(self, origin: float) -> float:
-        """Advance the plant to the wall clock; return the (possibly moved) time origin."""
-        lag = time.monotonic() - origin - self.plant.time
-        if lag > MAX_LAG:
-            origin += lag
-            lag = 0.0
+    def _catch_up(self, origin: float, until: float) -> float:
+        """Advance the plant toward ``until`` (on ``clock``, at most now) in whole steps;
+        return the time origin, moved forward if the plant fell more than MAX_LAG behind."""
+        now = self._clock()
+        behind = now - origin - self.plant.time
+        if behind > MAX_LAG:
+            origin += behind
             self.resyncs += 1
             if self.resyncs in (1, 10, 100, 1000):
                 log.warning("plant fell behind real time: resynchronised (%d times)",
                             self.resyncs)
+        lag = min(until, now) - origin - self.plant.time
         whole_steps = math.floor(lag / self._integration_step)
         if whole_steps > 0:
             self.plant.step(whole_steps * self._integration_step)
         return origin
+
+    def _arrival(self, message: can.Message) -> float:
+        """When the kernel received ``message``, on ``clock`` (now if it carries no stamp)."""
+        if message.timestamp <= 0.0:
+            return self._clock()
+        return message.timestamp - (self._wall_clock() - self._clock())
 
     def _done(self) -> bool:
         over_time = self.duration is not None and self.plant.time >= self.duration
         return over_time or self.plant.finished()
 
     def run(self) -> int:
-        origin = time.monotonic() - self.plant.time
+        origin = self._clock() - self.plant.time
         while not self.stop_requested and not self._done():
-            wait = origin + self.endpoint.next_due() - time.monotonic()
-            message = self.bus.recv(timeout=wait) if wait > 0 else None
-            origin = self._catch_up(origin)
-            if message is not None and not message.is_error_frame:
-                self.endpoint.receive(message.arbitration_id, bytes(message.data),
-                                      message.is_fd)
+            wait = origin + self.endpoint.next_due() - self._clock()
+            message = self.bus.recv(timeout=max(wait, 0.0))
+            taken = 0
+            while message is not None:
+                origin = self._catch_up(origin, self._arrival(message))
+                if not message.is_error_frame:
+                    self.endpoint.receive(message.arbitration_id, bytes(message.data),
+                                          message.is_fd)
+                taken += 1
+                message = self.bus.recv(timeout=0.0) if taken < RECEIVE_BATCH else None
+            origin = self._catch_up(origin, self._clock())
             for frame_id, payload in self.endpoint.frames_due():
                 self._send(frame_id, payload)
         log.info("plant stopped at t=%.2f s: %d frames sent, %d send failures, %d resyncs, "

@@ -1,0 +1,126 @@
+"""The real-time plant node's loop (plant_emulator/node.py) on a scripted bus and clock: when
+it reads the torque commands, and at which plant time it applies them."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import can
+
+from fwid.config.keys import published_signers
+from fwid.dbc.contract import Contract, FrameEncoder, Verdict
+from fwid.plant_emulator.endpoint import PlantEndpoint
+from fwid.plant_emulator.node import PlantNode
+from fwid.plant_emulator.plant import Plant
+
+START = 1000.0          # s on the node's monotonic clock when it starts
+WALL_OFFSET = 5.0e8     # s: CLOCK_REALTIME minus CLOCK_MONOTONIC, as the kernel stamps frames
+COMMAND_CYCLE = 0.01    # s
+RECV_COST = 5e-6        # s per recv call, returning at once or not
+TORQUES = {f"TORQUE_CMD_{w}": 50.0 for w in ("FL", "FR", "RL", "RR")}
+
+
+@dataclass
+class ScriptedBus:
+    """Commands that arrive at given times of a fake monotonic clock; every frame the node
+    sends costs ``send_cost`` s (a slow node), and ``stall_at`` holds the clock still for
+    ``stall`` s there, as a stalled guest does."""
+
+    arrivals: list[tuple[float, bytes]]
+    frame_id: int
+    send_cost: float = 0.0
+    stall_at: float = float("inf")
+    stall: float = 0.0
+    now: float = START
+    sent: int = 0
+    timed_out_at_send: list[bool] = field(default_factory=list)
+    node: PlantNode | None = None
+
+    def clock(self) -> float:
+        return self.now
+
+    def wall_clock(self) -> float:
+        return self.now + WALL_OFFSET
+
+    def _advance(self, to: float) -> None:
+        if self.now < self.stall_at <= to:
+            to += self.stall
+            self.stall_at = float("inf")
+        self.now = to
+
+    def recv(self, timeout: float) -> can.Message | None:
+        self._advance(self.now + RECV_COST)
+        next_arrival = self.arrivals[0][0] if self.arrivals else float("inf")
+        if next_arrival > self.now:
+            self._advance(min(self.now + timeout, next_arrival))
+        if next_arrival > self.now:
+            return None
+        arrival, payload = self.arrivals.pop(0)
+        return can.Message(arbitration_id=self.frame_id, data=payload, is_fd=True,
+                           timestamp=arrival + WALL_OFFSET)
+
+    def send(self, message: can.Message, timeout: float | None = None) -> None:
+        self.sent += 1
+        assert self.node is not None
+        self.timed_out_at_send.append(self.node.plant.command_timeout_active)
+        self._advance(self.now + self.send_cost)
+
+
+def commands(count: int, first: float) -> list[tuple[float, bytes]]:
+    """``count`` genuine torque commands, one per cycle from ``first`` (absolute clock)."""
+    encoder = FrameEncoder(Contract(), published_signers())
+    return [(first + k * COMMAND_CYCLE,
+             encoder.encode("MOTOR_TORQUE_CMD", {"CMD_STATE": 2, **TORQUES})[1])
+            for k in range(count)]
+
+
+def node_on(bus: ScriptedBus, vehicle, settings, duration: float) -> PlantNode:
+    plant = Plant(vehicle, settings)
+    plant.body.reset(10.0)
+    node = PlantNode(PlantEndpoint(plant), bus, duration=duration,  # type: ignore[arg-type]
+                     clock=bus.clock, wall_clock=bus.wall_clock)
+    bus.node = node
+    return node
+
+
+def test_a_node_late_on_its_send_schedule_still_takes_every_command(vehicle, settings):
+    """Each frame sent costs 1.5 ms: the node never catches up with its ~800 frames/s, so it
+    is always due to send. It must still read the socket, or the motors time out."""
+    contract = Contract()
+    arrivals = commands(60, START + 0.005)
+    bus = ScriptedBus(arrivals, contract.messages["MOTOR_TORQUE_CMD"].frame_id,
+                      send_cost=0.0015)
+    node = node_on(bus, vehicle, settings, duration=0.5)
+    node.run()
+    verdicts = node.endpoint.verdicts
+    received = sum(verdicts.values())
+    assert received >= 40, verdicts                        # what arrived while it ran
+    assert verdicts[Verdict.OK] >= received - 4, verdicts  # the freshness sync at the start
+    assert node.endpoint.next_due() < node.plant.time - 0.05   # its sends ran late
+    first_applied = next(i for i, t in enumerate(bus.timed_out_at_send) if not t)
+    assert not any(bus.timed_out_at_send[first_applied:])
+
+
+def test_queued_commands_apply_at_the_plant_time_they_arrived(vehicle, settings):
+    """A 30 ms stall of the node while commands keep arriving: afterwards each queued
+    command is applied at its own arrival in plant time (within one integration step), not
+    all at once at the end of the stall."""
+    contract = Contract()
+    arrivals = commands(30, START + 0.0045)
+    bus = ScriptedBus(list(arrivals), contract.messages["MOTOR_TORQUE_CMD"].frame_id,
+                      stall_at=START + 0.1, stall=0.03)
+    node = node_on(bus, vehicle, settings, duration=0.3)
+    applied_at: list[float] = []
+    receive = node.endpoint.receive
+
+    def spy(frame_id: int, data: bytes, is_fd: bool | None = None) -> None:
+        applied_at.append(node.plant.time)
+        receive(frame_id, data, is_fd)
+
+    node.endpoint.receive = spy  # type: ignore[method-assign]
+    node.run()
+    assert len(applied_at) == len(arrivals)
+    step = settings.integration_step
+    for (arrival, _), plant_time in zip(arrivals, applied_at, strict=True):
+        assert arrival - START - step - 1e-9 <= plant_time <= arrival - START + 1e-9
+    assert node.resyncs == 0
