@@ -32,6 +32,12 @@ PLANT_PRIORITY = 30
 # the daemon had sent (an earlier 38 % on a slower guest looks like the same loss). At nice
 # -10 it still fell behind in 1 of 4 runs.
 RECORDER_PRIORITY = 20
+# An attacker stands in for another node on the bus, with a CPU of its own: it runs above
+# every rig process and acts on each frame it sniffs when it comes (its work is bounded by the
+# frames it sniffs). As an ordinary process it was starved by the daemon and the plant on the
+# guest's one CPU, then worked off a second of sniffed frames at once: a spoofer meant to
+# forge one command in ten sent ten in a burst, and two bursts locked the motors out.
+ATTACKER_PRIORITY = 45
 SPOOL_DIR = "/dev/shm"
 CANDUMP_BUFFER = 4 << 20   # bytes of socket receive buffer: no frame lost while starved
 
@@ -137,8 +143,12 @@ class Rig:
     def attacker(self, *args: str) -> Process:
         """An attacker on the channel (:mod:`rig.attacker`): sniffs and injects, no keys."""
         number = sum(p.name.startswith("attacker") for p in self.processes)
-        return self._start(f"attacker{number}", [sys.executable, "-m", "fwid.rig.attacker",
-                                                 *args, "--channel", self.channel])
+        process = self._start(f"attacker{number}", [sys.executable, "-m", "fwid.rig.attacker",
+                                                    *args, "--channel", self.channel])
+        with contextlib.suppress(PermissionError):   # unprivileged native vcan: as it is
+            os.sched_setscheduler(process.popen.pid, os.SCHED_FIFO,
+                                  os.sched_param(ATTACKER_PRIORITY))
+        return process
 
     def _security_options(self) -> list[str]:
         return rig_security_options(self.workdir)
