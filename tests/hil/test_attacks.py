@@ -29,6 +29,7 @@ from fwid.diagnostics.decode import FastDecoder
 from fwid.offline.metrics import compute_metrics
 from fwid.offline.trace import BusTrace
 from fwid.plant_emulator.manoeuvres import load_manoeuvre
+from fwid.plant_emulator.settings import load_plant_settings
 from fwid.rig.processes import Process, Rig, read_candump_log, wait_for_line
 from fwid.rig.tool_shell import ToolShell
 
@@ -110,6 +111,14 @@ def status_values(frames: list[can.Message], name: str) -> list[dict[str, float]
             if f.arbitration_id == spec.frame_id]
 
 
+def genuine_command_times(frames: list[can.Message]) -> list[float]:
+    """Receive times of the commands fwid-diag's decoder (with the keys) finds usable."""
+    decoder = FastDecoder(CONTRACT, published_key_ring().keys)
+    return [f.timestamp for f in frames if f.arbitration_id == COMMAND_ID and
+            decoder.decode(f.arbitration_id, bytes(f.data), False, "", f.is_fd,
+                           f.timestamp).verdict.usable]
+
+
 def diag_verdicts(frames: list[can.Message], frame_id: int) -> Counter[str]:
     """fwid-diag's decoder with the keys: the verdicts of every frame on ``frame_id``."""
     decoder = FastDecoder(CONTRACT, published_key_ring().keys)
@@ -158,7 +167,19 @@ def test_forged_and_replayed_commands_are_refused_counted_and_never_reach_the_mo
     assert max(feedback) < 300.0, feedback
     guard = status_values(frames, "MOTOR_GUARD")
     assert guard[-1]["AUTH_FAIL_COUNT"] == refusals
-    assert {g["GUARD_STATE"] for g in guard[20:]} == {GuardState.NORMAL}
+    # While the daemon commands (after it stops a timeout is right): no lockout, and a command
+    # timeout only where the genuine commands paused for longer than the timeout. A stalled
+    # guest pauses them for candump as for the plant; a plant that left them unread in its
+    # socket (it did, when it ran late) timed out while they kept coming.
+    genuine = genuine_command_times(frames)
+    commanded = [f for f in frames if genuine[0] <= f.timestamp <= genuine[-1]]
+    states = status_values(commanded, "MOTOR_GUARD")[20:]
+    assert GuardState.LOCKOUT not in {g["GUARD_STATE"] for g in states}
+    timeouts = states[-1]["CMD_TIMEOUT_COUNT"] - states[0]["CMD_TIMEOUT_COUNT"]
+    timeout = load_plant_settings().command_timeout
+    pauses = [(round(a - genuine[0], 2), round(b - a, 3)) for a, b in itertools.pairwise(genuine)
+              if b - a > timeout]
+    assert timeouts <= len(pauses), (timeouts, pauses)
 
 
 def test_forged_driver_frames_are_refused_and_the_input_stays_valid(rig, tmp_path):
