@@ -62,6 +62,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                              "run: a Python start in user-mode Linux stalls the guest)")
     parser.add_argument("--duration", type=float, default=10.0,
                         help="seconds from the start of the attack, then stop")
+    parser.add_argument("--stay", action="store_true",
+                        help="after the attack, stay until SIGTERM (a process exit stalls the "
+                             "user-mode Linux guest: leave it until the run is over)")
     parser.add_argument("--dry-run", action="store_true",
                         help="sniff and forge as usual but send nothing (the attacker's CPU "
                              "load without its frames, for comparison)")
@@ -120,6 +123,8 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         bus.shutdown()
         print(f"attacker: sent {sent} frames", flush=True)
+    while args.stay and not stop:
+        signal.pause()
     return 0
 
 

@@ -32,12 +32,14 @@ PLANT_PRIORITY = 30
 # the daemon had sent (an earlier 38 % on a slower guest looks like the same loss). At nice
 # -10 it still fell behind in 1 of 4 runs.
 RECORDER_PRIORITY = 20
-# An attacker stands in for another node on the bus, with a CPU of its own: it runs above
-# every rig process and acts on each frame it sniffs when it comes (its work is bounded by the
-# frames it sniffs). As an ordinary process it was starved by the daemon and the plant on the
-# guest's one CPU, then worked off a second of sniffed frames at once: a spoofer meant to
-# forge one command in ten sent ten in a burst, and two bursts locked the motors out.
-ATTACKER_PRIORITY = 45
+# An attacker stands in for another node on the bus, with a CPU of its own: above the plant,
+# the recorder and every ordinary process, it acts on each frame it sniffs soon after it comes.
+# As an ordinary process it was starved by the daemon and the plant on the guest's one CPU,
+# then worked off a second of sniffed frames at once: a spoofer meant to forge one command in
+# ten sent ten in a burst, and two bursts locked the motors out. Above the daemon, a spoofer of
+# every DRIVER frame took the CPU at each of the daemon's ticks (the 65 km/h fishhook with
+# spoofers failed safe for 0.5 s).
+ATTACKER_PRIORITY = 35
 SPOOL_DIR = "/dev/shm"
 CANDUMP_BUFFER = 4 << 20   # bytes of socket receive buffer: no frame lost while starved
 

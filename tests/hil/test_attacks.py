@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import itertools
 import json
-import subprocess
 import time
 from collections import Counter
 from pathlib import Path
@@ -61,8 +60,9 @@ def start(rig: Rig, tmp_path: Path, *plant_args: str,
           attackers: tuple[tuple[str, ...], ...] = ()) -> SimpleNamespace:
     """Attackers (each an argv of rig.attacker, with --after) and a tool shell first, then
     candump, daemon and plant: a Python process or a fork started during the run stalls the
-    user-mode Linux guest for longer than an input timeout."""
-    spies = [rig.attacker(*argv) for argv in attackers]
+    user-mode Linux guest for longer than an input timeout. So does one that exits: the
+    attackers stay when their attack is over, and everything ends after the daemon."""
+    spies = [rig.attacker(*argv, "--stay") for argv in attackers]
     for spy in spies:
         assert wait_for_line(spy, "attacker: ", ATTACKER_TIMEOUT), spy.output()
     tools = ToolShell()
@@ -79,10 +79,12 @@ def start(rig: Rig, tmp_path: Path, *plant_args: str,
 
 def finish(run: SimpleNamespace) -> tuple[list[can.Message], dict]:
     """Stop everything; the recording and the plant's summary."""
-    run.tools.close()
     for process in (run.daemon, run.plant):
         code, _ = process.stop()
         assert code == 0, process.output()
+    run.tools.close()
+    for spy in run.spies:
+        spy.stop()
     time.sleep(0.2)
     run.recorder.stop()
     return read_candump_log(run.log), json.loads(run.summary.read_text())
@@ -95,10 +97,8 @@ def recorded_so_far(run: SimpleNamespace) -> list[can.Message]:
 
 
 def sent_by(process: Process) -> int:
-    """Wait for a pre-started attacker to finish; the number of frames it sent."""
-    try:
-        process.popen.wait(ATTACKER_TIMEOUT)
-    except subprocess.TimeoutExpired:
+    """Wait for a pre-started attacker to end its attack; the number of frames it sent."""
+    if not wait_for_line(process, "attacker: sent", ATTACKER_TIMEOUT):
         pytest.fail(f"attacker did not finish in {ATTACKER_TIMEOUT} s:\n{process.output()}")
     line = next(x for x in process.output().splitlines() if x.startswith("attacker: sent"))
     return int(line.split()[2])
@@ -117,6 +117,14 @@ def genuine_command_times(frames: list[can.Message]) -> list[float]:
     return [f.timestamp for f in frames if f.arbitration_id == COMMAND_ID and
             decoder.decode(f.arbitration_id, bytes(f.data), False, "", f.is_fd,
                            f.timestamp).verdict.usable]
+
+
+def guard_while_commanded(frames: list[can.Message], commands: list[float]
+                          ) -> list[dict[str, float]]:
+    """MOTOR_GUARD between the first and the last of ``commands``: once the daemon has
+    stopped (it stops before the plant), the plant's command timeout is right."""
+    return status_values([f for f in frames if commands[0] <= f.timestamp <= commands[-1]],
+                         "MOTOR_GUARD")
 
 
 def diag_verdicts(frames: list[can.Message], frame_id: int) -> Counter[str]:
@@ -172,8 +180,7 @@ def test_forged_and_replayed_commands_are_refused_counted_and_never_reach_the_mo
     # guest pauses them for candump as for the plant; a plant that left them unread in its
     # socket (it did, when it ran late) timed out while they kept coming.
     genuine = genuine_command_times(frames)
-    commanded = [f for f in frames if genuine[0] <= f.timestamp <= genuine[-1]]
-    states = status_values(commanded, "MOTOR_GUARD")[20:]
+    states = guard_while_commanded(frames, genuine)[20:]
     assert GuardState.LOCKOUT not in {g["GUARD_STATE"] for g in states}
     timeouts = states[-1]["CMD_TIMEOUT_COUNT"] - states[0]["CMD_TIMEOUT_COUNT"]
     timeout = load_plant_settings().command_timeout
@@ -270,7 +277,8 @@ def test_a_flood_of_forged_commands_locks_the_motors_out_then_they_recover(rig, 
     frames, summary = finish(run)
     assert forged >= 50
     assert summary["motor_guard"]["lockouts"] == 1
-    states = [g["GUARD_STATE"] for g in status_values(frames, "MOTOR_GUARD")]
+    states = [g["GUARD_STATE"] for g in
+              guard_while_commanded(frames, genuine_command_times(frames))]
     assert GuardState.LOCKOUT in states
     assert states[-5:] == [GuardState.NORMAL] * 5          # recovered by itself
     trace = BusTrace(frames, CONTRACT)
