@@ -78,11 +78,12 @@ class PlantNode:
             self.plant.step(whole_steps * self._integration_step)
         return origin
 
-    def _arrival(self, message: can.Message) -> float:
-        """When the kernel received ``message``, on ``clock`` (now if it carries no stamp)."""
+    def _arrival(self, message: can.Message, wall_offset: float) -> float:
+        """When the kernel received ``message``, on ``clock`` (``wall_offset``: wall clock
+        minus clock; now if the frame carries no stamp)."""
         if message.timestamp <= 0.0:
             return self._clock()
-        return message.timestamp - (self._wall_clock() - self._clock())
+        return message.timestamp - wall_offset
 
     def _done(self) -> bool:
         over_time = self.duration is not None and self.plant.time >= self.duration
@@ -93,9 +94,10 @@ class PlantNode:
         while not self.stop_requested and not self._done():
             wait = origin + self.endpoint.next_due() - self._clock()
             message = self.bus.recv(timeout=max(wait, 0.0))
-            taken = 0
+            wall_offset = self._wall_clock() - self._clock()   # once a pass: a clock read is a
+            taken = 0                                           # system call in user-mode Linux
             while message is not None:
-                origin = self._catch_up(origin, self._arrival(message))
+                origin = self._catch_up(origin, self._arrival(message, wall_offset))
                 if not message.is_error_frame:
                     self.endpoint.receive(message.arbitration_id, bytes(message.data),
                                           message.is_fd)

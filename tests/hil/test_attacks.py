@@ -22,7 +22,7 @@ import pytest
 from fwid.config.keys import published_key_ring
 from fwid.config.vehicle import load_vehicle
 from fwid.daemon.health import SystemState
-from fwid.dbc.contract import Contract, FrameChecker
+from fwid.dbc.contract import Contract, FrameChecker, Verdict
 from fwid.dbc.enums import GuardState
 from fwid.diagnostics.decode import FastDecoder
 from fwid.offline.metrics import compute_metrics
@@ -111,12 +111,18 @@ def status_values(frames: list[can.Message], name: str) -> list[dict[str, float]
             if f.arbitration_id == spec.frame_id]
 
 
-def genuine_command_times(frames: list[can.Message]) -> list[float]:
-    """Receive times of the commands fwid-diag's decoder (with the keys) finds usable."""
+def diag_decoded(frames: list[can.Message], frame_id: int) -> list[tuple[float, Verdict]]:
+    """fwid-diag's decoder with the keys: (receive time, verdict) of every frame on
+    ``frame_id``."""
     decoder = FastDecoder(CONTRACT, published_key_ring().keys)
-    return [f.timestamp for f in frames if f.arbitration_id == COMMAND_ID and
-            decoder.decode(f.arbitration_id, bytes(f.data), False, "", f.is_fd,
-                           f.timestamp).verdict.usable]
+    return [(f.timestamp, decoder.decode(f.arbitration_id, bytes(f.data), False, "", f.is_fd,
+                                         f.timestamp).verdict)
+            for f in frames if f.arbitration_id == frame_id]
+
+
+def genuine_command_times(frames: list[can.Message]) -> list[float]:
+    """Receive times of the commands fwid-diag's decoder finds usable."""
+    return [t for t, verdict in diag_decoded(frames, COMMAND_ID) if verdict.usable]
 
 
 def guard_while_commanded(frames: list[can.Message], commands: list[float]
@@ -129,10 +135,7 @@ def guard_while_commanded(frames: list[can.Message], commands: list[float]
 
 def diag_verdicts(frames: list[can.Message], frame_id: int) -> Counter[str]:
     """fwid-diag's decoder with the keys: the verdicts of every frame on ``frame_id``."""
-    decoder = FastDecoder(CONTRACT, published_key_ring().keys)
-    return Counter(decoder.decode(f.arbitration_id, bytes(f.data), False, "", f.is_fd,
-                                  f.timestamp).verdict.value
-                   for f in frames if f.arbitration_id == frame_id)
+    return Counter(verdict.value for _, verdict in diag_decoded(frames, frame_id))
 
 
 def test_forged_and_replayed_commands_are_refused_counted_and_never_reach_the_motors(
