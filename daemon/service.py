@@ -145,9 +145,12 @@ class DaemonService:
         ``stop_at_id`` arrives, whose receive time is returned."""
         clock_offset = self._clock() - self._wall_clock()   # kernel stamps are wall-clock time
         while self._bus is not None:
-            timeout = 0.0 if block_until is None else max(block_until - self._clock(), 0.0)
             try:
-                message = self._bus.recv(timeout=timeout)
+                # What is queued first; the clock is read only to wait (a system call each
+                # inside user-mode Linux, dbc/batch_socketcan.py).
+                message = self._bus.recv(timeout=0.0)
+                if message is None and block_until is not None:
+                    message = self._bus.recv(timeout=max(block_until - self._clock(), 0.0))
             except (OSError, can.CanError) as exc:
                 self._drop_bus(self._clock(), exc)
                 return None

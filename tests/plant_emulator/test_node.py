@@ -31,6 +31,7 @@ class ScriptedBus:
     send_cost: float = 0.0
     stall_at: float = float("inf")
     stall: float = 0.0
+    stop_at: float = float("inf")     # the node is asked to stop there (SIGTERM)
     now: float = START
     sent: int = 0
     timed_out_at_send: list[bool] = field(default_factory=list)
@@ -46,6 +47,9 @@ class ScriptedBus:
         if self.now < self.stall_at <= to:
             to += self.stall
             self.stall_at = float("inf")
+        if self.now < self.stop_at <= to:
+            assert self.node is not None
+            self.node.request_stop()
         self.now = to
 
     def recv(self, timeout: float) -> can.Message | None:
@@ -124,3 +128,21 @@ def test_queued_commands_apply_at_the_plant_time_they_arrived(vehicle, settings)
     for (arrival, _), plant_time in zip(arrivals, applied_at, strict=True):
         assert arrival - START - step - 1e-9 <= plant_time <= arrival - START + 1e-9
     assert node.resyncs == 0
+
+
+def test_a_stopped_node_still_judges_the_commands_it_was_sent(vehicle, settings):
+    """The stop comes while the node is busy sending (1.5 ms a frame) and a command has
+    arrived unread: the node's summary must still count it, as it counts every command the
+    bus delivered before the stop (a replayed frame once went uncounted so)."""
+    contract = Contract()
+    arrivals = commands(40, START + 0.0045)
+    stop_at = arrivals[20][0] + 0.0002
+    bus = ScriptedBus(list(arrivals), contract.messages["MOTOR_TORQUE_CMD"].frame_id,
+                      send_cost=0.0015, stop_at=stop_at)
+    node = node_on(bus, vehicle, settings, duration=1.0)
+    node.run()
+    assert node.stop_requested
+    judged = sum(node.endpoint.verdicts.values())
+    delivered = len(arrivals) - len(bus.arrivals)
+    assert judged == delivered
+    assert delivered >= sum(1 for arrival, _ in arrivals if arrival <= stop_at)
