@@ -89,23 +89,35 @@ class PlantNode:
         over_time = self.duration is not None and self.plant.time >= self.duration
         return over_time or self.plant.finished()
 
+    def _take(self, message: can.Message | None, origin: float) -> float:
+        """Apply ``message`` and the frames queued behind it (RECEIVE_BATCH at most), each at
+        the plant time it arrived; return the time origin."""
+        if message is None:
+            return origin
+        wall_offset = self._wall_clock() - self._clock()   # once a pass: a clock read is a
+        taken = 0                                           # system call in user-mode Linux
+        while message is not None:
+            origin = self._catch_up(origin, self._arrival(message, wall_offset))
+            if not message.is_error_frame:
+                self.endpoint.receive(message.arbitration_id, bytes(message.data),
+                                      message.is_fd)
+            taken += 1
+            message = self.bus.recv(timeout=0.0) if taken < RECEIVE_BATCH else None
+        return origin
+
     def run(self) -> int:
         origin = self._clock() - self.plant.time
         while not self.stop_requested and not self._done():
             wait = origin + self.endpoint.next_due() - self._clock()
-            message = self.bus.recv(timeout=max(wait, 0.0))
-            wall_offset = self._wall_clock() - self._clock()   # once a pass: a clock read is a
-            taken = 0                                           # system call in user-mode Linux
-            while message is not None:
-                origin = self._catch_up(origin, self._arrival(message, wall_offset))
-                if not message.is_error_frame:
-                    self.endpoint.receive(message.arbitration_id, bytes(message.data),
-                                          message.is_fd)
-                taken += 1
-                message = self.bus.recv(timeout=0.0) if taken < RECEIVE_BATCH else None
+            origin = self._take(self.bus.recv(timeout=max(wait, 0.0)), origin)
             origin = self._catch_up(origin, self._clock())
             for frame_id, payload in self.endpoint.frames_due():
                 self._send(frame_id, payload)
+        if self.stop_requested:
+            # Stopped (SIGTERM): what the bus delivered before is still judged, so that the
+            # summary counts every command sent to the plant while it ran (a replayed frame
+            # sent just before the stop was once missing from it).
+            self._take(self.bus.recv(timeout=0.0), origin)
         log.info("plant stopped at t=%.2f s: %d frames sent, %d send failures, %d resyncs, "
                  "commands %s, motor guard %s", self.plant.time, self.frames_sent,
                  self.send_failures, self.resyncs,
