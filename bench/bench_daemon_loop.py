@@ -5,13 +5,13 @@ For each configuration (100 Hz fixed, 100 Hz sensor-synced, 500 Hz fixed) it rec
 with candump for ``--seconds`` and prints, from the kernel timestamps of the recording:
 command send time after the tick's deadline (lateness plus compute), sensor-to-command latency
 (from the newest WHEEL_SPEEDS frame and the newest DRIVER frame before each command),
-overruns (CTRL_DIAG.OVERRUN_TOTAL), and the daemon's CPU use from /proc.
+overruns (CTRL_DIAG.OVERRUN_TOTAL), and the CPU share of the daemon, the plant and candump
+(inside user-mode Linux: of the guest's one CPU, the HIL rig's budget).
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import tempfile
 import time
@@ -33,8 +33,10 @@ def slug(rate: float, schedule: str) -> str:
 
 
 def cpu_seconds(pid: int) -> float:
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    """CPU time of ``pid`` from the scheduler's own clock (/proc/PID/schedstat, ns): exact at
+    each context switch, where /proc/PID/stat samples at the kernel tick (HZ=100 in the UML
+    guest, in phase with a 100 Hz loop)."""
+    return int(Path(f"/proc/{pid}/schedstat").read_text().split()[0]) * 1e-9
 
 
 def percentiles(values: np.ndarray) -> str:
@@ -61,12 +63,16 @@ def run(channel: str, workdir: Path, rate: float, schedule: str, seconds: float)
         daemon = rig.daemon("--config", str(config))
         if not wait_for_line(daemon, f"bus {channel} open", 60):
             raise RuntimeError(daemon.output())
-        rig.plant("--manoeuvre", "straight_line", "--duration", str(seconds + 30))
+        plant = rig.plant("--manoeuvre", "straight_line", "--duration", str(seconds + 30))
         if not wait_for_line(daemon, "inputs valid", 60):
             raise RuntimeError(daemon.output())
-        cpu_start, wall_start = cpu_seconds(daemon.popen.pid), time.monotonic()
+        pids = {"daemon": daemon.popen.pid, "plant": plant.popen.pid,
+                "candump": recorder.popen.pid}
+        cpu_start = {name: cpu_seconds(pid) for name, pid in pids.items()}
+        wall_start = time.monotonic()
         time.sleep(seconds)
-        cpu = (cpu_seconds(daemon.popen.pid) - cpu_start) / (time.monotonic() - wall_start)
+        wall = time.monotonic() - wall_start
+        cpu = {name: (cpu_seconds(pid) - cpu_start[name]) / wall for name, pid in pids.items()}
         daemon.stop()
     finally:
         rig.stop_all()
@@ -109,10 +115,10 @@ def main() -> int:
         print(f"... {label}", file=sys.stderr, flush=True)
         with tempfile.TemporaryDirectory() as tmp:
             figures = run(args.channel, Path(tmp), rate, schedule, args.seconds)
+        shares = ", ".join(f"{name} {share:.0%}" for name, share in figures["cpu"].items())
         print(f"\n{label}: {figures['ticks']} commands of {figures['expected']:.0f} ticks, "
-              f"{figures['overruns']:.0f} overruns, daemon CPU {figures['cpu']:.0%} of one core "
-              "(/proc, tick-sampled: under user-mode Linux a loop phase-locked to the kernel "
-              "tick is under-counted)")
+              f"{figures['overruns']:.0f} overruns; CPU of one core (/proc/PID/schedstat): "
+              f"{shares}, together {sum(figures['cpu'].values()):.0%}")
         print(f"  command sent after its deadline (jitter)  {percentiles(figures['send'])}")
         print(f"  worst lateness per 100 ms (CTRL_DIAG)     "
               f"{percentiles(figures['diag_lateness'])}")
