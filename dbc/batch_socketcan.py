@@ -36,7 +36,15 @@ import struct
 from typing import Any
 
 import can
-from can.interfaces.socketcan.constants import CANFD_BRS, CANFD_ESI, CANFD_MTU, SO_TIMESTAMPNS
+from can.interfaces.socketcan.constants import (
+    CAN_EFF_FLAG,
+    CAN_ERR_FLAG,
+    CAN_RTR_FLAG,
+    CANFD_BRS,
+    CANFD_ESI,
+    CANFD_MTU,
+    SO_TIMESTAMPNS,
+)
 from can.interfaces.socketcan.socketcan import (
     SocketcanBus,
     build_can_frame,
@@ -48,8 +56,6 @@ _TIMESPEC = struct.Struct("@qq")  # struct timespec on LP64 Linux: tv_sec, tv_ns
 _CONTROL_SIZE = socket.CMSG_SPACE(_TIMESPEC.size)
 _CONTROL_DATA = socket.CMSG_LEN(0)                 # offset of the timestamp in the cmsg
 _CMSG_HEADER = struct.Struct("@Nii")               # cmsg_len, cmsg_level, cmsg_type
-_CAN_EFF_FLAG, _CAN_RTR_FLAG, _CAN_ERR_FLAG = 0x80000000, 0x40000000, 0x20000000
-_MSG_DONTWAIT = 0x40
 
 
 class _IoVec(ctypes.Structure):
@@ -102,19 +108,24 @@ class BatchReader:
             hdr.msg_iov = ctypes.pointer(self._iovecs[i])
             hdr.msg_iovlen = 1
             hdr.msg_control = controls_at + i * _CONTROL_SIZE
+            hdr.msg_controllen = _CONTROL_SIZE
+        self._filled = 0   # entries the last call filled: the kernel rewrote their controllen
         self._poll = _PollFd(fd, select.POLLIN, 0)
         self._timeout = _TimeSpec()
+        self._timeout_at = ctypes.pointer(self._timeout)
 
     def read_queued(self) -> list[can.Message]:
         """Every frame the socket holds now (at most ``batch``), oldest first; [] if none."""
-        for i in range(self.batch):
+        for i in range(self._filled):
             self._headers[i].msg_hdr.msg_controllen = _CONTROL_SIZE
-        count = _libc.recvmmsg(self.fd, self._headers, self.batch, _MSG_DONTWAIT, None)
+        self._filled = 0
+        count = _libc.recvmmsg(self.fd, self._headers, self.batch, socket.MSG_DONTWAIT, None)
         if count < 0:
             code = ctypes.get_errno()
             if code in (errno.EAGAIN, errno.EWOULDBLOCK, errno.EINTR):
                 return []
             raise can.CanOperationError(f"Error receiving: {os.strerror(code)}", code)
+        self._filled = count
         return [self._message(i) for i in range(count)]
 
     def wait(self, timeout: float | None) -> bool:
@@ -124,13 +135,13 @@ class BatchReader:
         if timeout is not None:
             whole = int(timeout)
             self._timeout.tv_sec, self._timeout.tv_nsec = whole, int((timeout - whole) * 1e9)
-            limit = ctypes.pointer(self._timeout)
+            limit = self._timeout_at
         ready = _libc.ppoll(ctypes.byref(self._poll), 1, limit, None)
         if ready < 0 and ctypes.get_errno() == errno.EINTR:
             # The signal's Python handler runs before the next line; a frame that came before
             # the signal is still taken (a node stopped by SIGTERM judges what it was sent).
             self._timeout.tv_sec = self._timeout.tv_nsec = 0
-            ready = _libc.ppoll(ctypes.byref(self._poll), 1, ctypes.pointer(self._timeout), None)
+            ready = _libc.ppoll(ctypes.byref(self._poll), 1, self._timeout_at, None)
         if ready < 0:
             code = ctypes.get_errno()
             if code == errno.EINTR:
@@ -144,14 +155,14 @@ class BatchReader:
         entry = self._headers[i]
         frame = ctypes.string_at(ctypes.addressof(self._frames) + i * CANFD_MTU, entry.msg_len)
         can_id, length, flags, data = dissect_can_frame(frame)
-        extended = bool(can_id & _CAN_EFF_FLAG)
+        extended = bool(can_id & CAN_EFF_FLAG)
         return can.Message(
             timestamp=self._timestamp(i, entry.msg_hdr.msg_controllen),
             channel=self.channel,
             arbitration_id=can_id & (0x1FFFFFFF if extended else 0x7FF),
             is_extended_id=extended,
-            is_remote_frame=bool(can_id & _CAN_RTR_FLAG),
-            is_error_frame=bool(can_id & _CAN_ERR_FLAG),
+            is_remote_frame=bool(can_id & CAN_RTR_FLAG),
+            is_error_frame=bool(can_id & CAN_ERR_FLAG),
             is_fd=len(frame) == CANFD_MTU,
             # MSG_DONTROUTE marks a frame this host sent (Documentation/networking/can.rst)
             is_rx=not entry.msg_hdr.msg_flags & socket.MSG_DONTROUTE,
@@ -192,9 +203,9 @@ class BatchSocketcanBus(SocketcanBus):
                 self._queued.extend(self._reader.read_queued())
             if not self._queued and will_wait and self._reader.wait(timeout):
                 self._queued.extend(self._reader.read_queued())
-            self._found_empty = not self._queued
             if not self._is_filtered:   # the kernel refused the filters: python-can's own check
                 self._queued = collections.deque(filter(self._matches_filters, self._queued))
+            self._found_empty = not self._queued
         return self._queued.popleft() if self._queued else None
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
