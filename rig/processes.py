@@ -9,12 +9,14 @@ from __future__ import annotations
 
 import contextlib
 import os
+import select
 import shutil
 import signal
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -40,6 +42,11 @@ RECORDER_PRIORITY = 20
 # every DRIVER frame took the CPU at each of the daemon's ticks (the 65 km/h fishhook with
 # spoofers failed safe for 0.5 s).
 ATTACKER_PRIORITY = 35
+# The rig's own thread while it times a process's stop: above every rig process. As an
+# ordinary thread on the guest's one CPU, with the real-time processes taking ~95 % of it, it
+# ran mostly in the 50 ms a second that RT throttling leaves ordinary threads, and saw a
+# daemon's exit up to a second after it happened (the walking skeleton's stop took 1.25 s).
+OBSERVER_PRIORITY = 45
 SPOOL_DIR = "/dev/shm"
 CANDUMP_BUFFER = 4 << 20   # bytes of socket receive buffer: no frame lost while starved
 
@@ -58,6 +65,33 @@ def require_interface(channel: str) -> None:
         raise RigError("candump not found: apt-get install can-utils")
 
 
+@contextlib.contextmanager
+def real_time_observer() -> Iterator[None]:
+    """Run the calling thread at SCHED_FIFO :data:`OBSERVER_PRIORITY` inside the block (as
+    it was where that is not permitted: an unprivileged native vcan)."""
+    policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(OBSERVER_PRIORITY))
+    except PermissionError:
+        yield
+        return
+    try:
+        yield
+    finally:
+        os.sched_setscheduler(0, policy, param)
+
+
+@contextlib.contextmanager
+def _exit_notice(pid: int) -> Iterator[int]:
+    """A descriptor that becomes readable when process ``pid`` exits (a pidfd): the waiter
+    wakes at the exit, where Popen.wait(timeout) polls at up to 50 ms."""
+    descriptor = os.pidfd_open(pid)
+    try:
+        yield descriptor
+    finally:
+        os.close(descriptor)
+
+
 @dataclass
 class Process:
     name: str
@@ -68,16 +102,18 @@ class Process:
         return self.popen.poll() is None
 
     def stop(self, timeout: float = 3.0) -> tuple[int, float]:
-        """SIGTERM; return (exit code, seconds it took). SIGKILL after ``timeout``."""
-        start = time.monotonic()
-        if self.alive():
+        """SIGTERM; return (exit code, seconds from the signal to the exit). SIGKILL after
+        ``timeout``."""
+        if not self.alive():
+            return self.popen.wait(), 0.0
+        with real_time_observer(), _exit_notice(self.popen.pid) as exit_notice:
+            start = time.monotonic()
             self.popen.send_signal(signal.SIGTERM)
-        try:
-            code = self.popen.wait(timeout)
-        except subprocess.TimeoutExpired:
+            exited = bool(select.select([exit_notice], [], [], timeout)[0])
+            took = time.monotonic() - start
+        if not exited:
             self.popen.kill()
-            code = self.popen.wait()
-        return code, time.monotonic() - start
+        return self.popen.wait(), took
 
     def output(self) -> str:
         return self.log_path.read_text(errors="replace") if self.log_path.exists() else ""
