@@ -12,7 +12,6 @@ import gc
 import logging
 import os
 import resource
-import threading
 
 from fwid.daemon.settings import LoopSettings
 
@@ -30,9 +29,7 @@ def apply(settings: LoopSettings) -> None:
             log.warning("CPU affinity %s not permitted: %s", settings.cpu_affinity, exc.strerror)
     if settings.realtime_priority > 0:
         try:
-            for thread in _threads():
-                os.sched_setscheduler(thread, os.SCHED_FIFO,
-                                      os.sched_param(settings.realtime_priority))
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(settings.realtime_priority))
             log.info("SCHED_FIFO priority %d", settings.realtime_priority)
         except OSError as exc:
             log.warning("SCHED_FIFO priority %d not permitted (%s); %s",
@@ -50,20 +47,6 @@ def apply(settings: LoopSettings) -> None:
         gc.freeze()
         gc.disable()
         log.info("garbage collector frozen; collecting only when a tick has slack")
-
-
-def _threads() -> list[int]:
-    """The thread IDs of this process, the calling thread first.
-
-    Every one of them gets the loop's priority: they share the interpreter's lock, and a
-    thread below the plant holding it stalls the loop. CPython makes a thread that waited
-    5 ms for the lock take it before the holder may go on, so the loop (SCHED_FIFO 40) waited
-    while the log writer, an ordinary thread, waited behind the plant (30) and the recorder
-    (20) for the CPU: in the HIL rig's guest, ticks of 185-480 ms, in clusters after each
-    logged warning."""
-    others = sorted(int(name) for name in os.listdir("/proc/self/task")
-                    if int(name) != threading.get_native_id())
-    return [threading.get_native_id(), *others]
 
 
 def _rt_refusal_hint(priority: int) -> str:
