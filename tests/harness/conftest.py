@@ -39,6 +39,9 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     mine = [item for item in items if _mine(item)]
     for item in mine:
         item.add_marker(pytest.mark.harness)
+        # one pytest-xdist worker runs them all, one after the other: each boots a UML guest
+        # pinned to a CPU it chooses by the guests already running (scripts/test, -n auto)
+        item.add_marker(pytest.mark.xdist_group("uml-guests"))
     why = _why_not_here()
     if not mine or why is None:
         return
