@@ -48,7 +48,11 @@ ATTACKER_PRIORITY = 35
 # daemon's exit up to a second after it happened (the walking skeleton's stop took 1.25 s).
 OBSERVER_PRIORITY = 45
 SPOOL_DIR = "/dev/shm"
-CANDUMP_BUFFER = 4 << 20   # bytes of socket receive buffer: no frame lost while starved
+# Bytes of socket receive buffer (the kernel doubles it; about 1 KiB per frame): the recorder,
+# lowest of the rig's real-time processes on a guest CPU the others keep ~95 % busy, can be
+# starved for seconds. At 4 MiB a starved candump dropped every frame from the moment its
+# queue was full until the daemon exited (a 5.5 s hole; one forged frame of 29 missing).
+CANDUMP_BUFFER = 16 << 20
 
 
 class RigError(RuntimeError):
