@@ -56,3 +56,14 @@ def setup_logging(level: str, background: bool = False,
     root.addHandler(DroppingQueueHandler(records))
     listener.start()
     atexit.register(listener.stop)
+    _LOG_WRITERS.append(listener)
+
+
+_LOG_WRITERS: list[logging.handlers.QueueListener] = []
+
+
+def log_writer_threads() -> list[int]:
+    """Native thread IDs of the background log writers that run (for the daemon's
+    scheduling: fwid.daemon.realtime)."""
+    return [w._thread.native_id for w in _LOG_WRITERS   # QueueListener's writer thread
+            if w._thread is not None and w._thread.native_id is not None]

@@ -13,6 +13,7 @@ import logging
 import os
 import resource
 
+from fwid.config.startup import log_writer_threads
 from fwid.daemon.settings import LoopSettings
 
 log = logging.getLogger("fwid.daemon")
@@ -30,6 +31,9 @@ def apply(settings: LoopSettings) -> None:
     if settings.realtime_priority > 0:
         try:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(settings.realtime_priority))
+            for writer in log_writer_threads():
+                os.sched_setscheduler(writer, os.SCHED_FIFO,
+                                      os.sched_param(max(1, settings.realtime_priority - 1)))
             log.info("SCHED_FIFO priority %d", settings.realtime_priority)
         except OSError as exc:
             log.warning("SCHED_FIFO priority %d not permitted (%s); %s",
