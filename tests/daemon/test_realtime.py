@@ -8,11 +8,14 @@ import sys
 
 import pytest
 
+from ..support.scheduling import may_use_sched_fifo
+
 # In a child process (the test process must not become real-time): the daemon's background
 # log writer is started first, as fwid.daemon.cli does, then realtime.apply; print each
 # thread's role, policy and priority.
 CHILD = """
 import os, threading
+import numpy  # OpenBLAS starts its worker threads here on a multi-core host
 from dataclasses import replace
 from fwid.config.startup import log_writer_threads, setup_logging
 from fwid.daemon import realtime
@@ -28,11 +31,7 @@ for tid in sorted(map(int, os.listdir("/proc/self/task"))):
 """
 
 
-def _may_use_sched_fifo() -> bool:
-    return subprocess.run(["chrt", "-f", "1", "true"], capture_output=True).returncode == 0
-
-
-@pytest.mark.skipif(not _may_use_sched_fifo(), reason="SCHED_FIFO not permitted here")
+@pytest.mark.skipif(not may_use_sched_fifo(), reason="SCHED_FIFO not permitted here")
 def test_the_log_writer_runs_just_below_the_loop_and_above_the_plant():
     """An ordinary writer thread stalls the loop through the interpreter's lock (CPython makes
     the holder wait until a thread that waited 5 ms has taken it; the writer then waits behind

@@ -10,6 +10,8 @@ from pathlib import Path
 
 from fwid.rig.processes import Process, real_time_observer
 
+from ..support.scheduling import may_use_sched_fifo
+
 # A child that takes EXIT_DELAY s to exit on SIGTERM, with code 3, once it has said it is ready.
 SLOW_EXIT = """
 import signal, sys, time
@@ -67,10 +69,4 @@ def test_the_observer_gives_back_the_scheduling_it_found():
         inside = os.sched_getscheduler(0)
     assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
     # Where real-time scheduling is permitted (root, as in CI) the block ran at SCHED_FIFO.
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
-    except PermissionError:
-        assert inside == before[0]
-    else:
-        os.sched_setscheduler(0, before[0], os.sched_param(before[1]))
-        assert inside == os.SCHED_FIFO
+    assert inside == (os.SCHED_FIFO if may_use_sched_fifo() else before[0])
