@@ -159,6 +159,15 @@ mpc:
   # 200 N m per tick.
   torque_rate_max: 20000.0     # N m/s per wheel: 200 N m per 10 ms tick, 1111 N per MPC step
   adhesion_margin: 0.95        # -, the friction ellipse bound is this share of the peak
+  # Beyond the paper: in ROLLOVER_PREVENTION the front wheels' bound is margin x their
+  # longitudinal peak, not the friction ellipse at their present lateral force. Driven or
+  # braked past the ellipse a front tyre gives up lateral force (combined slip): understeer,
+  # the lever that lowers a_y and the roll moment, and the MPC's model has it (dFy/dFx). The
+  # rears keep the ellipse (their lateral force is the car's yaw stability). Dry fishhook true
+  # max |LTR| (left) at 65 / 70 / 75 / 80 km/h: 0.744 / 0.814 / 0.863 / 0.882 with the ellipse,
+  # 0.741 / 0.783 / 0.824 / 0.861 with braking past it only, 0.710 / 0.743 / 0.777 / 0.808 with
+  # both ways (fwid-offline run fishhook --speed-kph V).
+  rollover_front_trade: true
   # Beyond the paper: soft constraint |LTR| <= LTR_max over the horizon (linearised eq. 15 plus
   # the geometric part), slack weighted quadratically. Measured on the 65 km/h fishhook with the
   # plant (bench/bench_controller.py --ltr-study): peak true LTR 0.786 without it, 0.786 / 0.785

@@ -10,6 +10,8 @@ from fwid.daemon.core.measurements import Measurements, Quad
 from fwid.daemon.core.tyre_model import MagicFormulaTyre
 
 _MIN_ADHESION_SHARE = 0.05   # the friction-ellipse bound never shrinks below this share of Dx
+NO_WHEEL = (False, False, False, False)
+FRONT_WHEELS = (True, True, False, False)   # FL, FR, RL, RR (measurements.WHEELS)
 
 
 def passive_torques(measurements: Measurements, vehicle: VehicleConfig) -> Quad:
@@ -37,9 +39,15 @@ def motor_torque_limit(wheel_speed: float, vehicle: VehicleConfig) -> float:
 
 
 def force_limits(wheel_speeds: Quad, fz: Quad, fy: Quad, mu: float, margin: float,
-                 tyre: MagicFormulaTyre, vehicle: VehicleConfig) -> tuple[Quad, Quad]:
+                 tyre: MagicFormulaTyre, vehicle: VehicleConfig,
+                 trade_lateral: tuple[bool, bool, bool, bool] = NO_WHEEL) -> tuple[Quad, Quad]:
     """Box limits of eq. (26) per wheel: the motor at the current wheel speed and the friction
-    ellipse (Fx/Dx)^2 + (Fy/Dy)^2 <= margin^2 at the estimated Fz, mu and Fy."""
+    ellipse (Fx/Dx)^2 + (Fy/Dy)^2 <= margin^2 at the estimated Fz, mu and Fy.
+
+    A wheel marked in ``trade_lateral`` is bounded by margin x Dx instead of the ellipse: it
+    may be given longitudinal force its present lateral force leaves no room for, and the tyre
+    then gives up lateral force for it (combined slip; the MPC's model has the trade through
+    dFy/dFx, ``VehicleModel.linearise``)."""
     r = vehicle.tyre.effective_radius
     lo, hi = [], []
     for i in range(4):
@@ -47,6 +55,8 @@ def force_limits(wheel_speeds: Quad, fz: Quad, fy: Quad, mu: float, margin: floa
         dx = tyre.longitudinal_peak(fz[i], mu)
         dy = max(tyre.lateral_peak(fz[i], mu), 1.0)
         used = min(1.0, (fy[i] / dy) ** 2 / (margin * margin))
+        if trade_lateral[i]:
+            used = 0.0
         adhesion = max(margin * dx * math.sqrt(1.0 - used), _MIN_ADHESION_SHARE * dx)
         limit = min(motor, adhesion)
         lo.append(-limit)

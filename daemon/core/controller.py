@@ -22,6 +22,8 @@ from dataclasses import dataclass, replace
 
 from fwid.config.vehicle import VehicleConfig
 from fwid.daemon.core.allocation import (
+    FRONT_WHEELS,
+    NO_WHEEL,
     force_limits,
     forces_to_torques,
     passive_forces,
@@ -195,7 +197,8 @@ class StabilityController:
                                  timings=(t1 - t0, t2 - t1, 0.0, 0.0))
         lin = self.model.linearise(est.state, est.fx, est.delta, est.fz, est.mu)
         u_min, u_max = force_limits(m.wheel_speeds, est.fz, est.fy, est.mu,
-                                    tuning.mpc.adhesion_margin, self.model.tyre, self.vehicle)
+                                    tuning.mpc.adhesion_margin, self.model.tyre, self.vehicle,
+                                    self._lateral_traded(refs.mode))
         step = tuning.mpc.step
         self.mpc.load(MpcProblem(
             state=est.state, linearisation=lin, u_operating=est.fx,
@@ -232,6 +235,15 @@ class StabilityController:
         return Commands(torques, CommandState.ACTIVE), self._status(
             refs.mode, est, refs, prediction.ltr, solution.status, solution.iterations,
             fallback, timings)
+
+    def _lateral_traded(self, mode: ControlMode) -> tuple[bool, bool, bool, bool]:
+        """The wheels the MPC may drive or brake past the friction ellipse: the fronts in
+        ROLLOVER_PREVENTION (``mpc.rollover_front_trade``). A front tyre that gives up lateral
+        force understeers the car, which lowers a_y and the roll moment; the rears keep the
+        ellipse, their lateral force is the car's yaw stability."""
+        if mode is ControlMode.ROLLOVER_PREVENTION and self.tuning.mpc.rollover_front_trade:
+            return FRONT_WHEELS
+        return NO_WHEEL
 
     def _rate_limited(self, torques: Quad, dt: float) -> Quad:
         """The torque rate eq. (26)'s increments are planned with (``mpc.torque_rate_max``, the

@@ -7,7 +7,8 @@ import math
 
 import pytest
 
-from fwid.daemon.core.allocation import force_limits
+from fwid.daemon.core.allocation import FRONT_WHEELS, NO_WHEEL, force_limits
+from fwid.daemon.core.measurements import WHEELS
 from fwid.daemon.core.tyre_model import MagicFormulaTyre
 
 
@@ -46,3 +47,24 @@ def test_the_motor_limits_a_tyre_with_grip_to_spare(vehicle):
     expected = vehicle.motor.peak_power / omega / vehicle.tyre.effective_radius
     assert hi == pytest.approx((expected,) * 4, rel=1e-9)
     assert lo == pytest.approx((-expected,) * 4, rel=1e-9)
+
+
+def test_a_traded_wheel_is_bounded_by_its_longitudinal_peak_alone(vehicle):
+    """A wheel marked in trade_lateral gets margin x Dx whatever lateral force it carries (it
+    gives that up for the longitudinal force); the others stay on their ellipse."""
+    margin, mu = 0.95, 0.5
+    fz = (3000.0, 3500.0, 2500.0, 4000.0)
+    tyre = MagicFormulaTyre(vehicle.tyre)
+    fy = tuple(0.9 * margin * peaks_by_hand(vehicle, f, mu)[1] for f in fz)
+    lo, hi = force_limits((10.0,) * 4, fz, fy, mu, margin, tyre, vehicle, FRONT_WHEELS)
+    for i in range(4):
+        dx = peaks_by_hand(vehicle, fz[i], mu)[0]
+        expected = margin * dx * (1.0 if i < 2 else math.sqrt(1.0 - 0.9 ** 2))
+        assert hi[i] == pytest.approx(expected, rel=1e-9)
+        assert lo[i] == pytest.approx(-expected, rel=1e-9)
+
+
+def test_the_front_wheels_are_the_ones_named_front():
+    assert [name for name, traded in zip(WHEELS, FRONT_WHEELS, strict=True) if traded] == [
+        "FL", "FR"]
+    assert not any(NO_WHEEL)

@@ -8,7 +8,14 @@ import math
 
 import pytest
 
-from fwid.daemon.core.allocation import forces_to_torques, motor_torque_limit, passive_torques
+from fwid.daemon.core.allocation import (
+    FRONT_WHEELS,
+    NO_WHEEL,
+    force_limits,
+    forces_to_torques,
+    motor_torque_limit,
+    passive_torques,
+)
 from fwid.daemon.core.controller import (
     Commands,
     CommandState,
@@ -380,3 +387,33 @@ def test_the_status_reports_the_estimated_lateral_speed(vehicle, tuning, recordi
         status = c.step(m)[1]
     assert status.vy != 0.0
     assert status.sideslip == pytest.approx(math.atan2(status.vy, status.vx), abs=1e-6)
+
+
+@pytest.mark.parametrize("front_trade", [True, False])
+def test_the_fronts_trade_lateral_force_in_rollover_prevention_only(
+        vehicle, tuning, recording, monkeypatch, front_trade):
+    """The force bounds let the front wheels past their friction ellipse exactly on the ticks
+    that run in ROLLOVER_PREVENTION, and only while mpc.rollover_front_trade is on."""
+    import fwid.daemon.core.controller as controller_module
+
+    calls = []
+
+    def spy(*args):
+        calls.append(args[-1])
+        return force_limits(*args)
+
+    monkeypatch.setattr(controller_module, "force_limits", spy)
+    t = dataclasses.replace(tuning, mpc=dataclasses.replace(
+        tuning.mpc, rollover_front_trade=front_trade))
+    c = StabilityController(vehicle, t)
+    modes = []
+    for m in recording:
+        before = len(calls)
+        status = c.step(m)[1]
+        if len(calls) > before:
+            modes.append(status.mode)
+    assert len(modes) == len(calls) > 0
+    assert ControlMode.ROLLOVER_PREVENTION in modes and ControlMode.NORMAL in modes
+    expected = [FRONT_WHEELS if front_trade and mode is ControlMode.ROLLOVER_PREVENTION
+                else NO_WHEEL for mode in modes]
+    assert calls == expected
