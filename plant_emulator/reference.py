@@ -37,6 +37,11 @@ SIS = "slowly_increasing_steer"
 CACHE_VARIABLE = "FWID_REFERENCE_CACHE"
 
 
+class ReferenceAngleUnreachable(ValueError):
+    """The slowly increasing steer never reached the target lateral acceleration (a road whose
+    friction is below it): the 0.3 g angle A, and every amplitude given in A, is undefined."""
+
+
 class ReferenceAngleCache:
     """Measured angles by key; persisted to ``path`` (JSON) unless it is None."""
 
@@ -125,7 +130,9 @@ def measure_steer_angle_at(
             (a0, y0), (a1, y1) = previous, sample
             return a0 + (a1 - a0) * (target - y0) / (y1 - y0)
         previous = sample
-    raise RuntimeError(f"slowly increasing steer ({direction}) never reached {target_g} g")
+    raise ReferenceAngleUnreachable(
+        f"slowly increasing steer ({direction}) never reached {target_g} g on this road, so an "
+        f"amplitude in multiples of that angle is undefined: give it in degrees instead")
 
 
 def reference_steer_angle(vehicle: VehicleConfig, settings: PlantSettings,

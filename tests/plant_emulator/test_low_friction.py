@@ -142,3 +142,18 @@ def test_fishhook_on_half_friction_slides_instead_of_tipping(fishhook_mu_half):
     assert not summary["tip_up"] and summary["max_lift_height"] == 0.0
     assert not summary["rolled_over"]
     assert summary["max_abs_roll_deg"] < 6.0  # ~5 deg/g roll gradient, at most ~0.56 g
+
+
+def test_the_reference_angle_on_a_road_below_0_3_g_is_a_clear_error(capsys, tmp_path):
+    """Below 0.3 g of grip the slowly increasing steer never reaches the 0.3 g angle A, so a
+    manoeuvre given in multiples of A is undefined: the offline runner says so in one line and
+    exits 2 (it once ended in a RuntimeError traceback)."""
+    from fwid.offline.cli import main
+
+    code = main(["run", "fishhook", "--speed-kph", "35", "--mu-scale", "0.25", "--mode",
+                 "passive", "--out", str(tmp_path)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert err == ["fwid-offline: slowly increasing steer (left) never reached 0.3 g on this "
+                   "road, so an amplitude in multiples of that angle is undefined: give it in "
+                   "degrees instead"]
