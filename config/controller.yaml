@@ -119,6 +119,19 @@ supervisor:
   # at 0.05 s (true max |LTR| 0.735 either way; with weight_move 5: 17.0 -> 14.0 at 0.05 s,
   # 14.3 at 0.1 s).
   accel_filter_time: 0.05      # s, chosen
+  # Beyond the paper: rollover prevention acts in proportion to the threat that started it.
+  # Its share w of the references rises from 0 at ltr_enter to 1 at ltr_full_intervention of
+  # the highest predicted |LTR| since the mode was entered: the yaw-rate reference is
+  # w x eq. (19) + (1 - w) x eq. (9), rate-limited between exit_yaw_ref_rate (w = 0) and
+  # rollover_yaw_ref_rate (w = 1), and eq. (18)'s speed target is w x its own. Entered on a
+  # prediction just over the threshold (real-time ISO 3888-2 runs at 0.71-0.75 where lockstep
+  # peaks at 0.67-0.72), the car was held back in full for 0.3-1.8 s and struck cones; the
+  # fishhook (predicted 0.9-1.0 at entry) and the 60 deg step steer get the full references as
+  # before. The peak, not the present prediction, sets w: the prediction starts from the car
+  # the mode is holding back and so under-reports (a share that fell with it released the 60
+  # deg step steer to 0.76 against 0.54). ISO 3888-2 dry, controlled: pass to 52.5 km/h (50 at
+  # 1 x the references); fishhook 65 / 75 km/h left 0.711 / 0.777 (0.710 / 0.777).
+  ltr_full_intervention: 0.80  # -, chosen
 
 prediction:
   # Eq. (15): n_predict Euler steps of the nonlinear model; 25 x 20 ms = 0.5 s look-ahead,

@@ -81,6 +81,11 @@ def permitted_lateral_accel(ltr_desired: float, steady_roll: float, ay: float, m
     return min(abs(value), abs(ay), usable_lateral_accel(mu))
 
 
+def intervention_share(threat: float, ltr_enter: float, ltr_full: float) -> float:
+    """Share of the rollover references in force: 0 at the entry threshold, 1 from ltr_full."""
+    return min(1.0, max(0.0, (threat - ltr_enter) / (ltr_full - ltr_enter)))
+
+
 @dataclass(frozen=True)
 class References:
     mode: ControlMode
@@ -156,6 +161,7 @@ class Supervisor:
         self.yaw_ref_time = 0.0
         self.blending = False   # the yaw-rate reference returning from rollover prevention
         self.ay_filter = LowPass(tuning.accel_filter_time)   # measured a_y in the references
+        self.threat = 0.0   # highest predicted |LTR| since rollover prevention was entered
 
     def reset(self) -> None:
         """Forget the mode, the last yaw-rate reference and the a_y filter (the eq. 18 lag
@@ -193,6 +199,11 @@ class Supervisor:
         speed_cap = math.inf
         ltr_desired = math.nan
         if mode is ControlMode.ROLLOVER_PREVENTION:
+            if previous is not ControlMode.ROLLOVER_PREVENTION:
+                self.threat = 0.0
+            self.threat = max(self.threat, abs(ltr_predicted))
+            share = intervention_share(self.threat, t.ltr_enter - margin,
+                                       t.ltr_full_intervention - margin)
             ay_driver = vx * yaw_d
             roll_d = model.steady_roll(ay_driver)
             roll_s = model.steady_roll(ay)
@@ -210,16 +221,19 @@ class Supervisor:
             # braked the car by 15-25 km/h of reference for no LTR; with the yaw rate near zero
             # no speed is too high (target 0: the cap stays at vx, it no longer jumps to none).
             ay_allowed = permitted_lateral_accel(ltr_allowed, roll_s, ay, mu, model)
-            target = (min(ay_allowed / abs(yaw_rate) - vx, 0.0)
-                      if abs(yaw_rate) > _MIN_YAW_RATE else 0.0)
+            target = share * (min(ay_allowed / abs(yaw_rate) - vx, 0.0)
+                              if abs(yaw_rate) > _MIN_YAW_RATE else 0.0)
             self.speed_lag += dt / (t.tau + dt) * (target - self.speed_lag)          # eq. (18)
             speed_cap = vx + self.speed_lag
             # Beyond the paper: eq. (19) flips sign with the steering, faster than the car's
             # yaw rate, so through a reversal the MPC helped the car swing into the new turn and
             # built the roll rate of the overshoot. Rate-limited from the previous reference
-            # (continuous through the mode entry), it holds the car back instead.
-            yaw_ref = self._rate_limited(math.copysign(ay_d / vx, delta), time, dt,   # eq. (19)
-                                         t.rollover_yaw_ref_rate)
+            # (continuous through the mode entry), it holds the car back instead. Blended with
+            # eq. (9) by the share of the intervention the threat calls for.
+            rollover_yaw = math.copysign(ay_d / vx, delta)                            # eq. (19)
+            rate = t.exit_yaw_ref_rate + share * (t.rollover_yaw_ref_rate - t.exit_yaw_ref_rate)
+            yaw_ref = self._rate_limited(share * rollover_yaw + (1.0 - share) * yaw_d, time, dt,
+                                         rate)
         else:
             if mode is ControlMode.LATERAL_STABILITY:
                 yaw_s = stable_yaw_rate(ay, vx, yaw_d, t.k_gamma_s, mu)

@@ -68,6 +68,7 @@ class SupervisorTuning:
     rollover_yaw_ref_rate: float = field(metadata=bounds(0.1, 100.0))
     exit_yaw_ref_rate: float = field(metadata=bounds(0.1, 100.0))
     accel_filter_time: float = field(metadata=bounds(0.0, 1.0))
+    ltr_full_intervention: float = field(metadata=bounds(0.1, 2.0))
 
     @property
     def beta_act(self) -> float:
@@ -86,6 +87,8 @@ class SupervisorTuning:
             return "beta_act_deg: need beta_exit_deg < beta_act_deg < beta_lim_deg"
         if self.ltr_exit >= self.ltr_enter:
             return "ltr_exit: must be below ltr_enter (hysteresis)"
+        if self.ltr_full_intervention <= self.ltr_enter:
+            return "ltr_full_intervention: must be above ltr_enter"
         return None
 
 

@@ -18,6 +18,7 @@ from fwid.daemon.core.supervisor import (
     Supervisor,
     desired_speed_rate,
     desired_yaw_rate,
+    intervention_share,
     permitted_lateral_accel,
     slip_weight,
     stable_yaw_rate,
@@ -470,3 +471,63 @@ def test_the_yaw_rate_limit_restarts_after_a_gap_longer_than_a_tenth_of_a_second
     assert held > 0.0
     after_gap = _hold_rollover(sup, model, 1, -0.08, 0.4, start=80)[0]
     assert after_gap.yaw_rate_ref < held - 10 * t.rollover_yaw_ref_rate * 0.01
+
+
+def test_the_intervention_share_rises_linearly_from_the_entry_to_the_full_threshold():
+    assert intervention_share(0.70, 0.70, 0.80) == 0.0
+    assert intervention_share(0.725, 0.70, 0.80) == pytest.approx(0.25)
+    assert intervention_share(0.80, 0.70, 0.80) == 1.0
+    assert intervention_share(1.3, 0.70, 0.80) == 1.0
+    assert intervention_share(0.5, 0.70, 0.80) == 0.0
+
+
+def test_a_threat_just_over_the_entry_blends_eq19_with_eq9_and_scales_eq18(vehicle, tuning):
+    """First rollover tick on a prediction a quarter of the way from ltr_enter to
+    ltr_full_intervention: the yaw-rate reference is 1/4 eq. (19) + 3/4 eq. (9), and eq. (18)'s
+    lag steps toward 1/4 of its target."""
+    sup, model = _rollover_supervisor(vehicle, tuning)
+    t = sup.tuning
+    vx, dt, delta, mu, ay, yaw_rate = 17.0, 0.01, 0.08, 1.0, 3.5, 0.3
+    roll, roll_rate = model.steady_roll(ay) + 0.01, 0.05
+    predicted = t.ltr_enter + 0.25 * (t.ltr_full_intervention - t.ltr_enter)
+    refs = sup.update(0.0, dt, vx, roll, roll_rate, yaw_rate, ay, delta, 0.0, mu, 0.0, 0.0,
+                      predicted, True)
+    assert refs.mode is ControlMode.ROLLOVER_PREVENTION
+    yaw_d = desired_yaw_rate(vx, delta, vehicle.body.wheelbase, t.understeer_quad, mu)
+    roll_s = model.steady_roll(ay)
+    ltr_driver = abs(model.load_transfer_ratio(model.steady_roll(vx * yaw_d), 0.0, vx * yaw_d))
+    cost = t.k1 * abs(roll - roll_s) + t.k2 * abs(roll_rate)
+    ay_d = permitted_lateral_accel(ltr_driver - cost, roll_s, ay, mu, model)
+    assert ay_d / vx < 0.5 * yaw_d                 # the blend is far from either end
+    assert refs.yaw_rate_ref == pytest.approx(0.25 * ay_d / vx + 0.75 * yaw_d, rel=1e-12)
+    ay_allowed = permitted_lateral_accel(t.ltr_max - cost, roll_s, ay, mu, model)
+    target = 0.25 * (ay_allowed / yaw_rate - vx)
+    assert refs.speed_cap == pytest.approx(vx + dt / (t.tau + dt) * target, rel=1e-12)
+
+
+def test_the_share_follows_the_peak_threat_since_entry_and_restarts_with_the_mode(vehicle,
+                                                                                 tuning):
+    """A prediction that falls after the entry (it starts from the car the mode holds back)
+    does not release the references; a new entry judges its own threat."""
+    def run(predictions):
+        sup, model = _rollover_supervisor(vehicle, tuning)
+        vx, ay, yaw_rate, dt = 17.0, 4.0, 0.3, 0.01
+        return [sup.update(i * dt, dt, vx, model.steady_roll(ay), 0.0, yaw_rate, ay, 0.08, 0.0,
+                           1.0, 0.0, 0.0, p, True) for i, p in enumerate(predictions)]
+
+    t = tuning.supervisor
+    high, low = 0.95, t.ltr_enter + 0.01
+    held = run([high] * 40)
+    fallen = run([high] * 5 + [low] * 35)
+    assert all(r.mode is ControlMode.ROLLOVER_PREVENTION for r in fallen)
+    assert [r.yaw_rate_ref for r in fallen] == [r.yaw_rate_ref for r in held]
+    assert [r.speed_cap for r in fallen] == [r.speed_cap for r in held]
+    # Left (prediction 0.3 for 0.5 s: the yaw reference walks back to eq. 9), then entered
+    # again just over the threshold: nearly eq. (9), not the full eq. (19) of the first entry.
+    again = run([high] * 5 + [0.3] * 50 + [low] * 3)
+    yaw_d = again[54].yaw_rate_ref
+    assert again[54].mode is ControlMode.NORMAL and again[55].mode is (
+        ControlMode.ROLLOVER_PREVENTION)
+    share = intervention_share(low, t.ltr_enter, t.ltr_full_intervention)
+    assert abs(again[57].yaw_rate_ref - yaw_d) < 1.5 * share * yaw_d
+    assert abs(held[2].yaw_rate_ref - yaw_d) > 0.2 * yaw_d
