@@ -77,3 +77,21 @@ def test_programs_exit_78_with_one_line(tmp_path, program):
     assert result.returncode == EX_CONFIG
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "body.colour: unknown key" in lines[0], result.stderr
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (lambda d: d["supervisor"].update(ltr_exit=0.75),
+     "supervisor.ltr_exit: must be below ltr_enter (hysteresis)"),
+    (lambda d: d["supervisor"].update(ltr_full_intervention=0.70),
+     "supervisor.ltr_full_intervention: must be above ltr_enter"),
+])
+def test_controller_thresholds_out_of_order_name_the_key(tmp_path, edit, message):
+    """The rollover thresholds must be ordered exit < enter < full intervention: the
+    intervention share (enter to full) and the hysteresis (exit to enter) divide by them."""
+    from fwid.daemon.core.tuning import load_tuning
+
+    path = write_variant(tmp_path, "controller.yaml", edit)
+    with pytest.raises(ConfigError) as caught:
+        load_tuning(path)
+    text = str(caught.value)
+    assert text.startswith(str(path)) and message in text and "\n" not in text

@@ -70,9 +70,10 @@ def test_cli_run_uses_a_calibration_copy_of_the_controller_tuning(tmp_path, monk
 
     monkeypatch.setattr(runner, "_CONFIGS", None)   # the file's tuning stays in this test
     text = (CONFIG_DIR / "controller.yaml").read_text()
-    assert "  ltr_enter: 0.70 " in text
+    assert "  ltr_enter: 0.70 " in text and "  ltr_full_intervention: 0.80 " in text
     calibration = tmp_path / "controller.yaml"
-    calibration.write_text(text.replace("  ltr_enter: 0.70 ", "  ltr_enter: 1.50 "))
+    calibration.write_text(text.replace("  ltr_enter: 0.70 ", "  ltr_enter: 1.50 ").replace(
+        "  ltr_full_intervention: 0.80 ", "  ltr_full_intervention: 1.60 "))
     args = ["run", "fishhook", "--speed-kph", "65", "--mode", "active"]
     rollover = []
     for extra, out in (([], "default"), (["--controller", str(calibration)], "copy")):
