@@ -10,6 +10,7 @@ from pathlib import Path
 
 import can
 import pytest
+from can.interfaces import virtual
 
 from fwid.config.keys import published_signers
 from fwid.dbc.busload import fd_frame_bits, worst_case_frame_bits
@@ -120,6 +121,11 @@ def test_live_summary_on_the_virtual_bus(contract, capsys) -> None:
     def sender() -> None:
         bus = can.Bus(interface="virtual", channel=channel)
         encoder = FrameEncoder(contract, published_signers())
+        # Start once the summary listens: a virtual bus drops what is sent before a receiver
+        # exists, and the 50 Hz sender stops after 1 s, so a summary that took 0.17 s to start
+        # (a busy host) saw 42 of its 50 frames.
+        while len(virtual.channels.get(channel, ())) < 2 and not stop.is_set():
+            time.sleep(0.001)
         start = time.monotonic()
         k = 0
         while not stop.is_set():
