@@ -17,6 +17,7 @@ eq. (15) leaves out, estimated from the predicted a_y (``VehicleModel.load_trans
 
 from __future__ import annotations
 
+import itertools
 from collections import deque
 from dataclasses import dataclass
 
@@ -34,8 +35,10 @@ class SteeringExtrapolator:
     def __init__(self, tuning: PredictionTuning) -> None:
         self.tuning = tuning
         self.samples: deque[tuple[float, float]] = deque()
+        self.sensor_rate = 0.0   # rad/s, the steering sensor's own rate at the latest sample
 
-    def add(self, time: float, angle: float) -> None:
+    def add(self, time: float, angle: float, sensor_rate: float) -> None:
+        self.sensor_rate = sensor_rate
         self.samples.append((time, angle))
         while self.samples and self.samples[0][0] < time - self.tuning.steering_fit_window:
             self.samples.popleft()
@@ -48,6 +51,12 @@ class SteeringExtrapolator:
         n = len(self.samples)
         if n < 3:   # (samples without a time spread give det = 0 below)
             return latest, 0.0, 0.0
+        if self._gap_in_window():
+            # The loop stalled inside the window (a tick far later than the others): the
+            # samples around the stall are not on one time base
+            # (the sender stalled too and caught up), and a fit across them bent the rate.
+            # Until the stall has left the window the sensor's own rate carries the angle.
+            return latest, self.sensor_rate, 0.0
         # Normal equations of the fit in tau = t - t_now, solved by Cramer's rule:
         # s[k] = sum tau^k (k <= 4), b[k] = sum tau^k y (k <= 2).
         s = [0.0] * (2 * _FIT_DEGREE + 1)
@@ -73,6 +82,12 @@ class SteeringExtrapolator:
             # bent the fit, the driver is holding. (A reversal moves the window the new way.)
             return coeffs[0], 0.0, 0.0
         return coeffs[0], coeffs[1], coeffs[2]
+
+    def _gap_in_window(self) -> bool:
+        """A spacing over steering_stall_factor x the window's median spacing."""
+        times = [t for t, _ in self.samples]
+        spacings = sorted(b - a for a, b in itertools.pairwise(times))
+        return spacings[-1] > self.tuning.steering_stall_factor * spacings[len(spacings) // 2]
 
     def reset(self) -> None:
         self.samples.clear()

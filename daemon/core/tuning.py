@@ -100,6 +100,7 @@ class PredictionTuning:
     steering_hold_after: float = field(metadata=bounds(0.0, 2.0))
     max_steering_wheel_angle_deg: float = field(metadata=bounds(90.0, 1500.0))
     max_steering_wheel_rate_deg_s: float = field(metadata=bounds(100.0, 3000.0))
+    steering_stall_factor: float = field(metadata=bounds(1.5, 100.0))
 
     @property
     def max_steering_wheel_angle(self) -> float:

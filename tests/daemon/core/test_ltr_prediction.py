@@ -13,10 +13,8 @@ from fwid.daemon.core.vehicle_model import VehicleModel
 
 
 def _profile(tuning, samples):
-    ex = SteeringExtrapolator(tuning.prediction)
-    for t, angle in samples:
-        ex.add(t, angle)
-    return steering_profile(ex.coefficients(), tuning.prediction)
+    return steering_profile(_fitted(tuning.prediction, samples).coefficients(),
+                            tuning.prediction)
 
 
 def test_ramp_end_does_not_invent_a_reversal(tuning):
@@ -39,11 +37,47 @@ def test_extrapolated_rate_is_clamped(tuning):
     assert profile.angle(1.0) <= 1.0 + p.max_steering_wheel_rate * p.steering_hold_after
 
 
-def _fitted(tuning, samples):
+def _fitted(tuning, samples, sensor_rate=0.0):
     ex = SteeringExtrapolator(tuning)
     for t, angle in samples:
-        ex.add(t, angle)
+        ex.add(t, angle, sensor_rate)
     return ex
+
+
+def test_a_stall_in_the_window_hands_the_rate_to_the_sensor_until_it_has_left(tuning):
+    """The HIL rig's once-a-second stall (a 49 ms gap between two ticks, the sender stalled
+    too, then caught up with a jump): while the gap is inside the fit window the extrapolation
+    is the newest angle at the sensor's own rate; once the window holds only regular samples
+    the fit is back."""
+    rate, sensor = math.radians(230.0), math.radians(200.0)
+    before = [(k * 0.01, rate * k * 0.01) for k in range(10)]          # up to t = 0.09 s
+    # After the gap the sender goes on from where it stopped: one step further per sample.
+    after = [(0.139 + k * 0.01, rate * (0.10 + k * 0.01)) for k in range(40)]
+    samples = before + after
+    times = [t for t, _ in samples]
+    window = tuning.prediction.steering_fit_window
+    for n in range(11, len(samples) + 1):
+        c = _fitted(tuning.prediction, samples[:n], sensor).coefficients()
+        gap_inside = times[n - 1] - window <= 0.09
+        if gap_inside:
+            assert c == (samples[n - 1][1], sensor, 0.0)
+        else:
+            assert c[1] == pytest.approx(rate, rel=1e-6) and c[1] != sensor
+
+
+def test_tick_jitter_below_the_stall_factor_keeps_the_fit(tuning):
+    """Ticks 1-19 ms apart (the offline runner's largest tick jitter on a 10 ms period) are not a
+    stall: the fit, not the sensor's rate, extrapolates a 300 deg/s ramp."""
+    import random
+
+    rng = random.Random(3)
+    t, times = 0.0, []
+    for _ in range(40):
+        t += 0.001 + 0.018 * rng.random()
+        times.append(t)
+    rate = math.radians(300.0)
+    c = _fitted(tuning.prediction, [(x, rate * x) for x in times], 0.123).coefficients()
+    assert c[1] == pytest.approx(rate, rel=1e-6)
 
 
 def test_the_fit_recovers_a_quadratic_about_the_newest_sample(tuning):
