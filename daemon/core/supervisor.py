@@ -164,8 +164,8 @@ class Supervisor:
         self.threat = 0.0   # highest predicted |LTR| since rollover prevention was entered
 
     def reset(self) -> None:
-        """Forget the mode, the last yaw-rate reference and the a_y filter (the eq. 18 lag
-        restarts from zero at every entry into rollover prevention anyway)."""
+        """Forget the mode, the last yaw-rate reference and the a_y filter (the eq. 18 lag and
+        the threat restart from zero at every entry into rollover prevention anyway)."""
         self.modes.reset()
         self.yaw_ref = None
         self.blending = False
@@ -199,8 +199,9 @@ class Supervisor:
         speed_cap = math.inf
         ltr_desired = math.nan
         if mode is ControlMode.ROLLOVER_PREVENTION:
-            if previous is not ControlMode.ROLLOVER_PREVENTION:
+            if previous is not ControlMode.ROLLOVER_PREVENTION:   # each entry starts afresh
                 self.threat = 0.0
+                self.speed_lag = 0.0
             self.threat = max(self.threat, abs(ltr_predicted))
             share = intervention_share(self.threat, t.ltr_enter - margin,
                                        t.ltr_full_intervention - margin)
@@ -214,8 +215,6 @@ class Supervisor:
                                        - roll_cost, ltr_max))
             ltr_allowed = max(0.0, ltr_max - roll_cost)
             ay_d = permitted_lateral_accel(ltr_desired, roll_s, ay, mu, model)   # eq. (17)
-            if previous is not ControlMode.ROLLOVER_PREVENTION:
-                self.speed_lag = 0.0
             # Eq. (18) with the a_y the allowed LTR permits, not the driver's wish: at each
             # zero crossing of the handwheel the wish (and LTR_d) is zero, and the target -vx
             # braked the car by 15-25 km/h of reference for no LTR; with the yaw rate near zero
