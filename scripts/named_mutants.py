@@ -56,7 +56,7 @@ MUTANTS = (
     NamedMutant("eq. (15) rollout cut to one step", "daemon/core/ltr_prediction.py",
                 (("for k in range(1, tuning.n_predict + 1)", "for k in range(1, 2)"),)),
     NamedMutant("friction ellipse removed from the force bounds", "daemon/core/allocation.py",
-                (("used = min(1.0, (fy[i] / dy) ** 2 / (margin * margin))", "used = 0.0"),)),
+                (("else min(1.0, (fy[i] / dy) ** 2 / (margin * margin))", "else 0.0"),)),
     NamedMutant("eq. (18) lag removed", "daemon/core/supervisor.py",
                 (("self.speed_lag += dt / (t.tau + dt) * (target - self.speed_lag)",
                   "self.speed_lag = target"),)),

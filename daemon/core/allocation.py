@@ -54,9 +54,7 @@ def force_limits(wheel_speeds: Quad, fz: Quad, fy: Quad, mu: float, margin: floa
         motor = motor_torque_limit(wheel_speeds[i], vehicle) / r
         dx = tyre.longitudinal_peak(fz[i], mu)
         dy = max(tyre.lateral_peak(fz[i], mu), 1.0)
-        used = min(1.0, (fy[i] / dy) ** 2 / (margin * margin))
-        if trade_lateral[i]:
-            used = 0.0
+        used = 0.0 if trade_lateral[i] else min(1.0, (fy[i] / dy) ** 2 / (margin * margin))
         adhesion = max(margin * dx * math.sqrt(1.0 - used), _MIN_ADHESION_SHARE * dx)
         limit = min(motor, adhesion)
         lo.append(-limit)
