@@ -20,6 +20,7 @@ def add_log_level_option(parser: argparse.ArgumentParser) -> None:
 
 
 LOG_QUEUE = 1000   # records waiting for a slow stderr before new ones are dropped
+_LOG_WRITERS: list[logging.handlers.QueueListener] = []   # started by setup_logging
 
 
 class DroppingQueueHandler(logging.handlers.QueueHandler):
@@ -57,9 +58,6 @@ def setup_logging(level: str, background: bool = False,
     listener.start()
     atexit.register(listener.stop)
     _LOG_WRITERS.append(listener)
-
-
-_LOG_WRITERS: list[logging.handlers.QueueListener] = []
 
 
 def log_writer_threads() -> list[int]:
