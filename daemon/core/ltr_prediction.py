@@ -8,7 +8,9 @@ not steepen for the whole horizon; and at the end of a ramp the window's corner 
 so that an accelerating parabola would invent a reversal the driver has not begun: single-tick
 sign flips of the prediction; a fitted rate against the window's net motion is such a bend
 and is dropped); the angle is held beyond ``steering_hold_after`` or the vertex
-and clipped to the wheel's range. The wheel forces are the driver's request split equally and
+and clipped to the wheel's range. While a stall of the loop lies inside the window (a sample
+spacing over ``steering_stall_factor`` x the median) the fit is not used: the newest angle is
+carried on at the sensor's own rate. The wheel forces are the driver's request split equally and
 held (what happens if the controller does not intervene). Each step
 recomputes the wheel loads from the predicted roll, roll rate and lateral acceleration
 (``VehicleModel.wheel_loads``). The LTR adds the geometric roll-centre and unsprung part that
@@ -53,9 +55,9 @@ class SteeringExtrapolator:
             return latest, 0.0, 0.0
         if self._gap_in_window():
             # The loop stalled inside the window (a tick far later than the others): the
-            # samples around the stall are not on one time base
-            # (the sender stalled too and caught up), and a fit across them bent the rate.
-            # Until the stall has left the window the sensor's own rate carries the angle.
+            # samples around the stall are not on one time base (the sender stalled too and
+            # caught up), and a fit across them bent the rate. Until the stall has left the
+            # window the sensor's own rate carries the angle.
             return latest, self.sensor_rate, 0.0
         # Normal equations of the fit in tau = t - t_now, solved by Cramer's rule:
         # s[k] = sum tau^k (k <= 4), b[k] = sum tau^k y (k <= 2).
