@@ -132,6 +132,10 @@ supervisor:
   # deg step steer to 0.76 against 0.54). ISO 3888-2 dry, controlled: pass to 52.5 km/h (50 at
   # 1 x the references); fishhook 65 / 75 km/h left 0.711 / 0.777 (0.710 / 0.777).
   ltr_full_intervention: 0.80  # -, chosen
+  # The eq. (18) cap is reached over the MPC horizon at no more than share x this deceleration
+  # from the present speed (the driver's eq. 10 braking is not bounded). Asked for at once, the
+  # cap made the MPC brake every motor at its limit even on an entry with a share of 0.1.
+  rollover_speed_decel: 10.0   # m/s^2, chosen
 
 prediction:
   # Eq. (15): n_predict Euler steps of the nonlinear model; 25 x 20 ms = 0.5 s look-ahead,

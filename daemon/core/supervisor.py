@@ -96,8 +96,13 @@ class References:
     ltr_max: float             # LTR_max in force (lower without suspension data)
     slip_weight: float         # k_beta, eq. (12)
 
+    speed_decel: float = math.inf   # m/s^2, the most the cap asks for over the horizon
+
     def speed_ref(self, vx: float, time_ahead: float) -> float:
-        return min(vx + self.speed_rate * time_ahead, self.speed_cap)
+        """The driver's eq. (10) ramp under the eq. (14) / (18) cap, the cap reached at no more
+        than ``speed_decel`` from the present speed (the driver's own braking is not bounded)."""
+        cap = max(self.speed_cap, vx - self.speed_decel * time_ahead)
+        return min(vx + self.speed_rate * time_ahead, cap)
 
 
 class ModeSelector:
@@ -197,6 +202,7 @@ class Supervisor:
         speed_rate = desired_speed_rate(accel_pedal, brake_pedal, vx, self.vehicle)
         k_beta = slip_weight(rear_slip, t.beta_act, t.beta_lim)
         speed_cap = math.inf
+        speed_decel = math.inf
         ltr_desired = math.nan
         if mode is ControlMode.ROLLOVER_PREVENTION:
             if previous is not ControlMode.ROLLOVER_PREVENTION:   # each entry starts afresh
@@ -224,6 +230,11 @@ class Supervisor:
                               if abs(yaw_rate) > _MIN_YAW_RATE else 0.0)
             self.speed_lag += dt / (t.tau + dt) * (target - self.speed_lag)          # eq. (18)
             speed_cap = vx + self.speed_lag
+            # Beyond the paper: the cap is approached at no more than the share of
+            # rollover_speed_decel over the horizon. Asked for in one step, eq. (18)'s speed
+            # (the allowed LTR is near zero while the roll rate is high) made the MPC brake
+            # every motor at its limit on an entry with a share of 0.1.
+            speed_decel = share * t.rollover_speed_decel
             # Beyond the paper: eq. (19) flips sign with the steering, faster than the car's
             # yaw rate, so through a reversal the MPC helped the car swing into the new turn and
             # built the roll rate of the overshoot. Rate-limited from the previous reference
@@ -252,4 +263,4 @@ class Supervisor:
         self.yaw_ref, self.yaw_ref_time = yaw_ref, time
         return References(mode=mode, yaw_rate_ref=yaw_ref, speed_rate=speed_rate,
                           speed_cap=speed_cap, ltr_desired=ltr_desired, ltr_max=ltr_max,
-                          slip_weight=k_beta)
+                          slip_weight=k_beta, speed_decel=speed_decel)

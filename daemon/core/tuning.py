@@ -69,6 +69,7 @@ class SupervisorTuning:
     exit_yaw_ref_rate: float = field(metadata=bounds(0.1, 100.0))
     accel_filter_time: float = field(metadata=bounds(0.0, 1.0))
     ltr_full_intervention: float = field(metadata=bounds(0.1, 2.0))
+    rollover_speed_decel: float = field(metadata=bounds(0.1, 100.0))
 
     @property
     def beta_act(self) -> float:

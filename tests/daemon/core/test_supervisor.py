@@ -233,6 +233,17 @@ def test_speed_reference_ramps_at_the_rate_up_to_the_cap():
     assert dataclasses.replace(refs, speed_rate=-2.0).speed_ref(10.0, 0.5) == 9.0
 
 
+def test_the_cap_is_reached_at_no_more_than_the_bounded_deceleration():
+    """Eq. (18)'s cap 4 m/s below vx, bounded to 3 m/s^2: the reference falls 3 m/s^2 x t until
+    it meets the cap; the driver's own ramp (eq. 10) stays the lower bound when it is steeper."""
+    refs = dataclasses.replace(_REFS, speed_cap=6.0, speed_decel=3.0)
+    assert [refs.speed_ref(10.0, t) for t in (0.02, 0.5, 1.0, 2.0)] == pytest.approx(
+        [9.94, 8.5, 7.0, 6.0], rel=1e-12)
+    braking = dataclasses.replace(refs, speed_rate=-8.0)
+    assert braking.speed_ref(10.0, 0.25) == pytest.approx(8.0, rel=1e-12)   # 8 m/s^2, not 3
+    assert dataclasses.replace(refs, speed_cap=math.inf).speed_ref(10.0, 1.0) == 10.0
+
+
 _REFS = References(mode=ControlMode.NORMAL, yaw_rate_ref=0.0, speed_rate=0.0,
                    speed_cap=math.inf, ltr_desired=math.nan, ltr_max=0.75, slip_weight=0.0)
 
@@ -503,6 +514,26 @@ def test_a_threat_just_over_the_entry_blends_eq19_with_eq9_and_scales_eq18(vehic
     ay_allowed = permitted_lateral_accel(t.ltr_max - cost, roll_s, ay, mu, model)
     target = 0.25 * (ay_allowed / yaw_rate - vx)
     assert refs.speed_cap == pytest.approx(vx + dt / (t.tau + dt) * target, rel=1e-12)
+    assert refs.speed_decel == pytest.approx(0.25 * t.rollover_speed_decel, rel=1e-12)
+
+
+def test_the_cap_is_approached_at_the_share_of_the_rollover_deceleration(vehicle, tuning):
+    """Full share: the horizon's speed reference falls at rollover_speed_decel toward eq. (18)'s
+    cap; outside the mode nothing bounds it (eq. 14's cap, the driver's ramp)."""
+    sup, model = _rollover_supervisor(vehicle, tuning)
+    t = sup.tuning
+    vx, ay, dt = 17.0, 4.0, 0.01
+    refs = [sup.update(i * dt, dt, vx, model.steady_roll(ay) + 0.05, 0.4, 0.4, ay, 0.08, 0.0,
+                       1.0, 0.0, 0.0, 0.95, True) for i in range(30)][-1]
+    assert refs.mode is ControlMode.ROLLOVER_PREVENTION
+    assert refs.speed_decel == t.rollover_speed_decel
+    step = 0.02
+    assert refs.speed_cap < vx - t.rollover_speed_decel * step   # the bound binds at step 1
+    assert refs.speed_ref(vx, step) == pytest.approx(vx - t.rollover_speed_decel * step,
+                                                     rel=1e-12)
+    normal = Supervisor(vehicle, model, t).update(0.0, dt, vx, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                                  1.0, 0.0, 0.0, 0.1, True)
+    assert normal.mode is ControlMode.NORMAL and normal.speed_decel == math.inf
 
 
 def test_the_share_follows_the_peak_threat_since_entry_and_restarts_with_the_mode(vehicle,
