@@ -132,9 +132,14 @@ supervisor:
   # deg step steer to 0.76 against 0.54). ISO 3888-2 dry, controlled: pass to 52.5 km/h (50 at
   # 1 x the references); fishhook 65 / 75 km/h left 0.711 / 0.777 (0.710 / 0.777).
   ltr_full_intervention: 0.80  # -, chosen
-  # The eq. (18) cap is reached over the MPC horizon at no more than share x this deceleration
-  # from the present speed (the driver's eq. 10 braking is not bounded). Asked for at once, the
-  # cap made the MPC brake every motor at its limit even on an entry with a share of 0.1.
+  # Beyond the paper: the MPC horizon's speed reference falls toward eq. (18)'s cap at no more
+  # than share x this deceleration from the present speed (the driver's eq. 10 braking is not
+  # bounded). Handed the cap at every step, an entry with a share of 0.1 at a lane change's
+  # reversal (roll rate high, allowed LTR near 0, target near -vx) braked all four motors at
+  # their limit: real-time ISO 3888-2 lost 2.4-3.1 km/h more than lockstep, 12 of 15 runs
+  # agreeing; with the bound 15 and 14 of 15 (bench/bench_realtime_agreement.py). At 3 (6)
+  # m/s^2, not scaled by the share, the dry fishhook hold calms to 27 (33.5) N m per tick from
+  # 36.6, but FMVSS 126 5A's displacement falls to 1.81 (1.831) m; at 10: 1.841 m.
   rollover_speed_decel: 10.0   # m/s^2, chosen
 
 prediction:

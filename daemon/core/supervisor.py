@@ -230,10 +230,9 @@ class Supervisor:
                               if abs(yaw_rate) > _MIN_YAW_RATE else 0.0)
             self.speed_lag += dt / (t.tau + dt) * (target - self.speed_lag)          # eq. (18)
             speed_cap = vx + self.speed_lag
-            # Beyond the paper: the cap is approached at no more than the share of
-            # rollover_speed_decel over the horizon. Asked for in one step, eq. (18)'s speed
-            # (the allowed LTR is near zero while the roll rate is high) made the MPC brake
-            # every motor at its limit on an entry with a share of 0.1.
+            # Beyond the paper: the horizon approaches the cap at no more than the share of
+            # rollover_speed_decel (handed the cap at once, an entry with a share of 0.1 braked
+            # every motor at its limit).
             speed_decel = share * t.rollover_speed_decel
             # Beyond the paper: eq. (19) flips sign with the steering, faster than the car's
             # yaw rate, so through a reversal the MPC helped the car swing into the new turn and
