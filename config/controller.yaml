@@ -137,7 +137,7 @@ supervisor:
   # bounded). Handed the cap at every step, an entry with a share of 0.1 at a lane change's
   # reversal (roll rate high, allowed LTR near 0, target near -vx) braked all four motors at
   # their limit: real-time ISO 3888-2 lost 2.4-3.1 km/h more than lockstep, 12 of 15 runs
-  # agreeing; with the bound 15 and 14 of 15 (bench/bench_realtime_agreement.py). At 3 (6)
+  # agreeing; with the bound 15, 14 and 13 of 15 (bench/bench_realtime_agreement.py). At 3 (6)
   # m/s^2, not scaled by the share, the dry fishhook hold calms to 27 (33.5) N m per tick from
   # 36.6, but FMVSS 126 5A's displacement falls to 1.81 (1.831) m; at 10: 1.841 m.
   rollover_speed_decel: 10.0   # m/s^2, chosen
