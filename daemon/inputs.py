@@ -62,4 +62,5 @@ def snapshot(store: SignalStore, now: float) -> Measurements:
         brake_pedal=driver["BRAKE_PEDAL"],
         enable_request=driver["CTRL_ENABLE_REQ"] >= 0.5,
         validity=validity(store, now),
+        steering_time=store.states["STEERING"].last_usable_time,
     )

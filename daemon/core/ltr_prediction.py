@@ -8,9 +8,12 @@ not steepen for the whole horizon; and at the end of a ramp the window's corner 
 so that an accelerating parabola would invent a reversal the driver has not begun: single-tick
 sign flips of the prediction; a fitted rate against the window's net motion is such a bend
 and is dropped); the angle is held beyond ``steering_hold_after`` or the vertex
-and clipped to the wheel's range. While a stall of the loop lies inside the window (a sample
-spacing over ``steering_stall_factor`` x the median) the fit is not used: the newest angle is
-carried on at the sensor's own rate. The wheel forces are the driver's request split equally and
+and clipped to the wheel's range. Each sample is timed by its frame's receive time, and a tick
+without a new frame adds none (the tick's own time, on a bus whose sender and receiver drift,
+repeated a sample on one tick in 15 and skipped one on the next: kinks the fit read as rate).
+While a stall of the sender lies inside the window (a sample spacing over
+``steering_stall_factor`` x the median) the fit is not used: the newest angle is carried on at
+the sensor's own rate. The wheel forces are the driver's request split equally and
 held (what happens if the controller does not intervene). Each step
 recomputes the wheel loads from the predicted roll, roll rate and lateral acceleration
 (``VehicleModel.wheel_loads``). The LTR adds the geometric roll-centre and unsprung part that
@@ -29,6 +32,7 @@ from fwid.daemon.core.vehicle_model import State, VehicleModel
 
 _MIN_SPEED = 1.0   # m/s: the rollout stops when the predicted vehicle has (almost) stopped
 _FIT_DEGREE = 2    # the steering extrapolation is quadratic: (c0, c1, c2)
+_TIME_TOLERANCE = 1e-6  # s: a sample at the window's edge leaves, whatever the times' rounding
 
 
 class SteeringExtrapolator:
@@ -40,13 +44,22 @@ class SteeringExtrapolator:
         self.sensor_rate = 0.0   # rad/s, the steering sensor's own rate at the latest sample
 
     def add(self, time: float, angle: float, sensor_rate: float) -> None:
+        """The sample received at ``time``: one older than the newest is ignored, one at the
+        newest's time (the same frame seen by another tick) replaces it."""
+        if self.samples and time <= self.samples[-1][0]:
+            if time < self.samples[-1][0]:
+                return
+            self.samples.pop()
         self.sensor_rate = sensor_rate
         self.samples.append((time, angle))
-        while self.samples and self.samples[0][0] < time - self.tuning.steering_fit_window:
+        oldest = time - self.tuning.steering_fit_window + _TIME_TOLERANCE
+        while self.samples and self.samples[0][0] < oldest:
             self.samples.popleft()
 
     def coefficients(self) -> tuple[float, float, float]:
-        """(c0, c1, c2) of angle(t_now + tau) = c0 + c1 tau + c2 tau^2."""
+        """(c0, c1, c2) of angle(t_now + tau) = c0 + c1 tau + c2 tau^2, t_now the newest
+        sample's time (the instant of the other sensors' frames of the same cycle, which the
+        rollout starts from)."""
         if not self.samples:
             return 0.0, 0.0, 0.0
         t_now, latest = self.samples[-1]
@@ -54,10 +67,10 @@ class SteeringExtrapolator:
         if n < 3:   # (samples without a time spread give det = 0 below)
             return latest, 0.0, 0.0
         if self._gap_in_window():
-            # The loop stalled inside the window (a tick far later than the others): the
-            # samples around the stall are not on one time base (the sender stalled too and
-            # caught up), and a fit across them bent the rate. Until the stall has left the
-            # window the sensor's own rate carries the angle.
+            # The sender stalled inside the window (a frame far later than the others) and
+            # caught up: the samples around the stall are not on one time base, and a fit
+            # across them bent the rate. Until the stall has left the window the sensor's own
+            # rate carries the angle.
             return latest, self.sensor_rate, 0.0
         # Normal equations of the fit in tau = t - t_now, solved by Cramer's rule:
         # s[k] = sum tau^k (k <= 4), b[k] = sum tau^k y (k <= 2).

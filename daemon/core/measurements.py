@@ -46,3 +46,4 @@ class Measurements:
     brake_pedal: float               # 0..1
     enable_request: bool
     validity: InputValidity = InputValidity()
+    steering_time: float | None = None   # s, when the steering values arrived (None: ``time``)

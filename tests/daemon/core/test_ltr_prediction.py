@@ -94,10 +94,36 @@ def test_the_fit_recovers_a_quadratic_about_the_newest_sample(tuning):
     assert three == pytest.approx((y(0.02), 0.5 - 1.6 * 0.02, -0.8), abs=1e-9)
 
 
-def test_the_fit_window_keeps_samples_no_older_than_the_window(tuning):
+def test_the_fit_window_keeps_samples_younger_than_the_window(tuning):
     p = dataclasses.replace(tuning.prediction, steering_fit_window=0.125)
     ex = _fitted(p, [(k / 64, 10.0 + k) for k in range(40)])   # exact binary times
-    assert [t for t, _ in ex.samples] == [k / 64 for k in range(31, 40)]
+    assert [t for t, _ in ex.samples] == [k / 64 for k in range(32, 40)]
+
+
+def test_the_window_holds_sixteen_samples_at_100_hz_whatever_the_rounding(tuning):
+    """Times summed in 10 ms steps are not multiples of 0.01: the sample one window old sat
+    on either side of the edge, and the fit used 16 or 17 samples from tick to tick (enough to
+    move FMVSS 126 5A's lateral displacement by 0.02 m)."""
+    ex = SteeringExtrapolator(tuning.prediction)
+    t, counts = 2.0, set()
+    for k in range(300):
+        t += 0.01
+        ex.add(t, 0.001 * k, 0.0)
+        if k >= 16:
+            counts.add(len(ex.samples))
+    assert tuning.prediction.steering_fit_window == pytest.approx(0.16)
+    assert counts == {16}
+
+
+def test_a_repeat_of_the_newest_frame_is_not_a_new_sample(tuning):
+    """A tick with no new steering frame hands the core the same frame again: it adds
+    nothing; a sample older than the newest is ignored; one at its time replaces it."""
+    ex = _fitted(tuning.prediction, [(0.0, 0.1), (0.01, 0.2), (0.01, 0.2)])
+    assert list(ex.samples) == [(0.0, 0.1), (0.01, 0.2)]
+    ex.add(0.005, 0.9, 0.0)
+    assert list(ex.samples) == [(0.0, 0.1), (0.01, 0.2)]
+    ex.add(0.01, 0.25, 0.0)
+    assert list(ex.samples) == [(0.0, 0.1), (0.01, 0.25)]
 
 
 def test_too_few_samples_give_the_latest_angle_held(tuning):
