@@ -133,14 +133,17 @@ supervisor:
   # 1 x the references); fishhook 65 / 75 km/h left 0.711 / 0.777 (0.710 / 0.777).
   ltr_full_intervention: 0.80  # -, chosen
   # Beyond the paper: the MPC horizon's speed reference falls toward eq. (18)'s cap at no more
-  # than share x this deceleration from the present speed (the driver's eq. 10 braking is not
-  # bounded). Handed the cap at every step, an entry with a share of 0.1 at a lane change's
-  # reversal (roll rate high, allowed LTR near 0, target near -vx) braked all four motors at
-  # their limit: real-time ISO 3888-2 lost 2.4-3.1 km/h more than lockstep, 12 of 15 runs
-  # agreeing; with the bound 15, 14 and 13 of 15 (bench/bench_realtime_agreement.py). At 3 (6)
-  # m/s^2, not scaled by the share, the dry fishhook hold calms to 27 (33.5) N m per tick from
-  # 36.6, but FMVSS 126 5A's displacement falls to 1.81 (1.831) m; at 10: 1.841 m.
-  rollover_speed_decel: 10.0   # m/s^2, chosen
+  # than rollover_speed_decel from the present speed, in proportion to the share below
+  # rollover_speed_decel_share (the driver's eq. 10 braking is not bounded). Handed the cap at
+  # every step, an entry with a share of 0.1 at a lane change's reversal (roll rate high,
+  # allowed LTR near 0, target near -vx) braked all four motors at their limit: real-time ISO
+  # 3888-2 lost 2.4-3.1 km/h more than lockstep (bench/bench_realtime_agreement.py). In the
+  # fishhook hold the cap, 10 m/s below vx, fought the yaw rate for the inner motors (+1000 /
+  # -950 N m swings at 3 Hz): with 3 m/s^2 (and eq. 17's yaw-rate bound) the dry fishhook holds'
+  # median RMS torque step is 26.5 against 38.3 N m per tick. Proportional (3 m/s^2 x share)
+  # ISO 3888-2 at 52.5 km/h strikes a cone; 2 m/s^2 costs the 70 km/h fishhook 0.016 of LTR.
+  rollover_speed_decel: 3.0    # m/s^2, chosen
+  rollover_speed_decel_share: 0.3   # -, chosen
 
 prediction:
   # Eq. (15): n_predict Euler steps of the nonlinear model; 25 x 20 ms = 0.5 s look-ahead,

@@ -220,7 +220,12 @@ class Supervisor:
             ltr_desired = max(0.0, min(abs(model.load_transfer_ratio(roll_d, 0.0, ay_driver))
                                        - roll_cost, ltr_max))
             ltr_allowed = max(0.0, ltr_max - roll_cost)
-            ay_d = permitted_lateral_accel(ltr_desired, roll_s, ay, mu, model)   # eq. (17)
+            # Eq. (17)'s measured bound: the a_y the car has, or the one its yaw rate gives at
+            # this speed if larger and the car yaws the way the driver steers. The a_y alone
+            # (below vx r while the yaw builds up) asked the car to yaw less than it did at
+            # every onset and held FMVSS 126 5A's first lobe to a true LTR of 0.58.
+            ay_now = max(abs(ay), math.copysign(1.0, delta) * vx * yaw_rate)
+            ay_d = permitted_lateral_accel(ltr_desired, roll_s, ay_now, mu, model)   # eq. (17)
             # Eq. (18) with the a_y the allowed LTR permits, not the driver's wish: at each
             # zero crossing of the handwheel the wish (and LTR_d) is zero, and the target -vx
             # braked the car by 15-25 km/h of reference for no LTR; with the yaw rate near zero
@@ -230,10 +235,11 @@ class Supervisor:
                               if abs(yaw_rate) > _MIN_YAW_RATE else 0.0)
             self.speed_lag += dt / (t.tau + dt) * (target - self.speed_lag)          # eq. (18)
             speed_cap = vx + self.speed_lag
-            # Beyond the paper: the horizon approaches the cap at no more than the share of
-            # rollover_speed_decel (handed the cap at once, an entry with a share of 0.1 braked
-            # every motor at its limit).
-            speed_decel = share * t.rollover_speed_decel
+            # Beyond the paper: the horizon approaches the cap at no more than
+            # rollover_speed_decel, in proportion to the share below rollover_speed_decel_share
+            # (handed the cap at once, an entry with a share of 0.1 braked every motor at its
+            # limit, and in the holds the speed fought the yaw rate for the inner motors).
+            speed_decel = t.rollover_speed_decel * min(1.0, share / t.rollover_speed_decel_share)
             # Beyond the paper: eq. (19) flips sign with the steering, faster than the car's
             # yaw rate, so through a reversal the MPC helped the car swing into the new turn and
             # built the roll rate of the overshoot. Rate-limited from the previous reference

@@ -70,6 +70,7 @@ class SupervisorTuning:
     accel_filter_time: float = field(metadata=bounds(0.0, 1.0))
     ltr_full_intervention: float = field(metadata=bounds(0.1, 2.0))
     rollover_speed_decel: float = field(metadata=bounds(0.1, 100.0))
+    rollover_speed_decel_share: float = field(metadata=bounds(0.01, 1.0))
 
     @property
     def beta_act(self) -> float:

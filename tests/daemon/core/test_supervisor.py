@@ -508,13 +508,39 @@ def test_a_threat_just_over_the_entry_blends_eq19_with_eq9_and_scales_eq18(vehic
     roll_s = model.steady_roll(ay)
     ltr_driver = abs(model.load_transfer_ratio(model.steady_roll(vx * yaw_d), 0.0, vx * yaw_d))
     cost = t.k1 * abs(roll - roll_s) + t.k2 * abs(roll_rate)
-    ay_d = permitted_lateral_accel(ltr_driver - cost, roll_s, ay, mu, model)
-    assert ay_d / vx < 0.5 * yaw_d                 # the blend is far from either end
+    ay_now = max(ay, vx * yaw_rate)                # eq. (17)'s measured bound
+    ay_d = permitted_lateral_accel(ltr_driver - cost, roll_s, ay_now, mu, model)
+    assert yaw_d - ay_d / vx > 0.1                 # the blend is far from either end
     assert refs.yaw_rate_ref == pytest.approx(0.25 * ay_d / vx + 0.75 * yaw_d, rel=1e-12)
     ay_allowed = permitted_lateral_accel(t.ltr_max - cost, roll_s, ay, mu, model)
     target = 0.25 * (ay_allowed / yaw_rate - vx)
     assert refs.speed_cap == pytest.approx(vx + dt / (t.tau + dt) * target, rel=1e-12)
-    assert refs.speed_decel == pytest.approx(0.25 * t.rollover_speed_decel, rel=1e-12)
+    assert refs.speed_decel == pytest.approx(
+        t.rollover_speed_decel * min(1.0, 0.25 / t.rollover_speed_decel_share), rel=1e-12)
+    assert t.rollover_speed_decel_share > 0.25 / 2       # the proportional part is tested
+
+
+def test_eq17_is_bounded_by_the_larger_of_the_measured_ay_and_the_yaw_rates(vehicle, tuning):
+    """While the yaw builds up (vx r above the measured a_y) eq. (19) may keep the car's yaw
+    rate; while the a_y is the larger it bounds the reference as in the paper. LTR_d is made
+    large (a big handwheel angle) so that only the measured bound can bind."""
+    def first_tick(ay, yaw_rate):
+        sup, model = _rollover_supervisor(vehicle, tuning)
+        refs = sup.update(0.0, 0.01, vx, model.steady_roll(ay), 0.0, yaw_rate, ay, 0.3, 0.0,
+                          1.0, 0.0, 0.0, 0.95, True)
+        assert refs.mode is ControlMode.ROLLOVER_PREVENTION
+        return refs.yaw_rate_ref, model
+
+    vx = 17.0
+    building, model = first_tick(2.0, 0.25)           # vx r = 4.25 m/s^2 > a_y
+    assert building == pytest.approx(0.25, rel=1e-12)
+    value = permitted_lateral_accel(tuning.supervisor.ltr_max, model.steady_roll(2.0), 1e9, 1.0,
+                                    model)
+    assert value > vx * 0.25                          # the LTR_d part does not bind
+    settled, _ = first_tick(4.0, 0.2)                 # vx r = 3.4 m/s^2 < a_y
+    assert settled == pytest.approx(4.0 / vx, rel=1e-12)
+    against, _ = first_tick(2.0, -0.25)               # yawing against the handwheel
+    assert against == pytest.approx(2.0 / vx, rel=1e-12)
 
 
 def test_the_cap_is_approached_at_the_share_of_the_rollover_deceleration(vehicle, tuning):
