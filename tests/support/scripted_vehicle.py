@@ -21,6 +21,7 @@ from fwid.dbc.crc8 import e2e_crc
 from fwid.rig.processes import PLANT_PRIORITY
 
 SPEED = 20.0   # m/s
+_ACK_TIMEOUT = 5.0   # s the vehicle process may take to put an injected fault in force
 
 
 class Fault(enum.Enum):
@@ -60,9 +61,14 @@ class ScriptedVehicle:
 
     def inject(self, message: str, fault: Fault, frames: int | None = None) -> float:
         """Apply ``fault`` to ``message`` from now on (to the next ``frames`` frames only, if
-        given); returns the wall-clock time."""
+        given); returns the wall-clock time from which it is in force, stamped by the vehicle
+        process. (Stamped here after sending, the time was late by tens of ms whenever the
+        vehicle and the daemon, both above this process, took the guest's CPU first: the
+        daemon's FAILSAFE then seemed to come before the fault.)"""
         self._commands.send((message, fault, frames))
-        return time.time()
+        if not self._commands.poll(_ACK_TIMEOUT):
+            raise RuntimeError(f"the scripted vehicle did not take the {fault.value} fault")
+        return self._commands.recv()
 
     def stop(self) -> None:
         if self._process.is_alive():
@@ -135,6 +141,7 @@ def _vehicle_loop(channel: str, radius: float, commands: Connection) -> None:
                 if command is None:
                     return
                 frames.inject(*command)
+                commands.send(time.time())   # in force from this cycle's frames on
             for name in frames.values:
                 payload = frames.payload(name)
                 if payload is not None:
