@@ -75,10 +75,11 @@ def flag_seen(trace: BusTrace, times: np.ndarray, name: str, start: float, end: 
 
 def run_fault(bench, message: str, fault: Fault) -> tuple[float, float]:
     time.sleep(0.5)
-    start = bench.car.inject(message, fault)
+    bench.car.inject(message, fault)
     time.sleep(HOLD)
-    end = bench.car.inject(message, Fault.NONE)
+    bench.car.inject(message, Fault.NONE)
     time.sleep(RECOVER)
+    start, end = bench.car.injection_times()[-2:]
     return start, end
 
 

@@ -53,22 +53,32 @@ class ScriptedVehicle:
         self.channel = channel
         self.radius = radius
         self._commands, child_end = multiprocessing.Pipe()
+        self._injected = 0
+        self._times: list[float] = []
         self._process = multiprocessing.Process(target=_vehicle_loop,
                                                 args=(channel, radius, child_end), daemon=True)
 
     def start(self) -> None:
         self._process.start()
 
-    def inject(self, message: str, fault: Fault, frames: int | None = None) -> float:
+    def inject(self, message: str, fault: Fault, frames: int | None = None) -> None:
         """Apply ``fault`` to ``message`` from now on (to the next ``frames`` frames only, if
-        given); returns the wall-clock time from which it is in force, stamped by the vehicle
-        process. (Stamped here after sending, the time was late by tens of ms whenever the
-        vehicle and the daemon, both above this process, took the guest's CPU first: the
-        daemon's FAILSAFE then seemed to come before the fault.)"""
+        given). Returns at once; :meth:`injection_times` gives when each took effect."""
         self._commands.send((message, fault, frames))
-        if not self._commands.poll(_ACK_TIMEOUT):
-            raise RuntimeError(f"the scripted vehicle did not take the {fault.value} fault")
-        return self._commands.recv()
+        self._injected += 1
+
+    def injection_times(self) -> list[float]:
+        """The wall-clock time from which each injected fault was in force, stamped by the
+        vehicle process. (Stamped here after sending, a time was late by tens of ms whenever
+        the vehicle and the daemon, both above this process, took the guest's CPU first: the
+        daemon's FAILSAFE then seemed to come before the fault. Waited for inside inject, the
+        answer took this process until the guest's next RT-throttling window, up to a second,
+        and a fault meant for 1.5 s was held for 3.)"""
+        while len(self._times) < self._injected:
+            if not self._commands.poll(_ACK_TIMEOUT):
+                raise RuntimeError("the scripted vehicle did not take an injected fault")
+            self._times.append(self._commands.recv())
+        return list(self._times)
 
     def stop(self) -> None:
         if self._process.is_alive():
