@@ -46,6 +46,7 @@ class RunSpec:
     mismatch: Mismatch = field(default_factory=Mismatch)
     tick_delay: float = 0.001            # s from the sensor frames to the control tick
     tick_jitter: float = 0.0             # s, each tick a further uniform 0..tick_jitter later
+    frame_latency: float = 0.0           # s, each input frame reaches the tick 0..this late
     frame_loss: float = 0.0              # probability that a frame, either way, never arrives
     amplitude_factor: float | None = None  # x the 0.3 g angle, instead of the file's
     amplitude_deg: float | None = None     # handwheel amplitude instead of the file's factor
@@ -56,6 +57,8 @@ class RunSpec:
         if self.tick_delay < 0.0 or self.tick_jitter < 0.0 \
                 or self.tick_delay + self.tick_jitter > LATEST_TICK:
             raise ValueError(f"tick_delay + tick_jitter must be 0..{LATEST_TICK} s")
+        if not 0.0 <= self.frame_latency <= LATEST_TICK:
+            raise ValueError(f"frame_latency must be 0..{LATEST_TICK} s")
         if not 0.0 <= self.frame_loss <= MAX_FRAME_LOSS:
             raise ValueError(f"frame_loss must be 0..{MAX_FRAME_LOSS}")
 
@@ -75,7 +78,12 @@ def amplitude_label(factor: float | None, degrees: float | None) -> str:
 
 
 class BusFaults:
-    """Seeded tick jitter and frame loss between the plant and the control tick.
+    """Seeded tick jitter, frame latency and frame loss between the plant and the control tick.
+
+    A late input frame (``frame_latency``) reaches the controller stamped with its arrival
+    time, and a tick due before it sees the previous frame of that message: what a real-time
+    run does when the tick's wake-up beats a frame of its cycle. The latency stays under one
+    cycle, so a message's frames keep their order.
 
     The generator is drawn from only when a knob is non-zero, so a nominal run is bit-identical
     with or without this class; jitter lands on whole plant integration steps like the delay.
@@ -83,12 +91,17 @@ class BusFaults:
 
     def __init__(self, spec: RunSpec) -> None:
         self.tick_jitter = spec.tick_jitter
+        self.frame_latency = spec.frame_latency
         self.frame_loss = spec.frame_loss
         self.lost_frames = 0
+        self.frames_after_their_tick = 0
         self._rng = random.Random(f"bus:{spec.seed}")
 
     def jitter(self) -> float:
         return self._rng.uniform(0.0, self.tick_jitter) if self.tick_jitter > 0.0 else 0.0
+
+    def latency(self) -> float:
+        return self._rng.uniform(0.0, self.frame_latency) if self.frame_latency > 0.0 else 0.0
 
     def delivered(self) -> bool:
         """Whether the next frame arrives (False: lost, and counted)."""
@@ -153,6 +166,7 @@ def run_lockstep(spec: RunSpec, configs: Configs,
     period = control.period
     input_ids = set(control.input_ids)
     frames: list[can.Message] = []
+    in_flight: list[tuple[float, int, bytes]] = []   # input frames sent, not yet received
     bus = BusFaults(spec)
     nominal_tick = spec.tick_delay
     next_tick = nominal_tick + bus.jitter()
@@ -168,7 +182,16 @@ def run_lockstep(spec: RunSpec, configs: Configs,
                 continue
             frames.append(_message(now, frame_id, data))
             if frame_id in input_ids:
-                control.receive(frame_id, data, now)
+                arrival = now + round(bus.latency() / step) * step   # on the plant's steps
+                in_flight.append((arrival, frame_id, data))
+                if arrival > next_tick + step / 2:
+                    bus.frames_after_their_tick += 1
+        if in_flight:
+            arrived = sorted((f for f in in_flight if f[0] <= now + step / 2),
+                             key=lambda f: f[0])
+            in_flight = [f for f in in_flight if f[0] > now + step / 2]
+            for arrival, frame_id, data in arrived:
+                control.receive(frame_id, data, arrival)
         if now >= next_tick - step / 2:
             out, _ = control.tick(now)
             for frame_id, data in out:
@@ -182,5 +205,6 @@ def run_lockstep(spec: RunSpec, configs: Configs,
             if progress is not None and control.stats.ticks % 100 == 0:
                 progress(now)
     wall = time.perf_counter() - started
-    summary = {**plant.summary(), "lost_frames": bus.lost_frames}
+    summary = {**plant.summary(), "lost_frames": bus.lost_frames,
+               "frames_after_their_tick": bus.frames_after_their_tick}
     return RunResult(spec, frames, summary, plant.time, wall, truth.trace())

@@ -10,7 +10,8 @@ Parameters (the plant's mismatch knobs the controller is not told about, plus th
 field of :class:`~fwid.plant_emulator.settings.Mismatch` (masses, CoG, friction, tyre stiffness,
 sensor noise and bias, motor lag and torque/power limits) and the bus knobs of
 :class:`~fwid.offline.lockstep.RunSpec`: ``tick_delay`` (s from the sensor frames to the control
-tick), ``tick_jitter`` (s, a further uniform delay per tick) and ``frame_loss`` (probability).
+tick), ``tick_jitter`` (s, a further uniform delay per tick), ``frame_latency`` (s, each input
+frame a uniform 0..this later, so a tick may come before it) and ``frame_loss`` (probability).
 """
 
 from __future__ import annotations
@@ -29,8 +30,9 @@ from fwid.plant_emulator.settings import Mismatch
 
 CAMPAIGN_DIR = CONFIG_DIR / "campaigns"
 MAX_CASES = 1_000_000
+# RunSpec's fields, see offline/lockstep.py
 BUS_KNOBS = {"tick_delay": (0.0, LATEST_TICK), "tick_jitter": (0.0, LATEST_TICK),
-             "frame_loss": (0.0, MAX_FRAME_LOSS)}   # RunSpec's fields, see offline/lockstep.py
+             "frame_latency": (0.0, LATEST_TICK), "frame_loss": (0.0, MAX_FRAME_LOSS)}
 
 
 def knob_bounds() -> dict[str, tuple[float, float]]:

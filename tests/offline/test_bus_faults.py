@@ -1,4 +1,5 @@
-"""Lockstep bus faults (issue 15's knobs): tick jitter and frame loss, seeded and counted."""
+"""Lockstep bus faults (issue 15's knobs): tick jitter, frame latency and frame loss, seeded
+and counted."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import pytest
 from fwid.offline.lockstep import Configs, RunSpec, run_lockstep
 
 MOTOR_TORQUE_CMD = 0x100
+INPUT_IDS = {0x110, 0x120, 0x130, 0x140, 0x150, 0x160}   # WHEEL_SPEEDS .. DRIVER
 SPEC = dict(manoeuvre="straight_braking", mode="active", entry_speed_kph=40.0, seed=5)
 
 
@@ -39,6 +41,18 @@ def test_jitter_spreads_the_ticks_over_delay_to_delay_plus_jitter(configs):
         assert offsets[interior] / ticks == pytest.approx(0.25, abs=0.06)
 
 
+def test_frame_latency_makes_its_share_of_input_frames_miss_their_tick(configs):
+    """Ticks 2 ms after the burst, each input frame 0..4 ms late on the plant's 1 ms steps:
+    those rounded to 3 ms or more (U >= 2.5 ms, 3/8 of them) reach the controller after the
+    tick of their cycle."""
+    result = run_lockstep(RunSpec(**SPEC, tick_delay=0.002, frame_latency=0.004), configs)
+    inputs = sum(f.arbitration_id in INPUT_IDS for f in result.frames)
+    late = result.plant_summary["frames_after_their_tick"]
+    sigma = math.sqrt(inputs * 0.375 * 0.625)
+    assert abs(late - 0.375 * inputs) < 4 * sigma
+    assert run_lockstep(RunSpec(**SPEC), configs).plant_summary["frames_after_their_tick"] == 0
+
+
 def test_frame_loss_drops_that_share_of_frames_both_ways(configs):
     clean = run_lockstep(RunSpec(**SPEC), configs)
     lossy = run_lockstep(RunSpec(**SPEC, frame_loss=0.1), configs)
@@ -59,7 +73,8 @@ def test_the_faults_are_a_function_of_the_seed(configs):
 
 
 @pytest.mark.parametrize("knobs", [dict(tick_delay=0.006, tick_jitter=0.004),
-                                   dict(tick_jitter=-0.001), dict(frame_loss=0.6)])
+                                   dict(tick_jitter=-0.001), dict(frame_loss=0.6),
+                                   dict(frame_latency=0.0095)])
 def test_impossible_bus_faults_are_refused(knobs):
     with pytest.raises(ValueError):
         RunSpec(**SPEC, **knobs)
