@@ -1,8 +1,9 @@
-"""Turn the signal store into the core's immutable :class:`Measurements` snapshot."""
+"""Turn the signal store into the core's immutable :class:`Measurements` snapshot: the newest
+value of every input, and when it was sent (daemon/sender_clock.py)."""
 
 from __future__ import annotations
 
-from fwid.daemon.core.measurements import WHEELS, InputValidity, Measurements, Quad
+from fwid.daemon.core.measurements import WHEELS, InputValidity, Measurements, Quad, SampleTimes
 from fwid.daemon.signal_store import SignalStore
 
 # Input group (InputValidity field) -> the CAN message that carries it.
@@ -62,5 +63,6 @@ def snapshot(store: SignalStore, now: float) -> Measurements:
         brake_pedal=driver["BRAKE_PEDAL"],
         enable_request=driver["CTRL_ENABLE_REQ"] >= 0.5,
         validity=validity(store, now),
-        steering_time=store.states["STEERING"].last_usable_time,
+        sample_times=SampleTimes(**{group: store.states[message].sample_time
+                                    for group, message in INPUT_MESSAGES.items()}),
     )

@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections import Counter
 from dataclasses import dataclass
 
+from fwid.daemon.sender_clock import SenderClock
 from fwid.dbc.contract import Contract, DecodedFrame, Verdict
 
 
@@ -17,8 +18,10 @@ from fwid.dbc.contract import Contract, DecodedFrame, Verdict
 class MessageState:
     name: str
     timeout: float                       # s
+    sender_clock: SenderClock
     values: dict[str, float] | None = None
-    last_usable_time: float | None = None
+    last_usable_time: float | None = None   # s, when the newest usable frame arrived
+    sample_time: float | None = None        # s, when it was sent (on the sender's grid)
     error_level: int = 0                 # up/down counter of contract failures
     locked_out: bool = False             # error level reached the threshold; clears at zero
     last_error: Verdict | None = None    # the latest failed check while error_level > 0
@@ -34,7 +37,9 @@ class SignalStore:
                  error_threshold: int) -> None:
         self._error_threshold = error_threshold
         self.states = {
-            name: MessageState(name, timeout_cycles * contract.messages[name].cycle_time)
+            name: MessageState(name, timeout_cycles * contract.messages[name].cycle_time,
+                               SenderClock(contract.messages[name].cycle_time,
+                                           timeout_cycles * contract.messages[name].cycle_time))
             for name in messages
         }
         self.verdict_counts: Counter[tuple[str, Verdict]] = Counter()
@@ -69,6 +74,7 @@ class SignalStore:
         if frame.verdict.usable and not state.locked_out:
             state.values = frame.signals
             state.last_usable_time = timestamp
+            state.sample_time = state.sender_clock.update(timestamp)
 
     def valid(self, name: str, now: float) -> bool:
         state = self.states[name]
@@ -82,6 +88,8 @@ class SignalStore:
         for state in self.states.values():
             state.values = None
             state.last_usable_time = None
+            state.sample_time = None
+            state.sender_clock.reset()
             state.error_level = 0
             state.locked_out = False
             state.last_error = None

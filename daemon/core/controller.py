@@ -176,8 +176,8 @@ class StabilityController:
             return self._passive(passive, None, None, 0.0, inputs_degraded=True)
         t0 = self._clock()
         est = self.estimator.update(m, dt)
-        self.steering.add(m.time if m.steering_time is None else m.steering_time,
-                          m.steering_wheel_angle, m.steering_wheel_rate)
+        self.steering.add(m.sample_time("steering"), m.steering_wheel_angle,
+                          m.steering_wheel_rate)
         t1 = self._clock()
         vx = est.state[0]
         tuning = self.tuning

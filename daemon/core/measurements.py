@@ -29,6 +29,21 @@ class InputValidity:
 
 
 @dataclass(frozen=True)
+class SampleTimes:
+    """When each input group's newest values were sent (s, the core's clock, on the sender's
+    cycle grid: ``fwid.daemon.sender_clock``; None: at the snapshot's ``time``). Derivatives
+    and the steering extrapolation are timed by these, so neither a tick that comes before its
+    cycle's frame nor a frame's varying latency bends them."""
+
+    wheel_speeds: float | None = None
+    motor_torques: float | None = None
+    suspension: float | None = None
+    imu: float | None = None
+    steering: float | None = None
+    driver: float | None = None
+
+
+@dataclass(frozen=True)
 class Measurements:
     """Latest decoded inputs, SI units, wheel order FL, FR, RL, RR."""
 
@@ -46,4 +61,9 @@ class Measurements:
     brake_pedal: float               # 0..1
     enable_request: bool
     validity: InputValidity = InputValidity()
-    steering_time: float | None = None   # s, when the steering values arrived (None: ``time``)
+    sample_times: SampleTimes = SampleTimes()
+
+    def sample_time(self, group: str) -> float:
+        """When the values of ``group`` (an :class:`InputValidity` field) were sent, s."""
+        received = getattr(self.sample_times, group)
+        return self.time if received is None else received

@@ -1,11 +1,16 @@
-"""The snapshot the core is handed every tick: the newest value of each input and, for the
-steering, when its frame arrived (the extrapolation of the handwheel is timed by the frames,
-not by the ticks)."""
+"""The snapshot the core is handed every tick: the newest value of each input and when its
+frame was sent (on the sender's cycle grid, read from the receive times). The extrapolation of
+the handwheel and the estimators' derivatives are timed by those: a tick that comes before its
+cycle's frame sees the previous sample again, and timed by the ticks that reads as no change
+and the next sample as a double one; timed by the receive times, each frame's varying latency
+reads as motion."""
 
 from __future__ import annotations
 
 import math
+import random
 
+import numpy as np
 import pytest
 
 from fwid.config.keys import published_signers
@@ -34,14 +39,17 @@ def _steering(cycle: int) -> dict[str, float]:
             "STEER_WHEEL_RATE": math.radians(100.0 * RAMP_STEP_DEG)}
 
 
-def test_the_snapshot_carries_the_steering_frames_receive_time():
+def test_the_snapshot_carries_each_inputs_send_time():
     control, _, encoder = _control()
-    assert snapshot(control.store, 1.0).steering_time is None   # never received
+    never = snapshot(control.store, 1.0)
+    assert never.sample_times.steering is None and never.sample_time("steering") == 1.0
     for cycle in range(51):   # (frames are used once the freshness values are in sync)
         control.receive(*encoder.encode("STEERING", _steering(cycle)), 0.5 + 0.01 * cycle)
-    control.receive(*encoder.encode("IMU", steady_values(0.3)["IMU"]), 1.003)
+        control.receive(*encoder.encode("IMU", steady_values(0.3)["IMU"]), 0.503 + 0.01 * cycle)
     m = snapshot(control.store, 1.004)
-    assert m.validity.steering and m.steering_time == 0.5 + 0.01 * 50
+    assert m.validity.steering and m.sample_time("steering") == pytest.approx(0.5 + 0.01 * 50)
+    assert m.validity.imu and m.sample_time("imu") == pytest.approx(0.503 + 0.01 * 50)
+    assert m.sample_times.wheel_speeds is None   # never received
 
 
 def test_a_tick_before_its_steering_frame_does_not_bend_the_fit():
@@ -69,3 +77,61 @@ def test_a_tick_before_its_steering_frame_does_not_bend_the_fit():
         if cycle >= 20:
             fitted.append(core.steering.coefficients()[1])
     assert fitted == pytest.approx([rate] * len(fitted), rel=1e-3)
+
+
+def test_late_frames_do_not_bend_the_wheel_and_yaw_accelerations():
+    """The wheels spin up at 40 rad/s^2 and the yaw rate rises at 30 deg/s^2 (whole steps of
+    the bus's 0.05 rad/s and 0.025 deg/s); every seventh cycle the WHEEL_SPEEDS and IMU
+    frames arrive 3 ms after their tick. Timed by the frames, the estimator's filtered wheel
+    and yaw accelerations stay on the ramps' slopes; timed by the ticks, the repeat reads as
+    zero and the sample after it as double (a third off each way through the 20 ms filters)."""
+    control, core, encoder = _control()
+    values = steady_values(VEHICLE.tyre.effective_radius)
+    wheel_step, yaw_step = 0.4, math.radians(0.3)   # per 10 ms cycle
+    omega0 = values["WHEEL_SPEEDS"]["WHEEL_SPEED_FL"]
+    ramps = ("WHEEL_SPEEDS", "IMU")
+    seen = []
+    for cycle in range(60):
+        now = 1.0 + 0.01 * cycle
+        late = cycle % 7 == 3
+        ramped = {**values,
+                  "WHEEL_SPEEDS": {k: omega0 + wheel_step * cycle for k in values["WHEEL_SPEEDS"]},
+                  "IMU": {**values["IMU"], "YAW_RATE": yaw_step * cycle}}
+        for name, signals in ramped.items():
+            if name not in ramps:
+                control.receive(*encoder.encode(name, signals), now)
+        held = [encoder.encode(name, ramped[name]) for name in ramps]
+        for frame in () if late else held:
+            control.receive(*frame, now)
+        control.tick(now + 0.001)
+        for frame in held if late else ():
+            control.receive(*frame, now + 0.004)
+        if cycle >= 30:   # the filters have settled on the ramps
+            estimator = core.estimator
+            seen.append([f.value for f in estimator.forces.accel] + [estimator.yaw_accel.value])
+    seen_array = np.array(seen)
+    assert seen_array[:, :4] == pytest.approx(np.full((len(seen), 4), wheel_step / 0.01),
+                                              rel=1e-3)
+    assert seen_array[:, 4] == pytest.approx(np.full(len(seen), yaw_step / 0.01), rel=1e-3)
+
+
+def test_the_steering_frames_latency_does_not_bend_the_fit():
+    """Each steering frame of the 300 deg/s ramp arrives 0..4 ms after it was sent (the
+    real-time rig's latency, varying from frame to frame). Timed on the sender's grid the fit
+    keeps the ramp's rate within 1 % (0.7 % here); timed by the receive times, up to 4.6 % off."""
+    rng = random.Random(11)
+    control, core, encoder = _control()
+    values = steady_values(VEHICLE.tyre.effective_radius)
+    rate = math.radians(100.0 * RAMP_STEP_DEG)
+    fitted = []
+    for cycle in range(80):
+        now = 1.0 + 0.01 * cycle
+        for name, signals in values.items():
+            if name != "STEERING":
+                control.receive(*encoder.encode(name, signals), now)
+        control.receive(*encoder.encode("STEERING", _steering(cycle)),
+                        now + rng.uniform(0.0, 0.004))
+        control.tick(now + 0.0045)
+        if cycle >= 40:
+            fitted.append(core.steering.coefficients()[1])
+    assert fitted == pytest.approx([rate] * len(fitted), rel=0.01)

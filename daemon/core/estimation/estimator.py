@@ -76,16 +76,18 @@ class StateEstimator:
         ay_kin = m.lateral_accel - GRAVITY * math.sin(roll)
         ax = m.longitudinal_accel
         if suspension_ok:
-            fz = self.loads.update(m.suspension_displacements, ay_kin, ax, dt)
+            fz = self.loads.update(m.suspension_displacements, ay_kin, ax,
+                                   m.sample_time("suspension"))
         else:
             fz = self.model.wheel_loads(roll, m.roll_rate, ay_kin, ax)
         torques = m.motor_torques if m.validity.motor_torques else (0.0, 0.0, 0.0, 0.0)
-        fx, wheel_accels = self.forces.update(m.wheel_speeds, torques, fz, dt)
+        fx, wheel_accels = self.forces.update(m.wheel_speeds, torques, fz,
+                                              m.sample_time("wheel_speeds"))
         ekf = self.lateral
         vx = self.velocity.update(m.wheel_speeds, wheel_accels, fx, fz, ekf.mu, delta, ekf.vy,
                                   m.yaw_rate, ax, dt)
         ekf.predict(ay_kin, vx, m.yaw_rate, dt)
-        yaw_accel = self.yaw_accel.update(m.yaw_rate, dt)
+        yaw_accel = self.yaw_accel.update(m.yaw_rate, m.sample_time("imu"))
         fy: Quad = (0.0, 0.0, 0.0, 0.0)
         model_yaw_accel = 0.0
         if vx > _MIN_SPEED_FOR_SLIP:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+MAX_SAMPLE_GAP = 0.1   # s: samples further apart give no difference (the signal was gone)
+
 
 class LowPass:
     """First-order low pass with time constant ``tau``, starting at its first input."""
@@ -22,18 +24,33 @@ class LowPass:
 
 
 class FilteredDerivative:
-    """Backward difference smoothed by a first-order low pass with time constant ``tau``."""
+    """Backward difference of a sampled signal, smoothed by a first-order low pass with time
+    constant ``tau``; timed by the samples, not by the caller's ticks.
+
+    A tick that sees the previous sample again (its frame came late) adds nothing, and the
+    next difference is taken over the samples' own interval: timed by the ticks, the repeat
+    reads as a zero rate and the sample after it as a double one. Samples more than
+    ``MAX_SAMPLE_GAP`` apart (the signal was gone) start the difference afresh.
+    """
 
     def __init__(self, tau: float) -> None:
         self.tau = tau
         self.previous: float | None = None
+        self.previous_time = 0.0
         self.value = 0.0
 
-    def update(self, x: float, dt: float) -> float:
-        if self.previous is not None and dt > 0.0:
-            raw = (x - self.previous) / dt
-            self.value += dt / (self.tau + dt) * (raw - self.value)
+    def update(self, x: float, time: float) -> float:
+        """The filtered rate after the sample ``x`` taken at ``time`` (s)."""
+        interval = time - self.previous_time
+        if self.previous is None or interval > MAX_SAMPLE_GAP:
+            self.value = 0.0
+        elif interval <= 0.0:
+            return self.value        # the same sample again (or one older): nothing new
+        else:
+            raw = (x - self.previous) / interval
+            self.value += interval / (self.tau + interval) * (raw - self.value)
         self.previous = x
+        self.previous_time = time
         return self.value
 
     def reset(self) -> None:

@@ -42,9 +42,10 @@ class VerticalLoadEstimator:
         self.static = model.static_loads
         self.rates = [FilteredDerivative(rate_filter_time) for _ in range(4)]
 
-    def update(self, displacement: Quad, ay: float, ax: float, dt: float) -> Quad:
-        """Loads FL FR RL RR from displacements (compression +), kinematic a_y and a_x."""
-        rate = [self.rates[i].update(displacement[i], dt) for i in range(4)]
+    def update(self, displacement: Quad, ay: float, ax: float, sample_time: float) -> Quad:
+        """Loads FL FR RL RR from displacements (compression +) taken at ``sample_time``,
+        kinematic a_y and a_x."""
+        rate = [self.rates[i].update(displacement[i], sample_time) for i in range(4)]
         loads = []
         for axle in (0, 1):
             left, right = 2 * axle, 2 * axle + 1

@@ -22,13 +22,15 @@ class LongitudinalForceEstimator:
         self.vehicle = vehicle
         self.accel = [FilteredDerivative(accel_filter_time) for _ in range(4)]
 
-    def update(self, wheel_speeds: Quad, torques: Quad, fz: Quad, dt: float) -> tuple[Quad, Quad]:
-        """Returns (Fx per wheel, filtered wheel accelerations)."""
+    def update(self, wheel_speeds: Quad, torques: Quad, fz: Quad, sample_time: float
+               ) -> tuple[Quad, Quad]:
+        """(Fx per wheel, filtered wheel accelerations) from wheel speeds taken at
+        ``sample_time``."""
         inertia = self.vehicle.motor.wheel_spin_inertia
         radius = self.vehicle.tyre.effective_radius
         fx, acc = [], []
         for i in range(4):
-            omega_dot = self.accel[i].update(wheel_speeds[i], dt)
+            omega_dot = self.accel[i].update(wheel_speeds[i], sample_time)
             m_rr = rolling_resistance_moment(fz[i], wheel_speeds[i], self.vehicle)
             fx.append((torques[i] - m_rr - inertia * omega_dot) / radius)   # eq. (20)
             acc.append(omega_dot)

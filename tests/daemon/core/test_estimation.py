@@ -135,7 +135,7 @@ def test_eq20_takes_the_wheels_spin_up_torque_out_of_the_motor_torque(vehicle):
     dt, alpha, torque, fz = 0.01, 40.0, 600.0, 6000.0
     for k in range(100):   # 1 s, 50 filter time constants
         omega = 30.0 + alpha * k * dt
-        fx, accel = estimator.update((omega,) * 4, (torque,) * 4, (fz,) * 4, dt)
+        fx, accel = estimator.update((omega,) * 4, (torque,) * 4, (fz,) * 4, k * dt)
     r, inertia = vehicle.tyre.effective_radius, vehicle.motor.wheel_spin_inertia
     assert accel == pytest.approx((alpha,) * 4, rel=1e-6)
     expected = (torque - vehicle.tyre.rolling_resistance * fz * r - inertia * alpha) / r

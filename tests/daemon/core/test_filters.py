@@ -7,7 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from fwid.daemon.core.estimation.filters import ComplementaryFilter, FilteredDerivative, LowPass
+from fwid.daemon.core.estimation.filters import (
+    MAX_SAMPLE_GAP,
+    ComplementaryFilter,
+    FilteredDerivative,
+    LowPass,
+)
 
 DT = 0.01
 TAU = 0.02
@@ -64,30 +69,44 @@ def test_complementary_filter_with_a_time_constant_below_dt_is_the_measurement()
 
 def test_filtered_derivative_steps_by_dt_over_tau_plus_dt_toward_the_backward_difference():
     derivative = FilteredDerivative(TAU)
-    assert derivative.update(1.0, DT) == 0.0            # no previous sample: no difference yet
+    assert derivative.update(1.0, 0.0) == 0.0           # no previous sample: no difference yet
     gain = DT / (TAU + DT)
     assert derivative.update(1.5, DT) == pytest.approx(gain * 0.5 / DT, rel=1e-12)
     for k in range(2, 300):                             # a ramp of 50/s: settles on its slope
-        value = derivative.update(1.0 + 0.5 * k, DT)
+        value = derivative.update(1.0 + 0.5 * k, k * DT)
     assert value == pytest.approx(0.5 / DT, rel=1e-9)
 
 
-def test_filtered_derivative_takes_a_zero_dt_sample_as_the_next_reference_only():
+def test_filtered_derivative_ignores_a_repeated_sample_and_times_the_next_by_the_samples():
+    """A tick that sees the previous sample again (its frame came late) changes nothing; the
+    next sample's difference is over the samples' own interval, not the ticks'. Timed by the
+    ticks, a 50/s ramp read as 0 on the repeat and 100/s on the sample after it."""
     derivative = FilteredDerivative(TAU)
-    derivative.update(0.0, DT)
-    first = derivative.update(1.0, DT)
-    assert derivative.update(3.0, 0.0) == first         # no division by a zero interval
+    for k in range(300):
+        settled = derivative.update(0.5 * k, k * DT)
+    assert derivative.update(0.5 * 299, 299 * DT) == settled    # the same sample again
+    assert derivative.update(0.5 * 300, 300 * DT) == pytest.approx(0.5 / DT, rel=1e-9)
+    # a sample late by 4 ms within its tick: the slope over its own 14 ms, then 6 ms
+    assert derivative.update(0.5 * 301.4, 301.4 * DT) == pytest.approx(0.5 / DT, rel=1e-9)
+    assert derivative.update(0.5 * 302, 302 * DT) == pytest.approx(0.5 / DT, rel=1e-9)
+
+
+def test_filtered_derivative_starts_afresh_after_a_gap_in_the_samples():
+    derivative = FilteredDerivative(TAU)
+    derivative.update(0.0, 0.0)
+    assert derivative.update(1.0, DT) > 0.0
+    assert derivative.update(5.0, DT + MAX_SAMPLE_GAP + 0.01) == 0.0   # not 4 / gap
     gain = DT / (TAU + DT)
-    # the next difference is taken from 3.0, the zero-dt sample
-    assert derivative.update(3.0, DT) == pytest.approx(first * (1.0 - gain), rel=1e-12)
+    later = DT + MAX_SAMPLE_GAP + 0.01 + DT
+    assert derivative.update(5.1, later) == pytest.approx(gain * 0.1 / DT, rel=1e-9)
 
 
 def test_filtered_derivative_forgets_value_and_sample_on_reset():
     derivative = FilteredDerivative(TAU)
     for k in range(50):
-        derivative.update(2.0 * k, DT)
+        derivative.update(2.0 * k, k * DT)
     derivative.reset()
     assert derivative.value == 0.0
-    assert derivative.update(-7.0, DT) == 0.0           # the old samples give no difference
+    assert derivative.update(-7.0, 50 * DT) == 0.0      # the old samples give no difference
     gain = DT / (TAU + DT)
-    assert derivative.update(-7.0 + 0.1, DT) == pytest.approx(gain * 0.1 / DT, rel=1e-12)
+    assert derivative.update(-7.0 + 0.1, 51 * DT) == pytest.approx(gain * 0.1 / DT, rel=1e-12)

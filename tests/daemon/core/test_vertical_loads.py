@@ -27,7 +27,7 @@ def anti_dive_vehicle(vehicle):
 
 def loads(vehicle, displacement, ay=0.0, ax=0.0):
     estimator = VerticalLoadEstimator(vehicle, VehicleModel(vehicle), FILTER)
-    estimator.update(displacement, ay, ax, DT)   # the first sample sets the rates' start
+    estimator.update(displacement, ay, ax, 0.0)   # the first sample sets the rates' start
     return estimator.update(displacement, ay, ax, DT)
 
 
@@ -76,9 +76,9 @@ def test_the_damper_term_is_the_displacement_rate(vehicle):
         ramp = [0.0] * 4
         for k in range(100):
             ramp[corner] = v * k * DT
-            fz = estimator.update(tuple(ramp), 0.0, 0.0, DT)
+            fz = estimator.update(tuple(ramp), 0.0, 0.0, k * DT)
         rested = VerticalLoadEstimator(vehicle, VehicleModel(vehicle), FILTER)
-        rested.update(tuple(ramp), 0.0, 0.0, DT)
+        rested.update(tuple(ramp), 0.0, 0.0, 0.0)
         still = rested.update(tuple(ramp), 0.0, 0.0, DT)
         assert fz[corner] - still[corner] == pytest.approx(c * v, rel=1e-3)
 
