@@ -4,7 +4,8 @@ times, torque commands applied the moment they arrive.
 Event-driven: the node sleeps in ``recv`` until a command arrives or the next frame is due.
 Then it takes every command waiting in the socket, oldest first, each after advancing the plant
 to the moment the kernel received it; then it advances the plant to the wall clock in whole
-integration steps and sends what is due (:class:`plant_emulator.endpoint.PlantEndpoint`).
+integration steps. Each frame (:class:`plant_emulator.endpoint.PlantEndpoint`) is sampled at its
+own due time on the way, however late the node woke.
 
 A node running late on its send schedule still reads every command: it once read the socket
 only when it was ahead of schedule, and in a loaded user-mode Linux guest it left commands
@@ -26,6 +27,8 @@ from fwid.plant_emulator.endpoint import PlantEndpoint
 log = logging.getLogger("fwid.plant")
 
 MAX_LAG = 0.05        # s behind the wall clock before the plant gives up catching up
+SAMPLE_AT_DUE_WITHIN = 0.02   # s overdue within which a frame is sampled at its due time
+_STEP_ROUNDING = 1e-6  # of a step: due times on the step grid despite the times' rounding
 RECEIVE_BATCH = 64    # frames read per pass at most: a flood must not stop the sensor frames
 
 
@@ -62,8 +65,16 @@ class PlantNode:
                             self.send_failures, exc)
 
     def _catch_up(self, origin: float, until: float) -> float:
-        """Advance the plant toward ``until`` (on ``clock``, at most now) in whole steps;
-        return the time origin, moved forward if the plant fell more than MAX_LAG behind."""
+        """Advance the plant toward ``until`` (on ``clock``, at most now) in whole steps,
+        sending each frame due on the way at its own due time; return the time origin, moved
+        forward if the plant fell more than MAX_LAG behind.
+
+        A node that wakes late (its scheduler, a command to apply first) must not sample the
+        sensors late: a frame due 5 ms ago would carry the state 5 ms on and the next one the
+        state 5 ms after that, and the controller reads that as the handwheel moving unevenly
+        (a 6.6 deg step between two frames of a 3.4 deg-per-cycle ramp, seen in a real-time
+        run). Frames more than SAMPLE_AT_DUE_WITHIN overdue (a node that cannot keep up with
+        its sends) go out with the present state, so the plant keeps pace with the clock."""
         now = self._clock()
         behind = now - origin - self.plant.time
         if behind > MAX_LAG:
@@ -72,11 +83,19 @@ class PlantNode:
             if self.resyncs in (1, 10, 100, 1000):
                 log.warning("plant fell behind real time: resynchronised (%d times)",
                             self.resyncs)
-        lag = min(until, now) - origin - self.plant.time
-        whole_steps = math.floor(lag / self._integration_step)
+        target = min(until, now) - origin
+        while now - origin - SAMPLE_AT_DUE_WITHIN <= self.endpoint.next_due() <= target:
+            self._step_to(self.endpoint.next_due())
+            for frame_id, payload in self.endpoint.frames_due():
+                self._send(frame_id, payload)
+        self._step_to(target)
+        return origin
+
+    def _step_to(self, plant_time: float) -> None:
+        whole_steps = math.floor((plant_time - self.plant.time) / self._integration_step
+                                 + _STEP_ROUNDING)
         if whole_steps > 0:
             self.plant.step(whole_steps * self._integration_step)
-        return origin
 
     def _arrival(self, message: can.Message, wall_offset: float) -> float:
         """When the kernel received ``message``, on ``clock`` (``wall_offset``: wall clock

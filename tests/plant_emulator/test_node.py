@@ -1,5 +1,6 @@
 """The real-time plant node's loop (plant_emulator/node.py) on a scripted bus and clock: when
-it reads the torque commands, and at which plant time it applies them."""
+it reads the torque commands, at which plant time it applies them, and at which plant time it
+samples the frames it sends."""
 
 from __future__ import annotations
 
@@ -35,6 +36,7 @@ class ScriptedBus:
     now: float = START
     sent: int = 0
     timed_out_at_send: list[bool] = field(default_factory=list)
+    plant_time_at_send: list[float] = field(default_factory=list)
     node: PlantNode | None = None
 
     def clock(self) -> float:
@@ -67,6 +69,7 @@ class ScriptedBus:
         self.sent += 1
         assert self.node is not None
         self.timed_out_at_send.append(self.node.plant.command_timeout_active)
+        self.plant_time_at_send.append(self.node.plant.time)
         self._advance(self.now + self.send_cost)
 
 
@@ -146,3 +149,21 @@ def test_a_stopped_node_still_judges_the_commands_it_was_sent(vehicle, settings)
     delivered = len(arrivals) - len(bus.arrivals)
     assert judged == delivered
     assert delivered >= sum(1 for arrival, _ in arrivals if arrival <= stop_at)
+
+
+def test_a_node_that_wakes_late_samples_each_frame_at_its_due_time(vehicle, settings):
+    """The node's wake-up for the frames due at 0.1 s comes 5 ms late (a stall of the clock),
+    and a command arrived in between: every frame still carries the plant's state at its own
+    due time, a whole number of 10 ms cycles (the command applied after them, at its
+    arrival). Sampled at the late wake-up, the frames due at 0.1 s carried the state of
+    0.105 s."""
+    contract = Contract()
+    arrivals = [a for a in commands(20, START + 0.0045) if a[0] > START + 0.105][:5]
+    arrivals.insert(0, (START + 0.102, commands(1, 0.0)[0][1]))
+    bus = ScriptedBus(arrivals, contract.messages["MOTOR_TORQUE_CMD"].frame_id,
+                      stall_at=START + 0.0995, stall=0.005)
+    node = node_on(bus, vehicle, settings, duration=0.2)
+    node.run()
+    sent_at = [round(t, 9) for t in bus.plant_time_at_send]
+    assert sent_at and all(abs(t * 100 - round(t * 100)) < 1e-6 for t in sent_at), sent_at
+    assert 0.1 in sent_at
