@@ -18,15 +18,21 @@ from fwid.rig.demo import run_over_bus
 from .conftest import CHANNEL
 
 LTR_TOLERANCE = 0.06          # max |LTR| (true)
-SPEED_LOSS_TOLERANCE = 3.0    # km/h
+FISHHOOK_SPEED_LOSS_TOLERANCE = 3.0   # km/h, of about 15 km/h lost
+ISO_SPEED_LOSS_TOLERANCE = 1.5        # km/h: issue 13's agreement criterion
 
 
-# ISO 3888-2 at 45 km/h: inside the controlled vehicle's passing range. At 55 km/h (cones
-# struck in both runners) the speed loss is bimodal in real time (5.0 or 11.4 km/h against
-# 4.8 lockstep, seen in two consecutive runs): a mode decision there sits on a knife's edge
-# that a tick of timing flips, so agreement is checked where the outcome is not marginal.
-@pytest.mark.parametrize(("manoeuvre", "speed_kph"), [("fishhook", 65.0), ("iso3888_2", 45.0)])
-def test_real_time_matches_lockstep(rig, tmp_path, manoeuvre, speed_kph):
+# ISO 3888-2 at 45 km/h, inside the controlled vehicle's passing range, and at 52.5 km/h, its
+# highest passing speed, where the prediction peaks 0.04 over the rollover entry threshold:
+# there real-time runs once lost 2-3 km/h more than lockstep (an extra entry into rollover
+# prevention), until the plant sampled each frame at its due time (plant_emulator/node.py) and
+# the daemon timed the inputs on their sender's grid (daemon/sender_clock.py); the benchmark
+# (bench/bench_realtime_agreement.py) now gives 15 of 15 within 0.3 km/h.
+@pytest.mark.parametrize(("manoeuvre", "speed_kph", "speed_loss_tolerance"),
+                         [("fishhook", 65.0, FISHHOOK_SPEED_LOSS_TOLERANCE),
+                          ("iso3888_2", 45.0, ISO_SPEED_LOSS_TOLERANCE),
+                          ("iso3888_2", 52.5, ISO_SPEED_LOSS_TOLERANCE)])
+def test_real_time_matches_lockstep(rig, tmp_path, manoeuvre, speed_kph, speed_loss_tolerance):
     configs = Configs.load()
     kind = load_manoeuvre(manoeuvre).spec.kind
     offline = run_lockstep(RunSpec(manoeuvre, "active", speed_kph), configs)
@@ -41,5 +47,5 @@ def test_real_time_matches_lockstep(rig, tmp_path, manoeuvre, speed_kph):
     assert measured.verdict == expected.verdict
     assert measured.max_true_ltr == pytest.approx(expected.max_true_ltr, abs=LTR_TOLERANCE)
     assert measured.speed_loss_kph == pytest.approx(expected.speed_loss_kph,
-                                                    abs=SPEED_LOSS_TOLERANCE)
+                                                    abs=speed_loss_tolerance)
     assert measured.failsafe_time == 0.0
