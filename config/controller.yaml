@@ -161,12 +161,13 @@ prediction:
   max_steering_wheel_angle_deg: 540.0   # deg, chosen: 1.5 turns
   max_steering_wheel_rate_deg_s: 1000.0 # deg/s, chosen: fast human handwheel rate (the NHTSA
                                         # fishhook steering robot ramps at 720 deg/s)
-  # A spacing of two samples (frame receive times) over this multiple of the window's median
-  # spacing is a stall of the sender (on the HIL rig: RT throttling, 50-80 ms once a second
-  # when the guest's real-time share is full; the plant stops and catches up). While such a
-  # gap is inside the fit window the angle is extrapolated at the sensor's own STEER_WHEEL_RATE
-  # instead of the fit (real-time ISO 3888-2 at 45 km/h: predicted 0.704 right after a 49 + 27
-  # ms stall against 0.668 in lockstep).
+  # A spacing of two samples (their send times on the sender's grid, daemon/sender_clock.py)
+  # over this multiple of the window's median spacing is a stall of the sender (on the HIL
+  # rig: RT throttling, 50-80 ms once a second when the guest's real-time share is full; the
+  # plant stops and catches up). While such a gap is inside the fit window the angle is
+  # extrapolated at the sensor's own STEER_WHEEL_RATE instead of the fit (real-time ISO
+  # 3888-2 at 45 km/h: predicted 0.704 right after a 49 + 27 ms stall against 0.668 in
+  # lockstep).
   steering_stall_factor: 2.5   # -, chosen: delivery jitter (<= 9 ms in 10 ms) stays below it
 
 mpc:

@@ -8,9 +8,11 @@ not steepen for the whole horizon; and at the end of a ramp the window's corner 
 so that an accelerating parabola would invent a reversal the driver has not begun: single-tick
 sign flips of the prediction; a fitted rate against the window's net motion is such a bend
 and is dropped); the angle is held beyond ``steering_hold_after`` or the vertex
-and clipped to the wheel's range. Each sample is timed by its frame's receive time, and a tick
-without a new frame adds none (the tick's own time, on a bus whose sender and receiver drift,
-repeated a sample on one tick in 15 and skipped one on the next: kinks the fit read as rate).
+and clipped to the wheel's range. Each sample is timed by its frame's send time on the
+sender's cycle grid (``fwid.daemon.sender_clock``), and a tick without a new frame adds none
+(the tick's own time, on a bus whose sender and receiver drift, repeated a sample on one tick
+in 15 and skipped one on the next; the receive times carry each frame's latency: kinks the fit
+read as rate).
 While a stall of the sender lies inside the window (a sample spacing over
 ``steering_stall_factor`` x the median) the fit is not used: the newest angle is carried on at
 the sensor's own rate. The wheel forces are the driver's request split equally and
@@ -44,7 +46,7 @@ class SteeringExtrapolator:
         self.sensor_rate = 0.0   # rad/s, the steering sensor's own rate at the latest sample
 
     def add(self, time: float, angle: float, sensor_rate: float) -> None:
-        """The sample received at ``time``: one older than the newest is ignored, one at the
+        """The sample sent at ``time``: one older than the newest is ignored, one at the
         newest's time (the same frame seen by another tick) replaces it."""
         if self.samples and time <= self.samples[-1][0]:
             if time < self.samples[-1][0]:
