@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import random
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -26,6 +27,7 @@ from ..support.scripted_vehicle import steady_values
 
 VEHICLE = load_vehicle()
 RAMP_STEP_DEG = 3.0   # per 10 ms cycle: a 300 deg/s ramp on the DBC's 0.1 deg grid
+RAMP_RATE = math.radians(100.0 * RAMP_STEP_DEG)   # rad/s
 
 
 def _control() -> tuple[ControlTick, StabilityController, FrameEncoder]:
@@ -36,7 +38,16 @@ def _control() -> tuple[ControlTick, StabilityController, FrameEncoder]:
 
 def _steering(cycle: int) -> dict[str, float]:
     return {"STEER_WHEEL_ANGLE": math.radians(RAMP_STEP_DEG * cycle),
-            "STEER_WHEEL_RATE": math.radians(100.0 * RAMP_STEP_DEG)}
+            "STEER_WHEEL_RATE": RAMP_RATE}
+
+
+def _receive_all_but(control: ControlTick, encoder: FrameEncoder,
+                     values: dict[str, dict[str, float]], skipped: tuple[str, ...],
+                     now: float) -> None:
+    """Every message of ``values`` but the ``skipped`` ones, received at ``now``."""
+    for name, signals in values.items():
+        if name not in skipped:
+            control.receive(*encoder.encode(name, signals), now)
 
 
 def test_the_snapshot_carries_each_inputs_send_time():
@@ -52,31 +63,37 @@ def test_the_snapshot_carries_each_inputs_send_time():
     assert m.sample_times.wheel_speeds is None   # never received
 
 
+def _fitted_ramp_rates(cycles: int, settled: int, tick_offset: float,
+                       steering_delay: Callable[[int], float]) -> list[float]:
+    """The fitted handwheel rate on each tick from cycle ``settled`` of a 300 deg/s ramp whose
+    STEERING frame of cycle k arrives ``steering_delay(k)`` after the other inputs; the tick
+    comes ``tick_offset`` after them (a frame later than that is seen by the next tick)."""
+    control, core, encoder = _control()
+    values = steady_values(VEHICLE.tyre.effective_radius)
+    fitted = []
+    for cycle in range(cycles):
+        now = 1.0 + 0.01 * cycle
+        _receive_all_but(control, encoder, values, ("STEERING",), now)
+        steering = encoder.encode("STEERING", _steering(cycle))
+        delay = steering_delay(cycle)
+        if delay <= tick_offset:
+            control.receive(*steering, now + delay)
+        control.tick(now + tick_offset)
+        if delay > tick_offset:
+            control.receive(*steering, now + delay)
+        if cycle >= settled:
+            fitted.append(core.steering.coefficients()[1])
+    return fitted
+
+
 def test_a_tick_before_its_steering_frame_does_not_bend_the_fit():
     """Sender and receiver clocks drift: every seventh cycle the steering frame arrives 3 ms
     after the tick it belongs to (which therefore sees the previous frame again) and before
     the next. Timed by its frame, the 300 deg/s ramp is extrapolated at 300 deg/s on every
     tick; timed by the tick, the repeated angle and the double step after it read as a rate
     up to 11 % off."""
-    control, core, encoder = _control()
-    values = steady_values(VEHICLE.tyre.effective_radius)
-    rate = math.radians(100.0 * RAMP_STEP_DEG)
-    fitted = []
-    for cycle in range(60):
-        now = 1.0 + 0.01 * cycle
-        late = cycle % 7 == 3
-        for name, signals in values.items():
-            if name != "STEERING":
-                control.receive(*encoder.encode(name, signals), now)
-        steering = encoder.encode("STEERING", _steering(cycle))
-        if not late:
-            control.receive(*steering, now)
-        control.tick(now + 0.001)
-        if late:
-            control.receive(*steering, now + 0.004)
-        if cycle >= 20:
-            fitted.append(core.steering.coefficients()[1])
-    assert fitted == pytest.approx([rate] * len(fitted), rel=1e-3)
+    fitted = _fitted_ramp_rates(60, 20, 0.001, lambda cycle: 0.004 if cycle % 7 == 3 else 0.0)
+    assert fitted == pytest.approx([RAMP_RATE] * len(fitted), rel=1e-3)
 
 
 def test_late_frames_do_not_bend_the_wheel_and_yaw_accelerations():
@@ -97,9 +114,7 @@ def test_late_frames_do_not_bend_the_wheel_and_yaw_accelerations():
         ramped = {**values,
                   "WHEEL_SPEEDS": {k: omega0 + wheel_step * cycle for k in values["WHEEL_SPEEDS"]},
                   "IMU": {**values["IMU"], "YAW_RATE": yaw_step * cycle}}
-        for name, signals in ramped.items():
-            if name not in ramps:
-                control.receive(*encoder.encode(name, signals), now)
+        _receive_all_but(control, encoder, ramped, ramps, now)
         held = [encoder.encode(name, ramped[name]) for name in ramps]
         for frame in () if late else held:
             control.receive(*frame, now)
@@ -120,18 +135,5 @@ def test_the_steering_frames_latency_does_not_bend_the_fit():
     real-time rig's latency, varying from frame to frame). Timed on the sender's grid the fit
     keeps the ramp's rate within 1 % (0.7 % here); timed by the receive times, up to 4.6 % off."""
     rng = random.Random(11)
-    control, core, encoder = _control()
-    values = steady_values(VEHICLE.tyre.effective_radius)
-    rate = math.radians(100.0 * RAMP_STEP_DEG)
-    fitted = []
-    for cycle in range(80):
-        now = 1.0 + 0.01 * cycle
-        for name, signals in values.items():
-            if name != "STEERING":
-                control.receive(*encoder.encode(name, signals), now)
-        control.receive(*encoder.encode("STEERING", _steering(cycle)),
-                        now + rng.uniform(0.0, 0.004))
-        control.tick(now + 0.0045)
-        if cycle >= 40:
-            fitted.append(core.steering.coefficients()[1])
-    assert fitted == pytest.approx([rate] * len(fitted), rel=0.01)
+    fitted = _fitted_ramp_rates(80, 40, 0.0045, lambda cycle: rng.uniform(0.0, 0.004))
+    assert fitted == pytest.approx([RAMP_RATE] * len(fitted), rel=0.01)
