@@ -128,6 +128,9 @@ def test_a_case_id_out_of_range_is_refused(campaign):
      "parameters.tick_delay + tick_jitter: up to 0.0095 s, past the latest tick 0.009 s"),
     (("motor_lag_scale: {dist: fixed, value: 2.0}", "frame_loss: {dist: fixed, value: 0.6}"),
      "parameters.frame_loss: 0.6..0.6 leaves the parameter's bounds 0..0.5"),
+    (("motor_lag_scale: {dist: fixed, value: 2.0}",
+      "frame_latency: {dist: uniform, low: 0.0, high: 0.012}"),
+     "parameters.frame_latency: 0..0.012 leaves the parameter's bounds 0..0.009"),
 ])
 def test_a_wrong_file_is_one_line_naming_the_key(tmp_path, change, message):
     path = write(tmp_path, BASE.replace(*change))
@@ -146,3 +149,14 @@ def test_the_command_exits_78_with_one_line(tmp_path):
     assert done.stderr.splitlines() == [
         f"config error: {path}: samples: expected an integer, got 'many'"]
     assert done.stdout == ""
+
+
+def test_a_cases_bus_knobs_reach_its_run_and_its_mismatch_knobs_the_plant():
+    from fwid.offline.campaign.case import run_spec
+    from fwid.offline.campaign.sampling import CampaignCase
+
+    case = CampaignCase(7, "step_steer", 80.0, "right",
+                        {"frame_latency": 0.004, "tick_jitter": 0.002, "mass_scale": 1.1}, 99)
+    spec = run_spec(case, "active")
+    assert (spec.frame_latency, spec.tick_jitter, spec.mismatch.mass_scale) == (0.004, 0.002, 1.1)
+    assert (spec.seed, spec.direction, spec.entry_speed_kph) == (99, "right", 80.0)
