@@ -28,6 +28,7 @@ if TYPE_CHECKING:
     from fwid.offline.runner import Case
 
 MISMATCH_KEYS = [f.name for f in dataclasses.fields(Mismatch)]
+BUS_KEYS = ("tick_delay", "tick_jitter", "frame_latency", "frame_loss")   # RunSpec's, in s / -
 
 
 def _mismatch(pairs: list[str], mu_scale: float | None) -> Mismatch:
@@ -59,9 +60,14 @@ def _case(args: argparse.Namespace, modes: tuple[str, ...]) -> Case:
     if args.controller is not None:
         use_controller_config(args.controller)
         print(f"controller tuning: {args.controller}")
-    return Case(args.manoeuvre, args.speed_kph, args.direction,
+    bus = tuple((key, getattr(args, key)) for key in BUS_KEYS
+                if getattr(args, key) is not None)
+    case = Case(args.manoeuvre, args.speed_kph, args.direction,
                 _mismatch(args.mismatch, args.mu_scale), args.seed, modes,
-                amplitude_factor=args.amplitude_factor, amplitude_deg=args.amplitude_deg)
+                amplitude_factor=args.amplitude_factor, amplitude_deg=args.amplitude_deg,
+                bus=bus)
+    case.spec(modes[0])   # an impossible bus fault is refused before any run
+    return case
 
 
 def cmd_trace(args: argparse.Namespace) -> int:
@@ -292,6 +298,15 @@ def _add_case_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--controller", type=Path, default=None, metavar="YAML",
                         help="controller tuning instead of config/controller.yaml (a "
                              "calibration copy; checked against the same schema)")
+    bus = parser.add_argument_group("bus faults between the plant and the tick (lockstep)")
+    bus.add_argument("--tick-delay", type=float, default=None, metavar="S",
+                     help="s from the sensor burst to the tick (default 0.001)")
+    bus.add_argument("--tick-jitter", type=float, default=None, metavar="S",
+                     help="each tick a further uniform 0..S later")
+    bus.add_argument("--frame-latency", type=float, default=None, metavar="S",
+                     help="each input frame a uniform 0..S late (a tick may come before it)")
+    bus.add_argument("--frame-loss", type=float, default=None, metavar="P",
+                     help="probability that a frame, either way, never arrives")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -48,6 +48,11 @@ def mismatch_label(mismatch: Mismatch) -> str:
     return ",".join(parts) or "nominal"
 
 
+def bus_label(bus: tuple[tuple[str, float], ...]) -> str:
+    """``key=value`` for each bus knob given."""
+    return ",".join(f"{key}={value:g}" for key, value in bus)
+
+
 @dataclass(frozen=True)
 class Case:
     manoeuvre: str
@@ -59,11 +64,12 @@ class Case:
     tag: str = ""                           # a name for the case in tables (robustness)
     amplitude_factor: float | None = None   # x the 0.3 g angle; None: the manoeuvre file's
     amplitude_deg: float | None = None      # handwheel amplitude instead of the file's factor
+    bus: tuple[tuple[str, float], ...] = ()  # RunSpec's bus knobs off their defaults
 
     def spec(self, mode: str) -> RunSpec:
         return RunSpec(self.manoeuvre, mode, self.speed_kph, self.direction, self.seed,
                        self.mismatch, amplitude_factor=self.amplitude_factor,
-                       amplitude_deg=self.amplitude_deg)
+                       amplitude_deg=self.amplitude_deg, **dict(self.bus))
 
     @property
     def entry_speed_kph(self) -> float:
@@ -81,6 +87,8 @@ class Case:
                  amplitude_label(self.amplitude_factor, self.amplitude_deg), self.direction]
         if self.mismatch != Mismatch():
             parts.append(self.tag or mismatch_label(self.mismatch))
+        if self.bus:
+            parts.append(bus_label(self.bus))
         return "_".join(re.sub(r"[^\w.+-]+", "", p.replace(",", "_")) for p in parts if p)
 
 
@@ -127,6 +135,8 @@ def verdict_title(case: Case, metrics: dict[str, RunMetrics]) -> str:
         where += f" {amplitude_label(case.amplitude_factor, case.amplitude_deg)}"
     if case.mismatch != Mismatch():
         where += f" [{case.tag or mismatch_label(case.mismatch)}]"
+    if case.bus:
+        where += f" [{bus_label(case.bus)}]"
     return f"{where}: {verdicts} ({rule})"
 
 

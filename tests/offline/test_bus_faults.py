@@ -78,3 +78,23 @@ def test_the_faults_are_a_function_of_the_seed(configs):
 def test_impossible_bus_faults_are_refused(knobs):
     with pytest.raises(ValueError):
         RunSpec(**SPEC, **knobs)
+
+
+def test_the_commands_bus_flags_reach_the_run_and_name_it():
+    from fwid.offline import cli
+
+    args = cli.build_parser().parse_args(
+        ["run", "iso3888_2", "--speed-kph", "52.5", "--frame-latency", "0.004",
+         "--tick-jitter", "0.002"])
+    case = cli._case(args, ("active",))
+    spec = case.spec("active")
+    assert (spec.frame_latency, spec.tick_jitter, spec.tick_delay) == (0.004, 0.002,
+                                                                        RunSpec.tick_delay)
+    assert case.label == "iso3888_2_52.5kph_left_tick_jitter0.002_frame_latency0.004"
+
+
+def test_an_impossible_bus_flag_is_a_one_line_error_before_any_run(capsys):
+    from fwid.offline.cli import main
+
+    assert main(["run", "straight_braking", "--frame-latency", "0.02"]) == 2
+    assert capsys.readouterr().err == "fwid-offline: frame_latency must be 0..0.009 s\n"
