@@ -1,4 +1,5 @@
-"""Benchmark (not a test): real time over vcan0 against the offline lockstep run, ISO 3888-2.
+"""Benchmark (not a test): real time over vcan0 against the offline lockstep run (ISO 3888-2,
+or ``--manoeuvre``).
 
 Issue 13's agreement figure: at each entry speed, the lockstep run (deterministic, run once)
 and ``--repeats`` real-time runs (daemon and plant as processes on vcan0, a wall clock, the
@@ -11,7 +12,7 @@ speed and the share of agreeing runs; writes speed loss against entry speed to
 candump log of each disagreeing run to ``--out``/disagreeing/.
 
     scripts/with-vcan -- .venv/bin/python bench/bench_realtime_agreement.py \
-        [--speeds 45 47.5 50 52.5 55] [--repeats 3] [--out DIR]
+        [--manoeuvre iso3888_2] [--speeds 45 47.5 50 52.5 55] [--repeats 3] [--out DIR]
 """
 
 from __future__ import annotations
@@ -28,8 +29,6 @@ from fwid.offline.trace import BusTrace
 from fwid.plant_emulator.manoeuvres import load_manoeuvre
 from fwid.rig.demo import run_over_bus
 
-MANOEUVRE = "iso3888_2"
-
 
 def figures(metrics: RunMetrics) -> dict[str, object]:
     return {"verdict": metrics.verdict, "speed_loss_kph": round(metrics.speed_loss_kph, 2),
@@ -42,6 +41,8 @@ def figures(metrics: RunMetrics) -> dict[str, object]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--manoeuvre", default="iso3888_2",
+                        help="name in config/manoeuvres/ (issue 13's figure: iso3888_2)")
     parser.add_argument("--speeds", type=float, nargs="+", default=[45, 47.5, 50, 52.5, 55])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--tolerance-kph", type=float, default=1.5)
@@ -49,16 +50,16 @@ def main() -> int:
     parser.add_argument("--out", type=Path, default=Path("reports/realtime_agreement"))
     args = parser.parse_args()
     configs = Configs.load()
-    kind = load_manoeuvre(MANOEUVRE).spec.kind
+    kind = load_manoeuvre(args.manoeuvre).spec.kind
     rows: list[dict[str, object]] = []
     with tempfile.TemporaryDirectory() as tmp:
         for speed in args.speeds:
-            run = run_lockstep(RunSpec(MANOEUVRE, "active", speed), configs)
+            run = run_lockstep(RunSpec(args.manoeuvre, "active", speed), configs)
             lockstep = figures(compute_metrics(BusTrace(run.frames), run.plant_summary,
                                                configs.vehicle, kind))
             for repeat in range(args.repeats):
                 workdir = Path(tmp) / f"{speed:g}-{repeat}"
-                trace, summary, _ = run_over_bus(args.channel, workdir, MANOEUVRE, speed,
+                trace, summary, _ = run_over_bus(args.channel, workdir, args.manoeuvre, speed,
                                                  "left", "active")
                 real_time = figures(compute_metrics(trace, summary, configs.vehicle, kind))
                 agrees = (real_time["verdict"] == lockstep["verdict"]
@@ -88,11 +89,12 @@ def main() -> int:
           f"{args.tolerance_kph:g} km/h)")
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "realtime_agreement.json").write_text(json.dumps(rows, indent=1))
-    print(f"plot: {plot(rows, args.tolerance_kph, args.out / 'realtime_agreement.png')}")
+    figure = plot(rows, args.tolerance_kph, args.manoeuvre, args.out / "realtime_agreement.png")
+    print(f"plot: {figure}")
     return 0
 
 
-def plot(rows: list[dict[str, object]], tolerance: float, path: Path) -> Path:
+def plot(rows: list[dict[str, object]], tolerance: float, manoeuvre: str, path: Path) -> Path:
     from fwid.offline.figures import plt, save_figure
 
     figure, axes = plt.subplots(figsize=(8, 4.5))
@@ -109,7 +111,7 @@ def plot(rows: list[dict[str, object]], tolerance: float, path: Path) -> Path:
                      color="tab:blue" if verdict == "pass" else "tab:red",
                      label=f"real time over vcan0: {verdict}", zorder=3)
     axes.set(xlabel="entry speed [km/h]", ylabel="speed loss [km/h]",
-             title="ISO 3888-2, controlled: real time over vcan0 against lockstep")
+             title=f"{manoeuvre}, controlled: real time over vcan0 against lockstep")
     axes.legend()
     return save_figure(figure, path)
 
