@@ -21,10 +21,14 @@ class MessageState:
     sender_clock: SenderClock
     values: dict[str, float] | None = None
     last_usable_time: float | None = None   # s, when the newest usable frame arrived
-    sample_time: float | None = None        # s, when it was sent (on the sender's grid)
     error_level: int = 0                 # up/down counter of contract failures
     locked_out: bool = False             # error level reached the threshold; clears at zero
     last_error: Verdict | None = None    # the latest failed check while error_level > 0
+
+    @property
+    def sample_time(self) -> float | None:
+        """When the newest usable frame was sent, s (on the sender's grid)."""
+        return self.sender_clock.sent
 
     def fresh(self, now: float) -> bool:
         return self.last_usable_time is not None and now - self.last_usable_time <= self.timeout
@@ -36,12 +40,12 @@ class SignalStore:
     def __init__(self, contract: Contract, messages: tuple[str, ...], timeout_cycles: float,
                  error_threshold: int) -> None:
         self._error_threshold = error_threshold
-        self.states = {
-            name: MessageState(name, timeout_cycles * contract.messages[name].cycle_time,
-                               SenderClock(contract.messages[name].cycle_time,
-                                           timeout_cycles * contract.messages[name].cycle_time))
-            for name in messages
-        }
+        def state(name: str) -> MessageState:
+            cycle = contract.messages[name].cycle_time
+            timeout = timeout_cycles * cycle
+            return MessageState(name, timeout, SenderClock(cycle, restart_after=timeout))
+
+        self.states = {name: state(name) for name in messages}
         self.verdict_counts: Counter[tuple[str, Verdict]] = Counter()
         self.last_error_time: dict[Verdict, float] = {}   # newest failed check of each kind
         self.unknown_frames = 0
@@ -74,7 +78,7 @@ class SignalStore:
         if frame.verdict.usable and not state.locked_out:
             state.values = frame.signals
             state.last_usable_time = timestamp
-            state.sample_time = state.sender_clock.update(timestamp)
+            state.sender_clock.update(timestamp)
 
     def valid(self, name: str, now: float) -> bool:
         state = self.states[name]
@@ -88,7 +92,6 @@ class SignalStore:
         for state in self.states.values():
             state.values = None
             state.last_usable_time = None
-            state.sample_time = None
             state.sender_clock.reset()
             state.error_level = 0
             state.locked_out = False

@@ -65,5 +65,5 @@ class Measurements:
 
     def sample_time(self, group: str) -> float:
         """When the values of ``group`` (an :class:`InputValidity` field) were sent, s."""
-        received = getattr(self.sample_times, group)
-        return self.time if received is None else received
+        sent = getattr(self.sample_times, group)
+        return self.time if sent is None else sent
