@@ -86,10 +86,17 @@ class PlantNode:
         target = min(until, now) - origin
         while now - origin - SAMPLE_AT_DUE_WITHIN <= self.endpoint.next_due() <= target:
             self._step_to(self.endpoint.next_due())
-            for frame_id, payload in self.endpoint.frames_due():
-                self._send(frame_id, payload)
+            if not self._send_due():
+                break   # a due time off the step grid: the frame goes at the next pass
         self._step_to(target)
         return origin
+
+    def _send_due(self) -> bool:
+        """Send every frame due at the plant's present time; whether there was one."""
+        frames = self.endpoint.frames_due()
+        for frame_id, payload in frames:
+            self._send(frame_id, payload)
+        return bool(frames)
 
     def _step_to(self, plant_time: float) -> None:
         whole_steps = math.floor((plant_time - self.plant.time) / self._integration_step
@@ -130,8 +137,7 @@ class PlantNode:
             wait = origin + self.endpoint.next_due() - self._clock()
             origin = self._take(self.bus.recv(timeout=max(wait, 0.0)), origin)
             origin = self._catch_up(origin, self._clock())
-            for frame_id, payload in self.endpoint.frames_due():
-                self._send(frame_id, payload)
+            self._send_due()   # overdue by more than SAMPLE_AT_DUE_WITHIN, or off the step grid
         if self.stop_requested:
             # Stopped (SIGTERM): what the bus delivered before is still judged, so that the
             # summary counts every command sent to the plant while it ran (a replayed frame

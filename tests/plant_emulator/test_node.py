@@ -167,3 +167,18 @@ def test_a_node_that_wakes_late_samples_each_frame_at_its_due_time(vehicle, sett
     sent_at = [round(t, 9) for t in bus.plant_time_at_send]
     assert sent_at and all(abs(t * 100 - round(t * 100)) < 1e-6 for t in sent_at), sent_at
     assert 0.1 in sent_at
+
+
+def test_due_times_off_the_integration_grid_do_not_stall_the_node(vehicle, settings):
+    """A 3 ms integration step (the 10 ms cycles fall between its steps): the node still runs
+    to its end and sends every cycle's frames, each at the first step after its due time."""
+    import dataclasses
+
+    contract = Contract()
+    coarse = dataclasses.replace(settings, integration_step=0.003)
+    bus = ScriptedBus([], contract.messages["MOTOR_TORQUE_CMD"].frame_id)
+    node = node_on(bus, vehicle, coarse, duration=0.2)
+    node.run()
+    sensor_frames = 6 + 2   # per 10 ms cycle: the sensor messages and the rig's truth
+    assert node.frames_sent >= 19 * sensor_frames
+    assert all(t % 0.003 < 1e-6 or 0.003 - t % 0.003 < 1e-6 for t in bus.plant_time_at_send)
