@@ -28,7 +28,6 @@ if TYPE_CHECKING:
     from fwid.offline.runner import Case
 
 MISMATCH_KEYS = [f.name for f in dataclasses.fields(Mismatch)]
-BUS_KEYS = ("tick_delay", "tick_jitter", "frame_latency", "frame_loss")   # RunSpec's, in s / -
 
 
 def _mismatch(pairs: list[str], mu_scale: float | None) -> Mismatch:
@@ -55,12 +54,13 @@ def _mismatch(pairs: list[str], mu_scale: float | None) -> Mismatch:
 
 def _case(args: argparse.Namespace, modes: tuple[str, ...]) -> Case:
     """The run the case arguments describe; loads the --controller tuning first."""
+    from fwid.offline.lockstep import BUS_KNOBS
     from fwid.offline.runner import Case, use_controller_config
 
     if args.controller is not None:
         use_controller_config(args.controller)
         print(f"controller tuning: {args.controller}")
-    bus = tuple((key, getattr(args, key)) for key in BUS_KEYS
+    bus = tuple((key, getattr(args, key)) for key in BUS_KNOBS
                 if getattr(args, key) is not None)
     case = Case(args.manoeuvre, args.speed_kph, args.direction,
                 _mismatch(args.mismatch, args.mu_scale), args.seed, modes,

@@ -34,6 +34,9 @@ from fwid.plant_emulator.settings import Mismatch, PlantSettings, load_plant_set
 MAX_RUN_TIME = 120.0   # s of simulated time: a manoeuvre that never finishes is cut here
 LATEST_TICK = 0.009    # s after the sensor burst: the tick must come before the next 10 ms burst
 MAX_FRAME_LOSS = 0.5
+# RunSpec's bus knobs and their bounds (campaign files and fwid-offline's flags use these)
+BUS_KNOBS = {"tick_delay": (0.0, LATEST_TICK), "tick_jitter": (0.0, LATEST_TICK),
+             "frame_latency": (0.0, LATEST_TICK), "frame_loss": (0.0, MAX_FRAME_LOSS)}
 
 
 @dataclass(frozen=True)

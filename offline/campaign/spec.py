@@ -24,15 +24,12 @@ from pathlib import Path
 
 from fwid.config.loader import bounds, load_file
 from fwid.config.vehicle import CONFIG_DIR
-from fwid.offline.lockstep import LATEST_TICK, MAX_FRAME_LOSS, RunSpec
+from fwid.offline.lockstep import BUS_KNOBS, LATEST_TICK, RunSpec
 from fwid.plant_emulator.manoeuvres import MANOEUVRE_DIR
 from fwid.plant_emulator.settings import Mismatch
 
 CAMPAIGN_DIR = CONFIG_DIR / "campaigns"
 MAX_CASES = 1_000_000
-# RunSpec's fields, see offline/lockstep.py
-BUS_KNOBS = {"tick_delay": (0.0, LATEST_TICK), "tick_jitter": (0.0, LATEST_TICK),
-             "frame_latency": (0.0, LATEST_TICK), "frame_loss": (0.0, MAX_FRAME_LOSS)}
 
 
 def knob_bounds() -> dict[str, tuple[float, float]]:
