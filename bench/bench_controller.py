@@ -4,12 +4,16 @@
    keeping the measurement snapshots.
 2. Replays them through a fresh StabilityController with a perf_counter timer: full tick time
    and its breakdown (estimation, LTR prediction + supervisor, linearisation + QP values, OSQP
-   update + solve), p50 / p99 / max.
+   update + solve), p50 / p99 / max; once per kernel (``kernel``: the Python source, the
+   reference, and the same compiled by Numba), alternated ``--rounds`` times in this one run,
+   with their ratio.
 3. Solves every recorded QP again with DAQP (dense active-set, the family of the paper's CVXGEN
    route; benchmark-only dependency) and prints the OSQP / DAQP time ratio.
-``--ltr-study`` also runs the closed loop with the soft LTR constraint at several weights.
+``--scaling`` also prints the tick against the prediction horizon (0.5, 1, 2, 4 x its steps),
+the MPC horizon and the control horizon (the configured kernel); ``--ltr-study`` runs the
+closed loop with the soft LTR constraint at several weights.
 
-    python bench/bench_controller.py [--speed-kph 65] [--ltr-study]
+    python bench/bench_controller.py [--speed-kph 65] [--rounds 2] [--scaling] [--ltr-study]
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ import scipy.sparse as sp
 
 from fwid.config.vehicle import load_vehicle
 from fwid.daemon.core.controller import StabilityController
+from fwid.daemon.core.kernels import Kernel
 from fwid.daemon.core.measurements import WHEELS, Measurements
 from fwid.daemon.core.tuning import ControllerTuning, load_tuning
 from fwid.plant_emulator.plant import Plant
@@ -127,21 +132,71 @@ def daqp_times(controller: StabilityController, qps, repeat: int = 3):
     return times, disagreements, failures
 
 
+def with_kernel(tuning: ControllerTuning, kernel: Kernel) -> ControllerTuning:
+    return dataclasses.replace(tuning, kernel=kernel)
+
+
+STAGES = ("estimation", "prediction+supervisor", "linearisation+QP values", "OSQP update+solve")
+
+
+def print_replay(name: str, ticks: list[float], stages) -> None:
+    print(f"{name}: full tick   {percentiles(ticks)}")
+    for k, stage in enumerate(STAGES):
+        print(f"  {stage:24s} {percentiles([s[k] for s in stages if s[3] > 0.0])}")
+
+
+def kernels_compared(recording: list[Measurements], tuning: ControllerTuning, rounds: int):
+    """Both kernels, alternated; the figures of the last round, the ratios over all rounds."""
+    ticks: dict[Kernel, list[float]] = {k: [] for k in Kernel}
+    last = {}
+    for _ in range(rounds):
+        for kernel in (Kernel.PYTHON, Kernel.COMPILED):
+            last[kernel] = replay(recording, with_kernel(tuning, kernel))
+            ticks[kernel].extend(last[kernel][1])
+    for kernel in (Kernel.PYTHON, Kernel.COMPILED):
+        _, t, stages, _, _ = last[kernel]
+        print_replay(f"kernel {kernel.value}", t, stages)
+    python, compiled = (np.asarray(ticks[k]) for k in (Kernel.PYTHON, Kernel.COMPILED))
+    print(f"tick python / compiled over {rounds} alternated rounds: p50 "
+          f"{np.percentile(python, 50) / np.percentile(compiled, 50):.2f}x, p99 "
+          f"{np.percentile(python, 99) / np.percentile(compiled, 99):.2f}x")
+    return last[tuning.kernel]
+
+
+def scaling(recording: list[Measurements], tuning: ControllerTuning) -> None:
+    """Tick time against the horizons (the recording replayed with each tuning)."""
+    p, m = tuning.prediction, tuning.mpc
+    rows = [(f"prediction {n} x {p.step * 1e3:.0f} ms", dataclasses.replace(
+        tuning, prediction=dataclasses.replace(p, n_predict=n)))
+        for n in (max(1, round(p.n_predict * f)) for f in (0.5, 1, 2, 4))]
+    rows += [(f"MPC horizon {n} x {m.step * 1e3:.0f} ms", dataclasses.replace(
+        tuning, mpc=dataclasses.replace(m, horizon=n, n_control=min(m.n_control, n))))
+        for n in (max(2, round(m.horizon * f)) for f in (0.5, 1, 2, 4))]
+    rows += [(f"control horizon {n}", dataclasses.replace(
+        tuning, mpc=dataclasses.replace(m, n_control=n)))
+        for n in sorted({max(1, m.n_control // 2), m.n_control, min(2 * m.n_control, m.horizon),
+                         m.horizon})]
+    print(f"tick against the horizons (kernel {tuning.kernel.value}; 65 km/h fishhook replayed):")
+    for label, t in rows:
+        _, ticks, stages, _, _ = replay(recording, t)
+        qp = [s[3] for s in stages if s[3] > 0.0]
+        print(f"  {label:28s} tick {percentiles(ticks)} | OSQP {percentiles(qp)}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--speed-kph", type=float, default=65.0)
+    parser.add_argument("--rounds", type=int, default=2)
+    parser.add_argument("--scaling", action="store_true")
     parser.add_argument("--ltr-study", action="store_true")
     args = parser.parse_args()
     tuning = load_tuning()
     recording, summary, _ = closed_loop(tuning, args.speed_kph)
     print(f"fishhook {args.speed_kph:.0f} km/h closed loop: {len(recording)} ticks at 100 Hz, "
           f"peak |LTR| {summary['max_abs_ltr']:.3f}, two-wheel lift {summary['two_wheel_lift']}")
-    controller, ticks, stages, mpc_ticks, qps = replay(recording, tuning)
-    print(f"full tick            {percentiles(ticks)}")
-    for k, name in enumerate(("estimation", "prediction+supervisor", "linearisation+QP values",
-                              "OSQP update+solve")):
-        print(f"  {name:22s} {percentiles([s[k] for s in stages if s[3] > 0.0])}")
-    print(f"ticks with MPC: {len(mpc_ticks)} of {len(ticks)}")
+    controller, ticks, stages, mpc_ticks, qps = kernels_compared(recording, tuning, args.rounds)
+    print(f"configured kernel: {tuning.kernel.value}; ticks with MPC: "
+          f"{len(mpc_ticks)} of {len(ticks)}")
     osqp = [stages[i][3] for i in mpc_ticks]
     times, disagreement, failures = daqp_times(controller, qps)
     print(f"DAQP solve (dense)   {percentiles(times)}  failures {failures}")
@@ -149,6 +204,8 @@ def main() -> None:
           f"p99 {np.percentile(osqp, 99) / np.percentile(times, 99):.2f}")
     print(f"first-step force difference OSQP vs DAQP: p50 {np.percentile(disagreement, 50):.1f} "
           f"N, max {max(disagreement):.1f} N")
+    if args.scaling:
+        scaling(recording, tuning)
     if args.ltr_study:
         print("soft LTR constraint (closed loop):")
         for soft, weight in ((False, 0.0), (True, 10.0), (True, 100.0), (True, 1000.0)):

@@ -6,6 +6,13 @@
 # active: supervisor + MPC torque vectoring.
 mode: active
 
+# The LTR rollout (eq. 15) and the model's linearisation (eq. 23), the tick's model-heavy
+# parts: "python" runs their source as it is (the reference), "compiled" the same source
+# compiled by Numba (daemon/core/kernels.py), the same commands bit for bit
+# (tests/daemon/core/test_kernels.py). Where it cannot be compiled (no executable memory, as
+# under the systemd unit's MemoryDenyWriteExecute=) the source runs and the daemon says so.
+kernel: compiled
+
 estimation:
   # Wheel acceleration for eq. (20): first-order filtered derivative of the wheel speed. 20 ms
   # keeps the 0.05 rad/s DBC quantisation at 100 Hz below ~50 rad/s^2 of noise (x I_w = 90 N m).

@@ -31,7 +31,8 @@ from fwid.daemon.core.allocation import (
 )
 from fwid.daemon.core.estimation.estimator import StateEstimator, VehicleEstimate
 from fwid.daemon.core.estimation.wheel_forces import rolling_resistance_moment
-from fwid.daemon.core.ltr_prediction import SteeringExtrapolator, predict_ltr, steering_profile
+from fwid.daemon.core.kernels import Kernel
+from fwid.daemon.core.ltr_prediction import LtrPredictor, SteeringExtrapolator, steering_profile
 from fwid.daemon.core.measurements import Measurements, Quad
 from fwid.daemon.core.mpc import ModelPredictiveController, MpcProblem, SolverStatus
 from fwid.daemon.core.supervisor import ControlMode, References, Supervisor
@@ -125,12 +126,24 @@ class StabilityController:
         self.vehicle = vehicle
         self.tuning = tuning
         self.timer = timer
-        self.model = VehicleModel(vehicle)
+        self.model = VehicleModel(vehicle, tuning.kernel)
         self.estimator = StateEstimator(vehicle, self.model, tuning.estimation)
         self.steering = SteeringExtrapolator(tuning.prediction)
+        self.ltr_predictor = LtrPredictor(self.model, tuning.prediction,
+                                          vehicle.driveline.steering_ratio, tuning.kernel)
         self.supervisor = Supervisor(vehicle, self.model, tuning.supervisor)
         self.mpc = ModelPredictiveController(self.model, tuning.mpc)
         self.reset()
+
+    @property
+    def kernel(self) -> Kernel:
+        """The kernel that runs (``kernel`` in the tuning, unless it cannot be compiled)."""
+        return self.ltr_predictor.kernel
+
+    @property
+    def kernel_unavailable(self) -> str | None:
+        """Why the compiled kernel the tuning asks for is not running, or None."""
+        return self.model.kernel_unavailable or self.ltr_predictor.kernel_unavailable
 
     def reset(self) -> None:
         self.estimator.reset()
@@ -185,9 +198,8 @@ class StabilityController:
             return self._passive(passive, est, None, 0.0, timings=(t1 - t0, 0.0, 0.0, 0.0))
         driver_forces = passive_forces(m, self.vehicle)
         steering = steering_profile(self.steering.coefficients(), tuning.prediction)
-        prediction = predict_ltr(
-            self.model, tuning.prediction, self.vehicle.driveline.steering_ratio, est.state,
-            steering, driver_forces, est.mu, est.ay_kin, m.longitudinal_accel)
+        prediction = self.ltr_predictor.predict(est.state, steering, driver_forces, est.mu,
+                                                est.ay_kin, m.longitudinal_accel)
         refs = self.supervisor.update(
             m.time, dt, vx, est.state[3], est.state[4], est.state[2], est.ay_kin, est.delta,
             est.rear_slip_angle, est.mu, m.accel_pedal, m.brake_pedal, prediction.ltr,

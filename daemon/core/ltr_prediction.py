@@ -20,6 +20,10 @@ held (what happens if the controller does not intervene). Each step
 recomputes the wheel loads from the predicted roll, roll rate and lateral acceleration
 (``VehicleModel.wheel_loads``). The LTR adds the geometric roll-centre and unsprung part that
 eq. (15) leaves out, estimated from the predicted a_y (``VehicleModel.load_transfer_ratio``).
+
+The rollout (:func:`rollout`) is plain Python over plain floats; :class:`LtrPredictor` runs
+it as it is (``kernel: python``, the reference) or compiled by Numba from the same source
+(``compiled``, ``fwid.daemon.core.kernels``).
 """
 
 from __future__ import annotations
@@ -28,9 +32,18 @@ import itertools
 from collections import deque
 from dataclasses import dataclass
 
+from fwid.daemon.core.kernels import Kernel, kernel_part, select
 from fwid.daemon.core.measurements import Quad
 from fwid.daemon.core.tuning import PredictionTuning
-from fwid.daemon.core.vehicle_model import State, VehicleModel
+from fwid.daemon.core.tyre_model import TyreParams
+from fwid.daemon.core.vehicle_model import (
+    ModelParams,
+    State,
+    VehicleModel,
+    derivatives,
+    load_transfer_ratio,
+    wheel_loads,
+)
 
 _MIN_SPEED = 1.0   # m/s: the rollout stops when the predicted vehicle has (almost) stopped
 _FIT_DEGREE = 2    # the steering extrapolation is quadratic: (c0, c1, c2)
@@ -121,8 +134,15 @@ class SteeringProfile:
     limit: float
 
     def angle(self, tau: float) -> float:
-        t = min(tau, self.hold)
-        return max(-self.limit, min(self.limit, self.c0 + self.c1 * t + self.c2 * t * t))
+        return steering_angle(self.c0, self.c1, self.c2, self.hold, self.limit, tau)
+
+
+@kernel_part
+def steering_angle(c0: float, c1: float, c2: float, hold: float, limit: float,
+                   tau: float) -> float:
+    """``SteeringProfile.angle``."""
+    t = min(tau, hold)
+    return max(-limit, min(limit, c0 + c1 * t + c2 * t * t))
 
 
 def steering_profile(coefficients: tuple[float, float, float],
@@ -153,25 +173,55 @@ class LtrPrediction:
     peak_ltr: float        # largest |LTR| along the prediction (reported)
 
 
-def predict_ltr(model: VehicleModel, tuning: PredictionTuning, steering_ratio: float,
-                state: State, steering: SteeringProfile, forces: Quad, mu: float,
+class LtrPredictor:
+    """Eq. (15)'s prediction with the rollout ``kernel`` asks for.
+    A compiled one is compiled and run once here, so its first tick costs what any does; where
+    it cannot be compiled the Python source runs (the same results) and ``kernel_unavailable``
+    says why, for the shell to log (the core logs nothing)."""
+
+    def __init__(self, model: VehicleModel, tuning: PredictionTuning, steering_ratio: float,
+                 kernel: Kernel = Kernel.PYTHON) -> None:
+        self.model = model
+        self.tuning = tuning
+        self.steering_ratio = steering_ratio
+        example = (model.params, model.tyre.params, tuning.n_predict, tuning.step,
+                   steering_ratio, (10.0, 0.0, 0.0, 0.0, 0.0), 0.1, 0.0, 0.0, 0.0, 1.0,
+                   (0.0, 0.0, 0.0, 0.0), 1.0, 0.0, 0.0)
+        self.rollout, self.kernel_unavailable = select(kernel, rollout, *example)
+
+    @property
+    def kernel(self) -> Kernel:
+        """The kernel that runs."""
+        return Kernel.PYTHON if self.rollout is rollout else Kernel.COMPILED
+
+    def predict(self, state: State, steering: SteeringProfile, forces: Quad, mu: float,
                 ay: float, ax: float) -> LtrPrediction:
-    """Euler rollout of eq. (1)-(7) over n_predict steps of ``tuning.step``."""
+        """Euler rollout of eq. (1)-(7) over n_predict steps of ``tuning.step``."""
+        ltr, roll, rate, peak = self.rollout(
+            self.model.params, self.model.tyre.params, self.tuning.n_predict, self.tuning.step,
+            self.steering_ratio, state, steering.c0, steering.c1, steering.c2, steering.hold,
+            steering.limit, forces, mu, ay, ax)
+        return LtrPrediction(ltr=ltr, roll=roll, roll_rate=rate, peak_ltr=peak)
+
+
+def rollout(p: ModelParams, tyre: TyreParams, n_predict: int, h: float, steering_ratio: float,
+            state: State, c0: float, c1: float, c2: float, hold: float, limit: float,
+            forces: Quad, mu: float, ay: float, ax: float) -> tuple[float, float, float, float]:
+    """(LTR at the end, roll, roll rate, peak |LTR|) of ``n_predict`` Euler steps of ``h``
+    from ``state``, the handwheel following ``steering_angle(c0, c1, c2, hold, limit, .)``."""
     vx, vy, r, roll, rate = state
-    peak = abs(model.load_transfer_ratio(roll, rate, ay))
+    peak = abs(load_transfer_ratio(p, roll, rate, ay))
     ltr = 0.0
-    h = tuning.step
-    for k in range(1, tuning.n_predict + 1):
+    for k in range(1, n_predict + 1):
         if vx < _MIN_SPEED:
             break
-        angle = steering.angle((k - 1) * h)
-        fz = model.wheel_loads(roll, rate, ay, ax)
-        out = model.derivatives((vx, vy, r, roll, rate), forces, angle / steering_ratio, fz, mu)
-        d = out.xdot
+        angle = steering_angle(c0, c1, c2, hold, limit, (k - 1) * h)
+        fz = wheel_loads(p, roll, rate, ay, ax)
+        d, ay, _ = derivatives(p, tyre, (vx, vy, r, roll, rate), forces, angle / steering_ratio,
+                               fz, mu)
         vx, vy, r, roll, rate = (vx + h * d[0], vy + h * d[1], r + h * d[2], roll + h * d[3],
                                  rate + h * d[4])
-        ay = out.lateral_accel
         ax = d[0] - vy * r
-        ltr = model.load_transfer_ratio(roll, rate, ay)   # eq. (15) + geometric part
+        ltr = load_transfer_ratio(p, roll, rate, ay)   # eq. (15) + geometric part
         peak = max(peak, abs(ltr))
-    return LtrPrediction(ltr=ltr, roll=roll, roll_rate=rate, peak_ltr=peak)
+    return ltr, roll, rate, peak

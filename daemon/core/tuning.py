@@ -12,6 +12,7 @@ from pathlib import Path
 
 from fwid.config.loader import bounds, load_file
 from fwid.config.vehicle import CONFIG_DIR
+from fwid.daemon.core.kernels import Kernel
 
 
 class OperatingMode(enum.Enum):
@@ -152,6 +153,7 @@ class ControllerTuning:
     supervisor: SupervisorTuning
     prediction: PredictionTuning
     mpc: MpcTuning
+    kernel: Kernel = Kernel.PYTHON
 
 
 def load_tuning(path: str | Path = CONFIG_DIR / "controller.yaml") -> ControllerTuning:

@@ -12,12 +12,46 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from fwid.config.vehicle import GRAVITY, VehicleConfig
+from fwid.daemon.core.kernels import Kernel, kernel_part, select
 from fwid.daemon.core.measurements import Quad
-from fwid.daemon.core.tyre_model import MagicFormulaTyre
+from fwid.daemon.core.tyre_model import (
+    MagicFormulaTyre,
+    TyreParams,
+    lateral_force,
+    slip_from_force,
+    slip_mu_derivative,
+)
 
 State = tuple[float, float, float, float, float]
+
+
+class ModelParams(NamedTuple):
+    """The constants eq. (1)-(5) and the load transfer read, as plain floats (a compiled
+    kernel takes them as one tuple; ``fwid.daemon.core.kernels``)."""
+
+    mass: float
+    yaw_inertia: float
+    roll_inertia: float
+    h: float                  # CoG above the roll axis
+    roll_stiffness: float
+    roll_damping: float
+    drag: float               # 0.5 rho C_d A
+    pos_x: Quad               # wheel contact positions (x forward, y left) from the CoG
+    pos_y: Quad
+    side: Quad                # -1 for the mirrored (left) tyres
+    static_loads: Quad
+    track_front: float
+    track_rear: float
+    track: float
+    share_front: float        # front share of the roll stiffness
+    roll_mass: float          # sprung mass, eq. (4)
+    geo_front: float          # lateral transfer per unit a_y bypassing the springs, N/(m/s^2)
+    geo_rear: float
+    pitch_transfer: float     # m h_cg / L
+    geometric_height: float   # equivalent height of geo_front/geo_rear for the vehicle LTR
 
 
 @dataclass(frozen=True)
@@ -43,7 +77,9 @@ class Linearisation:
 
 
 class VehicleModel:
-    def __init__(self, vehicle: VehicleConfig) -> None:
+    def __init__(self, vehicle: VehicleConfig, kernel: Kernel = Kernel.PYTHON) -> None:
+        """``kernel``: how ``linearise`` runs (``fwid.daemon.core.kernels``); where a compiled
+        one cannot be had the source runs and ``kernel_unavailable`` says why."""
         body, susp = vehicle.body, vehicle.suspension
         self.tyre = MagicFormulaTyre(vehicle.tyre)
         self.mass = body.mass
@@ -83,29 +119,30 @@ class VehicleModel:
         self.pitch_transfer = self.mass * body.cg_height / body.wheelbase
         # Equivalent height of that part for the vehicle-level LTR (eq. 15 extension, eq. 17).
         self.geometric_height = (self.geo_front * tf + self.geo_rear * tr) / self.mass
+        self.params = ModelParams(
+            mass=float(self.mass), yaw_inertia=float(self.yaw_inertia),
+            roll_inertia=float(self.roll_inertia), h=float(self.h),
+            roll_stiffness=float(self.roll_stiffness), roll_damping=float(self.roll_damping),
+            drag=float(self.drag), pos_x=_floats(self.pos_x), pos_y=_floats(self.pos_y),
+            side=_floats(self.side), static_loads=_floats(self.static_loads),
+            track_front=float(tf), track_rear=float(tr), track=float(self.track),
+            share_front=float(share_f), roll_mass=float(sprung),
+            geo_front=float(self.geo_front), geo_rear=float(self.geo_rear),
+            pitch_transfer=float(self.pitch_transfer),
+            geometric_height=float(self.geometric_height))
+        example = (self.params, self.tyre.params, (10.0, 0.0, 0.0, 0.0, 0.0),
+                   (0.0, 0.0, 0.0, 0.0), 0.0, self.params.static_loads, 1.0)
+        self._linearisation, self.kernel_unavailable = select(kernel, linearisation, *example)
 
     # -- loads and load transfer ratio ---------------------------------------------------------
     def wheel_loads(self, roll: float, roll_rate: float, ay: float, ax: float) -> Quad:
         """Vertical loads from the suspension roll moment, the geometric and unsprung lateral
         transfer at lateral acceleration ``ay`` and the longitudinal transfer at ``ax``."""
-        moment = self.roll_stiffness * roll + self.roll_damping * roll_rate
-        d_front = self.share_front * moment / self.track_front + self.geo_front * ay
-        d_rear = (1.0 - self.share_front) * moment / self.track_rear + self.geo_rear * ay
-        d_long = 0.5 * self.pitch_transfer * ax
-        s = self.static_loads
-        # Positive roll / positive ay load the right-hand wheels.
-        return (
-            max(s[0] - d_front - d_long, 0.0),
-            max(s[1] + d_front - d_long, 0.0),
-            max(s[2] - d_rear + d_long, 0.0),
-            max(s[3] + d_rear + d_long, 0.0),
-        )
+        return wheel_loads(self.params, roll, roll_rate, ay, ax)
 
     def load_transfer_ratio(self, roll: float, roll_rate: float, ay: float) -> float:
         """Eq. (15) plus the geometric/unsprung part: (Fz_right - Fz_left) / (m g)."""
-        eq15 = 2.0 * (self.roll_stiffness * roll + self.roll_damping * roll_rate) / (
-            self.mass * GRAVITY * self.track)
-        return eq15 + 2.0 * ay * self.geometric_height / (GRAVITY * self.track)
+        return load_transfer_ratio(self.params, roll, roll_rate, ay)
 
     def steady_roll(self, ay: float) -> float:
         """Roll angle the lateral acceleration ``ay`` gives in steady state (eq. 4, small angle)."""
@@ -113,132 +150,180 @@ class VehicleModel:
         return mh * ay / (self.roll_stiffness - mh * GRAVITY)
 
     # -- dynamics -----------------------------------------------------------------------------
-    def _slip_angles(self, vx: float, vy: float, r: float, cd: float,
-                     sd: float) -> list[tuple[float, float, float]]:
-        """(v_wheel_x, v_wheel_y, alpha) per wheel in the wheel frames (fronts steered)."""
-        alphas = []
-        for i in range(4):
-            vxi = vx - self.pos_y[i] * r
-            vyi = vy + self.pos_x[i] * r
-            if i < 2:
-                vwx = vxi * cd + vyi * sd
-                vwy = -vxi * sd + vyi * cd
-            else:
-                vwx, vwy = vxi, vyi
-            alphas.append((vwx, vwy, math.atan(vwy / vwx)))
-        return alphas
-
     def derivatives(self, x: State, u: Quad, delta: float, fz: Quad, mu: float) -> ModelOutput:
         """Eq. (1)-(4): the state derivative (tyre forces only, no partials)."""
-        vx, vy, r = x[0], x[1], x[2]
-        cd, sd = math.cos(delta), math.sin(delta)
-        tyre = self.tyre
-        fys = []
-        sum_fx = sum_fy = mz = 0.0
-        for i, (_vwx, _vwy, alpha) in enumerate(self._slip_angles(vx, vy, r, cd, sd)):
-            kappa = tyre.slip_from_force(u[i], fz[i], mu)
-            side = self.side[i]
-            fy = side * tyre.lateral_force(side * alpha, kappa, fz[i], mu)
-            fys.append(fy)
-            if i < 2:
-                fxv, fyv = u[i] * cd - fy * sd, u[i] * sd + fy * cd
-            else:
-                fxv, fyv = u[i], fy
-            sum_fx += fxv
-            sum_fy += fyv
-            mz += self.pos_x[i] * fyv - self.pos_y[i] * fxv
-        return ModelOutput(
-            xdot=self._xdot(x, sum_fx, sum_fy, mz),
-            lateral_accel=sum_fy / self.mass,
-            lateral_forces=(fys[0], fys[1], fys[2], fys[3]),
-        )
-
-    def _xdot(self, x: State, sum_fx: float, sum_fy: float, mz: float) -> State:
-        vx, vy, r, roll, roll_rate = x
-        m, ms = self.mass, self.roll_mass
-        return (
-            (sum_fx - self.drag * vx * abs(vx)) / m + vy * r,                       # eq. (1)
-            sum_fy / m - vx * r,                                                     # eq. (2)
-            mz / self.yaw_inertia,                                                   # eq. (3)
-            roll_rate,
-            (sum_fy * ms / m * math.cos(roll) * self.h + ms * GRAVITY * self.h * math.sin(roll)
-             - self.roll_stiffness * roll - self.roll_damping * roll_rate)
-            / self.roll_inertia,                                                     # eq. (4)
-        )
+        xdot, ay, fys = derivatives(self.params, self.tyre.params, x, u, delta, fz, mu)
+        return ModelOutput(xdot=xdot, lateral_accel=ay, lateral_forces=fys)
 
     def linearise(self, x: State, u: Quad, delta: float, fz: Quad, mu: float) -> Linearisation:
         """Analytic Jacobians A = df/dx, B = df/du at (x, u), loads and steering held."""
-        vx, vy, r, roll = x[0], x[1], x[2], x[3]
-        cd, sd = math.cos(delta), math.sin(delta)
-        tyre = self.tyre
-        m = self.mass
-        fys = []
-        sum_fx = sum_fy = mz = 0.0
-        d_fx = [0.0, 0.0, 0.0]   # d sum_fx / d (vx, vy, r)
-        d_fy = [0.0, 0.0, 0.0]
-        d_mz = [0.0, 0.0, 0.0]
-        b_fx, b_fy, b_mz = [0.0] * 4, [0.0] * 4, [0.0] * 4
-        d_fy_mu = d_mz_mu = 0.0
-        for i, (vwx, vwy, alpha) in enumerate(self._slip_angles(vx, vy, r, cd, sd)):
-            kappa, dkappa_dfx = tyre.slip_from_force(u[i], fz[i], mu, derivative=True)
-            side = self.side[i]
-            fy, dfy_dalpha, dfy_dkappa, dfy_dmu = tyre.lateral_force(side * alpha, kappa, fz[i],
-                                                                     mu, partials=True)
-            # Mirrored (left) tyre: Fy = -f(-alpha): d/d alpha keeps its sign, the rest flip.
-            fy, dfy_dkappa, dfy_dmu = side * fy, side * dfy_dkappa, side * dfy_dmu
-            fys.append(fy)
-            px, py = self.pos_x[i], self.pos_y[i]
-            c, s = (cd, sd) if i < 2 else (1.0, 0.0)
-            # Partials of the wheel-frame velocities with respect to (vx, vy, r).
-            dvwx = (c, s, -py * c + px * s)
-            dvwy = (-s, c, py * s + px * c)
-            inv = 1.0 / (vwx * vwx + vwy * vwy)
-            fxv, fyv = u[i] * c - fy * s, u[i] * s + fy * c
-            sum_fx += fxv
-            sum_fy += fyv
-            mz += px * fyv - py * fxv
-            # mu moves Fy directly and through the slip that carries the given Fx.
-            dkappa_dmu = tyre.slip_mu_derivative(kappa, u[i], dkappa_dfx, fz[i], mu)
-            dfy_mu = dfy_dmu + dfy_dkappa * dkappa_dmu
-            d_fy_mu += dfy_mu * c
-            d_mz_mu += (px * c + py * s) * dfy_mu
-            for j in range(3):
-                dfy = dfy_dalpha * (vwx * dvwy[j] - vwy * dvwx[j]) * inv
-                d_fx[j] -= dfy * s
-                d_fy[j] += dfy * c
-                d_mz[j] += px * dfy * c + py * dfy * s
-            dfy_du = dfy_dkappa * dkappa_dfx
-            b_fx[i] = c - dfy_du * s
-            b_fy[i] = s + dfy_du * c
-            b_mz[i] = px * b_fy[i] - py * b_fx[i]
-        cos_roll, sin_roll = math.cos(roll), math.sin(roll)
-        ms = self.roll_mass
-        h_ix = ms / m * self.h * cos_roll / self.roll_inertia
-        a = (
-            (d_fx[0] / m - 2.0 * self.drag * abs(vx) / m, d_fx[1] / m + r, d_fx[2] / m + vy,
-             0.0, 0.0),
-            (d_fy[0] / m - r, d_fy[1] / m, d_fy[2] / m - vx, 0.0, 0.0),
-            (d_mz[0] / self.yaw_inertia, d_mz[1] / self.yaw_inertia, d_mz[2] / self.yaw_inertia,
-             0.0, 0.0),
-            (0.0, 0.0, 0.0, 0.0, 1.0),
-            (d_fy[0] * h_ix, d_fy[1] * h_ix, d_fy[2] * h_ix,
-             (-sum_fy * ms / m * self.h * sin_roll + ms * GRAVITY * self.h * cos_roll
-              - self.roll_stiffness) / self.roll_inertia,
-             -self.roll_damping / self.roll_inertia),
-        )
-        b = (
-            tuple(v / m for v in b_fx),
-            tuple(v / m for v in b_fy),
-            tuple(v / self.yaw_inertia for v in b_mz),
-            (0.0, 0.0, 0.0, 0.0),
-            tuple(v * h_ix for v in b_fy),
-        )
-        return Linearisation(
-            xdot=self._xdot(x, sum_fx, sum_fy, mz),
-            a=a,
-            b=b,
-            lateral_accel=sum_fy / m,
-            lateral_forces=(fys[0], fys[1], fys[2], fys[3]),
-            lateral_accel_d_mu=d_fy_mu / m,
-            yaw_accel_d_mu=d_mz_mu / self.yaw_inertia,
-        )
+        xdot, a, b, ay, fys, ay_d_mu, yaw_d_mu = self._linearisation(
+            self.params, self.tyre.params, x, u, delta, fz, mu)
+        return Linearisation(xdot=xdot, a=a, b=b, lateral_accel=ay, lateral_forces=fys,
+                             lateral_accel_d_mu=ay_d_mu, yaw_accel_d_mu=yaw_d_mu)
+
+
+def _floats(q: tuple[float, ...]) -> Quad:
+    return (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+
+
+@kernel_part
+def wheel_loads(p: ModelParams, roll: float, roll_rate: float, ay: float, ax: float) -> Quad:
+    """``VehicleModel.wheel_loads``."""
+    moment = p.roll_stiffness * roll + p.roll_damping * roll_rate
+    d_front = p.share_front * moment / p.track_front + p.geo_front * ay
+    d_rear = (1.0 - p.share_front) * moment / p.track_rear + p.geo_rear * ay
+    d_long = 0.5 * p.pitch_transfer * ax
+    s = p.static_loads
+    # Positive roll / positive ay load the right-hand wheels.
+    return (
+        max(s[0] - d_front - d_long, 0.0),
+        max(s[1] + d_front - d_long, 0.0),
+        max(s[2] - d_rear + d_long, 0.0),
+        max(s[3] + d_rear + d_long, 0.0),
+    )
+
+
+@kernel_part
+def load_transfer_ratio(p: ModelParams, roll: float, roll_rate: float, ay: float) -> float:
+    """``VehicleModel.load_transfer_ratio``: eq. (15) plus the geometric/unsprung part."""
+    eq15 = 2.0 * (p.roll_stiffness * roll + p.roll_damping * roll_rate) / (
+        p.mass * GRAVITY * p.track)
+    return eq15 + 2.0 * ay * p.geometric_height / (GRAVITY * p.track)
+
+
+@kernel_part
+def slip_angle(p: ModelParams, i: int, vx: float, vy: float, r: float, cd: float,
+               sd: float) -> tuple[float, float, float]:
+    """(v_wheel_x, v_wheel_y, alpha) of wheel ``i`` in its wheel frame (fronts steered)."""
+    vxi = vx - p.pos_y[i] * r
+    vyi = vy + p.pos_x[i] * r
+    if i < 2:
+        vwx = vxi * cd + vyi * sd
+        vwy = -vxi * sd + vyi * cd
+    else:
+        vwx, vwy = vxi, vyi
+    return vwx, vwy, math.atan(vwy / vwx)
+
+
+@kernel_part
+def state_derivative(p: ModelParams, x: State, sum_fx: float, sum_fy: float,
+                     mz: float) -> State:
+    """Eq. (1)-(4) from the summed tyre forces and yaw moment."""
+    vx, vy, r, roll, roll_rate = x
+    m, ms = p.mass, p.roll_mass
+    return (
+        (sum_fx - p.drag * vx * abs(vx)) / m + vy * r,                          # eq. (1)
+        sum_fy / m - vx * r,                                                     # eq. (2)
+        mz / p.yaw_inertia,                                                      # eq. (3)
+        roll_rate,
+        (sum_fy * ms / m * math.cos(roll) * p.h + ms * GRAVITY * p.h * math.sin(roll)
+         - p.roll_stiffness * roll - p.roll_damping * roll_rate)
+        / p.roll_inertia,                                                        # eq. (4)
+    )
+
+
+@kernel_part
+def derivatives(p: ModelParams, tyre: TyreParams, x: State, u: Quad, delta: float, fz: Quad,
+                mu: float) -> tuple[State, float, Quad]:
+    """``VehicleModel.derivatives`` as (xdot, lateral acceleration, wheel lateral forces)."""
+    vx, vy, r = x[0], x[1], x[2]
+    cd, sd = math.cos(delta), math.sin(delta)
+    fy0 = fy1 = fy2 = fy3 = 0.0
+    sum_fx = sum_fy = mz = 0.0
+    for i in range(4):
+        alpha = slip_angle(p, i, vx, vy, r, cd, sd)[2]
+        kappa = slip_from_force(tyre, u[i], fz[i], mu, False)[0]
+        side = p.side[i]
+        fy = side * lateral_force(tyre, side * alpha, kappa, fz[i], mu, False)[0]
+        if i < 2:
+            fxv, fyv = u[i] * cd - fy * sd, u[i] * sd + fy * cd
+        else:
+            fxv, fyv = u[i], fy
+        sum_fx += fxv
+        sum_fy += fyv
+        mz += p.pos_x[i] * fyv - p.pos_y[i] * fxv
+        if i == 0:
+            fy0 = fy
+        elif i == 1:
+            fy1 = fy
+        elif i == 2:
+            fy2 = fy
+        else:
+            fy3 = fy
+    return state_derivative(p, x, sum_fx, sum_fy, mz), sum_fy / p.mass, (fy0, fy1, fy2, fy3)
+
+
+Matrix5x5 = tuple[State, State, State, State, State]
+Matrix5x4 = tuple[Quad, Quad, Quad, Quad, Quad]
+
+
+def linearisation(p: ModelParams, tyre: TyreParams, x: State, u: Quad, delta: float, fz: Quad,
+                  mu: float) -> tuple[State, Matrix5x5, Matrix5x4, float, Quad, float, float]:
+    """``VehicleModel.linearise`` as (xdot, A, B, lateral acceleration, wheel lateral forces,
+    d a_y / d mu, d yaw acceleration / d mu)."""
+    vx, vy, r, roll = x[0], x[1], x[2], x[3]
+    cd, sd = math.cos(delta), math.sin(delta)
+    m = p.mass
+    fys = [0.0, 0.0, 0.0, 0.0]
+    sum_fx = sum_fy = mz = 0.0
+    d_fx = [0.0, 0.0, 0.0]   # d sum_fx / d (vx, vy, r)
+    d_fy = [0.0, 0.0, 0.0]
+    d_mz = [0.0, 0.0, 0.0]
+    b_fx, b_fy, b_mz = [0.0] * 4, [0.0] * 4, [0.0] * 4
+    d_fy_mu = d_mz_mu = 0.0
+    for i in range(4):
+        vwx, vwy, alpha = slip_angle(p, i, vx, vy, r, cd, sd)
+        kappa, dkappa_dfx = slip_from_force(tyre, u[i], fz[i], mu, True)
+        side = p.side[i]
+        fy, dfy_dalpha, dfy_dkappa, dfy_dmu = lateral_force(tyre, side * alpha, kappa, fz[i],
+                                                            mu, True)
+        # Mirrored (left) tyre: Fy = -f(-alpha): d/d alpha keeps its sign, the rest flip.
+        fy, dfy_dkappa, dfy_dmu = side * fy, side * dfy_dkappa, side * dfy_dmu
+        fys[i] = fy
+        px, py = p.pos_x[i], p.pos_y[i]
+        c, s = (cd, sd) if i < 2 else (1.0, 0.0)
+        # Partials of the wheel-frame velocities with respect to (vx, vy, r).
+        dvwx = (c, s, -py * c + px * s)
+        dvwy = (-s, c, py * s + px * c)
+        inv = 1.0 / (vwx * vwx + vwy * vwy)
+        fxv, fyv = u[i] * c - fy * s, u[i] * s + fy * c
+        sum_fx += fxv
+        sum_fy += fyv
+        mz += px * fyv - py * fxv
+        # mu moves Fy directly and through the slip that carries the given Fx.
+        dkappa_dmu = slip_mu_derivative(tyre, kappa, u[i], dkappa_dfx, fz[i], mu)
+        dfy_mu = dfy_dmu + dfy_dkappa * dkappa_dmu
+        d_fy_mu += dfy_mu * c
+        d_mz_mu += (px * c + py * s) * dfy_mu
+        for j in range(3):
+            dfy = dfy_dalpha * (vwx * dvwy[j] - vwy * dvwx[j]) * inv
+            d_fx[j] -= dfy * s
+            d_fy[j] += dfy * c
+            d_mz[j] += px * dfy * c + py * dfy * s
+        dfy_du = dfy_dkappa * dkappa_dfx
+        b_fx[i] = c - dfy_du * s
+        b_fy[i] = s + dfy_du * c
+        b_mz[i] = px * b_fy[i] - py * b_fx[i]
+    cos_roll, sin_roll = math.cos(roll), math.sin(roll)
+    ms, iz = p.roll_mass, p.yaw_inertia
+    h_ix = ms / m * p.h * cos_roll / p.roll_inertia
+    a = (
+        (d_fx[0] / m - 2.0 * p.drag * abs(vx) / m, d_fx[1] / m + r, d_fx[2] / m + vy, 0.0, 0.0),
+        (d_fy[0] / m - r, d_fy[1] / m, d_fy[2] / m - vx, 0.0, 0.0),
+        (d_mz[0] / iz, d_mz[1] / iz, d_mz[2] / iz, 0.0, 0.0),
+        (0.0, 0.0, 0.0, 0.0, 1.0),
+        (d_fy[0] * h_ix, d_fy[1] * h_ix, d_fy[2] * h_ix,
+         (-sum_fy * ms / m * p.h * sin_roll + ms * GRAVITY * p.h * cos_roll
+          - p.roll_stiffness) / p.roll_inertia,
+         -p.roll_damping / p.roll_inertia),
+    )
+    b = (
+        (b_fx[0] / m, b_fx[1] / m, b_fx[2] / m, b_fx[3] / m),
+        (b_fy[0] / m, b_fy[1] / m, b_fy[2] / m, b_fy[3] / m),
+        (b_mz[0] / iz, b_mz[1] / iz, b_mz[2] / iz, b_mz[3] / iz),
+        (0.0, 0.0, 0.0, 0.0),
+        (b_fy[0] * h_ix, b_fy[1] * h_ix, b_fy[2] * h_ix, b_fy[3] * h_ix),
+    )
+    return (state_derivative(p, x, sum_fx, sum_fy, mz), a, b, sum_fy / m,
+            (fys[0], fys[1], fys[2], fys[3]), d_fy_mu / m, d_mz_mu / iz)

@@ -33,6 +33,9 @@ SCRIPTS += [REPO / "scripts" / "uml" / "guest-init", REPO / ".ci" / "run"]
 SHIM_SOURCE = REPO / "scripts" / "uml" / "xstate_shim.c"
 UML_VIEW = 832                      # sizeof(struct _xstate)
 AVX512_STATE = 0xE0                 # XSTATE_BV bits 5-7: opmask, ZMM_Hi256, Hi16_ZMM
+# What the guest is told so that nothing in it uses AVX-512 (scripts/with-vcan guest_cpu_env).
+GUEST_CPU_VARIABLES = ("GLIBC_TUNABLES", "NPY_DISABLE_CPU_FEATURES", "OPENBLAS_CORETYPE",
+                       "NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES")
 ROUTE_LINE = re.compile(rb"^with-vcan: route=uml cpu=(\S+) xstate-fix=(on|off) \(", re.M)
 TIMEOUT = 180
 
@@ -348,16 +351,19 @@ def test_forced_on_avx512_is_off_in_the_guest_only(forced_on) -> None:
     if dispatched is not None:                         # exactly this numpy's AVX-512 targets
         wanted = {t for t in dispatched if "512" in t or t.startswith("X86_V4")}
         assert set(env.get("NPY_DISABLE_CPU_FEATURES", "").split()) == wanted
+    assert env["NUMBA_CPU_NAME"] in ("x86-64-v3", "x86-64-v2"), env
+    assert env["NUMBA_CPU_FEATURES"] == "", env      # the CPU name's features, no more
     # linux.uml itself, on the host, keeps the host's settings
     host = forced_on["host_env"]
     assert host, "linux.uml's environment could not be read"
-    for name in ("GLIBC_TUNABLES", "NPY_DISABLE_CPU_FEATURES", "OPENBLAS_CORETYPE"):
+    for name in GUEST_CPU_VARIABLES:
         assert host.get(name) == os.environ.get(name), name
 
 
-def test_the_guest_cpu_environment_leaves_no_avx512_state_in_use(forced_on) -> None:
-    """Measured on the host with ptrace: a numpy/scipy/OSQP workload with the guest's three
-    variables leaves XSTATE_BV bits 5-7 clear (and, on an AVX-512 host, sets them without)."""
+def test_the_guest_cpu_environment_leaves_no_avx512_state_in_use(forced_on, tmp_path) -> None:
+    """Measured on the host with ptrace: a numpy/scipy/OSQP workload and the controller's
+    compiled LTR rollout, with the guest's CPU variables, leave XSTATE_BV bits 5-7 clear (and,
+    on an AVX-512 host, the workload sets them without)."""
     pytest.importorskip("numpy")
     workload = (
         "import os, signal, threading\n"
@@ -372,10 +378,18 @@ def test_the_guest_cpu_environment_leaves_no_avx512_state_in_use(forced_on) -> N
         "except ImportError:\n"
         "    pass\n"
         "' '.join(str(i) for i in range(10000)).find('zz'); bytes(10**6).count(b'x')\n"
+        "from fwid.config.vehicle import load_vehicle\n"
+        "from fwid.daemon.core.controller import StabilityController\n"
+        "from fwid.daemon.core.kernels import Kernel\n"
+        "from fwid.daemon.core.tuning import load_tuning\n"
+        "c = StabilityController(load_vehicle(), load_tuning())\n"
+        "assert c.kernel is Kernel.COMPILED, c.kernel_unavailable\n"
+
         "t = threading.Thread(target=lambda: a @ a); t.start(); t.join()\n"
         "os.kill(os.getpid(), signal.SIGSTOP)\n")
-    names = ("GLIBC_TUNABLES", "NPY_DISABLE_CPU_FEATURES", "OPENBLAS_CORETYPE")
+    names = GUEST_CPU_VARIABLES
     base = {k: v for k, v in os.environ.items() if k not in names}
+    base["FWID_KERNEL_CACHE"] = str(tmp_path)   # compiled here, for the CPU the variables name
     guest = dict(base, **{k: forced_on["env"][k] for k in names if k in forced_on["env"]})
     argv = [sys.executable, "-c", workload]
     assert xstate_in_use_after(argv, guest) & AVX512_STATE == 0

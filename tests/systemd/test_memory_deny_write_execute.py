@@ -1,4 +1,6 @@
-"""MemoryDenyWriteExecute=yes does not break the daemon (numpy, OSQP, ctypes, python-can).
+"""MemoryDenyWriteExecute=yes does not break the daemon (numpy, OSQP, ctypes, python-can); it
+leaves the compiled kernel's functions on their Python source (a JIT needs executable memory),
+and says so.
 
 No systemd PID 1 runs here, so the unit cannot be started. Instead the daemon runs under the
 seccomp filter systemd installs for MemoryDenyWriteExecute= (src/shared/seccomp-util.c,
@@ -135,7 +137,11 @@ import fwid.daemon.cli, daemon.service, daemon.tick
 from fwid.config.vehicle import CONFIG_DIR, load_vehicle
 from fwid.daemon.core.controller import StabilityController
 from fwid.daemon.core.tuning import load_tuning
-StabilityController(load_vehicle(), load_tuning(CONFIG_DIR / "controller.yaml"))
+tuning = load_tuning(CONFIG_DIR / "controller.yaml")
+assert tuning.kernel.value == "compiled"
+controller = StabilityController(load_vehicle(), tuning)
+assert controller.kernel.value == "python", controller.kernel
+assert "executable memory" in controller.kernel_unavailable, controller.kernel_unavailable
 gc.collect()
 print("workload ok")
 """
@@ -177,7 +183,9 @@ def test_daemon_process_runs_under_the_filter(abstract_notify_listener, tmp_path
         if daemon.poll() is None:
             daemon.kill()
             daemon.wait()
-    assert "Traceback" not in log_path.read_text()
+    text = log_path.read_text()
+    assert "Traceback" not in text
+    assert "kernel: the Python source (same results, slower)" in text, text
 
 
 def test_filter_layout():

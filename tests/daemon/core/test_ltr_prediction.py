@@ -8,7 +8,7 @@ import math
 
 import pytest
 
-from fwid.daemon.core.ltr_prediction import SteeringExtrapolator, predict_ltr, steering_profile
+from fwid.daemon.core.ltr_prediction import LtrPredictor, SteeringExtrapolator, steering_profile
 from fwid.daemon.core.vehicle_model import VehicleModel
 
 
@@ -164,7 +164,7 @@ def test_the_rollout_is_eulers_method_on_the_model(vehicle, tuning):
         x = tuple(x[i] + h * out.xdot[i] for i in range(5))
         a_y, a_x = out.lateral_accel, out.xdot[0] - x[1] * x[2]
     expected = model.load_transfer_ratio(x[3], x[4], a_y)
-    got = predict_ltr(model, p, ratio, state, steering, forces, mu, ay, ax)
+    got = LtrPredictor(model, p, ratio).predict(state, steering, forces, mu, ay, ax)
     assert got.ltr == pytest.approx(expected, rel=1e-12)
     assert (got.roll, got.roll_rate) == pytest.approx((x[3], x[4]), rel=1e-12)
     assert got.peak_ltr >= abs(got.ltr)
@@ -174,9 +174,8 @@ def test_the_rollout_is_eulers_method_on_the_model(vehicle, tuning):
 def test_a_stopped_vehicle_predicts_no_transfer(vehicle, tuning):
     model = VehicleModel(vehicle)
     state = (0.5, 0.0, 0.0, 0.01, 0.0)
-    got = predict_ltr(model, tuning.prediction, 16.0, state,
-                      steering_profile((0.0, 0.0, 0.0), tuning.prediction), (0.0,) * 4, 1.0,
-                      2.0, 0.0)
+    got = LtrPredictor(model, tuning.prediction, 16.0).predict(
+        state, steering_profile((0.0, 0.0, 0.0), tuning.prediction), (0.0,) * 4, 1.0, 2.0, 0.0)
     assert got.ltr == 0.0 and got.roll == 0.01
     assert got.peak_ltr == abs(model.load_transfer_ratio(0.01, 0.0, 2.0))
 

@@ -1,0 +1,112 @@
+"""The LTR rollout compiled by Numba from the same Python source the reference path runs.
+
+Functions marked :func:`kernel_part` (the tyre formulas, the model's derivatives, the steering
+profile) are plain Python functions: called from Python they are the reference path, the one
+the tests compare against. :func:`compile_kernel` registers them with Numba (``register_jitable``:
+compiled inline where compiled code calls them) and compiles the kernel itself. Numba is
+imported only then, so a process that never asks for a compiled kernel never loads it.
+
+Compiling happens once per process, when a controller that wants the kernel is built (the
+daemon does that before it tells systemd READY=1, so the compile never lands in a tick).
+Where it cannot (Numba absent, or no executable memory: systemd's MemoryDenyWriteExecute=,
+SELinux's execmem) :class:`KernelUnavailable` says why, once per process, and the caller runs
+the Python source: the same results, only slower. The
+machine code is cached on disk (about 3 s to compile on the `python` machine kind, a tenth
+of that to load) under a directory named by a hash of every part's source and the Numba and
+Python versions: Numba's own cache tracks only the kernel's file, and a changed tyre formula
+must not run stale code. The cache root is ``$FWID_KERNEL_CACHE``, else systemd's
+``$CACHE_DIRECTORY``, else ``$XDG_CACHE_HOME`` or ``~/.cache``; where it cannot be written
+Numba compiles in memory and warns.
+"""
+
+from __future__ import annotations
+
+import enum
+import hashlib
+import inspect
+import os
+import sys
+import threading
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TypeVar
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+class Kernel(enum.Enum):
+    """How the core's model-heavy functions run (``kernel`` in config/controller.yaml)."""
+
+    PYTHON = "python"       # the plain Python source: the reference
+    COMPILED = "compiled"   # the same source compiled by Numba
+
+_PARTS: list[Callable[..., Any]] = []
+_COMPILED: dict[Callable[..., Any], Callable[..., Any]] = {}
+_FAILED: dict[Callable[..., Any], str] = {}
+_LOCK = threading.Lock()
+_registered = False
+
+
+def kernel_part(fn: F) -> F:
+    """Mark ``fn`` as callable from a compiled kernel; it stays the plain Python function."""
+    _PARTS.append(fn)
+    return fn
+
+
+class KernelUnavailable(RuntimeError):
+    """The kernel cannot be compiled in this process; the message says why."""
+
+
+def compile_kernel(fn: F, *example: Any) -> F:
+    """``fn`` compiled with Numba (nopython mode, no fast-math: IEEE results) for the types of
+    ``example`` (its arguments, run once), once per process; KernelUnavailable if it cannot
+    be (then again at once on every later call)."""
+    with _LOCK:
+        if fn in _FAILED:
+            raise KernelUnavailable(_FAILED[fn])
+        if fn not in _COMPILED:
+            try:
+                compiled = _compile(fn)
+                compiled(*example)
+            except Exception as exc:   # ImportError, or PermissionError from LLVM's mmap
+                _FAILED[fn] = f"{type(exc).__name__}: {exc}"
+                raise KernelUnavailable(_FAILED[fn]) from exc
+            _COMPILED[fn] = compiled
+        return _COMPILED[fn]   # type: ignore[return-value]
+
+
+def select(kernel: Kernel, fn: F, *example: Any) -> tuple[F, str | None]:
+    """(``fn`` as ``kernel`` asks, None), or (``fn`` itself, why) where it cannot be compiled."""
+    if kernel is Kernel.PYTHON:
+        return fn, None
+    try:
+        return compile_kernel(fn, *example), None
+    except KernelUnavailable as exc:
+        return fn, str(exc)
+
+
+def _compile(fn: Callable[..., Any]) -> Callable[..., Any]:
+    global _registered
+    import numba
+    from numba.extending import register_jitable
+
+    if not _registered:
+        for part in _PARTS:
+            register_jitable(part)
+        _registered = True
+    # read when the dispatcher below sets up its cache
+    numba.core.config.CACHE_DIR = str(  # type: ignore[attr-defined]
+        cache_directory(fn, numba.__version__))
+    return numba.njit(cache=True)(fn)
+
+
+def cache_directory(fn: Callable[..., Any], numba_version: str) -> Path:
+    """Where ``fn``'s machine code is cached: a directory per version of its sources."""
+    digest = hashlib.sha256(f"{numba_version} {sys.version}".encode())
+    for part in (*_PARTS, fn):
+        digest.update(inspect.getsource(part).encode())
+    root = (os.environ.get("FWID_KERNEL_CACHE")
+            or os.environ.get("CACHE_DIRECTORY", "").split(":")[0]
+            or os.environ.get("XDG_CACHE_HOME")
+            or Path.home() / ".cache")
+    return Path(root) / "fwid-kernels" / digest.hexdigest()[:16]
