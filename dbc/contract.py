@@ -13,6 +13,7 @@ import enum
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import cantools
@@ -109,27 +110,33 @@ class MessageSpec:
     comment: str
     is_fd: bool = False
 
-    @property
+    # Derived once per message (the codec asks for them on every frame, 1000 times a second
+    # in the offline runner); the fields are frozen, so they cannot go stale.
+    @cached_property
     def secured(self) -> bool:
         """Carries a freshness value and a MAC (a SecOC-style secured PDU)."""
         return any(s.name in SECOC_SIGNALS for s in self.signals)
 
-    @property
+    @cached_property
     def direction(self) -> str | None:
         """Whose key secures it (None for a message that is not secured)."""
         return DIRECTION_OF_SENDER[self.sender] if self.secured else None
 
-    @property
+    @cached_property
     def pdu_length(self) -> int:
         """Bytes of the E2E-protected PDU (the whole payload of a message not secured)."""
         return PDU_BYTES if self.secured else self.length
 
-    @property
+    @cached_property
     def data_signals(self) -> tuple[SignalSpec, ...]:
         return tuple(s for s in self.signals if s.name not in PROTOCOL_SIGNALS)
 
     def signal(self, name: str) -> SignalSpec:
         return next(s for s in self.signals if s.name == name)
+
+    @cached_property
+    def signal_names(self) -> frozenset[str]:
+        return frozenset(s.name for s in self.signals)
 
 
 @dataclass(frozen=True)
@@ -249,7 +256,7 @@ class FrameEncoder:
             physical[signal.name] = min(max(value, signal.minimum), signal.maximum)
         message = self._contract.database.get_message_by_name(name)
         payload = bytearray(message.encode(
-            {k: v for k, v in physical.items() if k in self._names(spec)}, scaling=True,
+            {k: v for k, v in physical.items() if k in spec.signal_names}, scaling=True,
             strict=False))[:spec.pdu_length]
         payload[0] = e2e_crc(spec.data_id, payload)
         if spec.direction is None:
@@ -258,10 +265,6 @@ class FrameEncoder:
         if signer is None:
             raise ValueError(f"{name}: a secured message needs the {spec.direction} key")
         return spec.frame_id, signer.secure(spec.data_id, bytes(payload))
-
-    @staticmethod
-    def _names(spec: MessageSpec) -> set[str]:
-        return {s.name for s in spec.signals}
 
 
 class FrameChecker:
