@@ -36,8 +36,8 @@ class NamedMutant:
 MUTANTS = (
     NamedMutant("differential-torque yaw lever sign (model and Jacobian)",
                 "daemon/core/vehicle_model.py",
-                (("mz += self.pos_x[i] * fyv - self.pos_y[i] * fxv",
-                  "mz += self.pos_x[i] * fyv + self.pos_y[i] * fxv"),
+                (("mz += p.pos_x[i] * fyv - p.pos_y[i] * fxv",
+                  "mz += p.pos_x[i] * fyv + p.pos_y[i] * fxv"),
                  ("mz += px * fyv - py * fxv", "mz += px * fyv + py * fxv"),
                  ("d_mz_mu += (px * c + py * s)", "d_mz_mu += (px * c - py * s)"),
                  ("d_mz[j] += px * dfy * c + py * dfy * s",
@@ -54,7 +54,7 @@ MUTANTS = (
                   "self.q_vx_scale = -2.0 * t.weight_yaw_rate\n"
                   "        self.q_r_scale = -2.0 * t.weight_speed"))),
     NamedMutant("eq. (15) rollout cut to one step", "daemon/core/ltr_prediction.py",
-                (("for k in range(1, tuning.n_predict + 1)", "for k in range(1, 2)"),)),
+                (("for k in range(1, n_predict + 1)", "for k in range(1, 2)"),)),
     NamedMutant("friction ellipse removed from the force bounds", "daemon/core/allocation.py",
                 (("else min(1.0, (fy[i] / dy) ** 2 / (margin * margin))", "else 0.0"),)),
     NamedMutant("eq. (18) lag removed", "daemon/core/supervisor.py",
@@ -66,9 +66,9 @@ MUTANTS = (
     NamedMutant("Magic Formula E_y sign", "daemon/core/tyre_model.py",
                 (("ey = (c.pey1 + c.pey2 * dfz)", "ey = -(c.pey1 + c.pey2 * dfz)"),)),
     NamedMutant("eq. (4) gravity term sign (model and Jacobian)", "daemon/core/vehicle_model.py",
-                (("+ ms * GRAVITY * self.h * math.sin(roll)",
-                  "- ms * GRAVITY * self.h * math.sin(roll)"),
-                 ("+ ms * GRAVITY * self.h * cos_roll", "- ms * GRAVITY * self.h * cos_roll"))),
+                (("+ ms * GRAVITY * p.h * math.sin(roll)",
+                  "- ms * GRAVITY * p.h * math.sin(roll)"),
+                 ("+ ms * GRAVITY * p.h * cos_roll", "- ms * GRAVITY * p.h * cos_roll"))),
 )
 
 
