@@ -52,6 +52,16 @@ def latency(command_t: np.ndarray, sensor_t: np.ndarray) -> np.ndarray:
     return command_t[valid] - sensor_t[index[valid]]
 
 
+def cruise(workdir: Path, run_time: float) -> Path:
+    """The straight line at constant speed, run for ``run_time`` s (the file's own 60 s would
+    end the plant's traffic in the middle of a longer measurement)."""
+    manoeuvre = yaml.safe_load((CONFIG_DIR / "manoeuvres" / "straight_line.yaml").read_text())
+    manoeuvre["run_time"] = run_time
+    path = workdir / "straight_line.yaml"
+    path.write_text(yaml.safe_dump(manoeuvre))
+    return path
+
+
 def run(channel: str, workdir: Path, rate: float, schedule: str, seconds: float) -> dict:
     settings = yaml.safe_load((CONFIG_DIR / "daemon.yaml").read_text())
     settings["loop"].update(rate_hz=rate, schedule=schedule)
@@ -63,7 +73,8 @@ def run(channel: str, workdir: Path, rate: float, schedule: str, seconds: float)
         daemon = rig.daemon("--config", str(config))
         if not wait_for_line(daemon, f"bus {channel} open", 60):
             raise RuntimeError(daemon.output())
-        plant = rig.plant("--manoeuvre", "straight_line", "--duration", str(seconds + 30))
+        plant = rig.plant("--manoeuvre", str(cruise(workdir, seconds + 30.0)),
+                          "--duration", str(seconds + 30))
         if not wait_for_line(daemon, "inputs valid", 60):
             raise RuntimeError(daemon.output())
         pids = {"daemon": daemon.popen.pid, "plant": plant.popen.pid,

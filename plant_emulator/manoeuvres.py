@@ -45,7 +45,7 @@ class ManoeuvreSpec:
     entry_speed_kph: float = field(metadata=bounds(0.0, 200.0))
     direction: str = "left"  # first steer (or lane change) to the left / right
     settle_time: float = field(default=2.0, metadata=bounds(0.0, 60.0))
-    run_time: float = field(default=10.0, metadata=bounds(0.1, 600.0))  # s, RUN ends at most
+    run_time: float = field(default=10.0, metadata=bounds(0.1, 3600.0))  # s, RUN ends at most
     throttle: str = "hold"
     pedal: float = field(default=1.0, metadata=bounds(0.0, 1.0))  # for full / brake
     amplitude_factor: float | None = field(default=None, metadata=bounds(0.1, 20.0))
