@@ -105,6 +105,7 @@ def run(channel: str, workdir: Path, rate: float, schedule: str, seconds: float)
         "from_wheel_speeds": latency(cmd, trace.time("WHEEL_SPEEDS")),
         "from_driver": latency(cmd, trace.time("DRIVER")),
         "diag_lateness": trace.signal("CTRL_DIAG", "TICK_LATENESS_MAX")[in_run],
+        "diag_tick_time": trace.signal("CTRL_DIAG", "TICK_TIME_MAX")[in_run],
         "cpu": cpu,
     }
 
@@ -133,6 +134,8 @@ def main() -> int:
         print(f"  command sent after its deadline (jitter)  {percentiles(figures['send'])}")
         print(f"  worst lateness per 100 ms (CTRL_DIAG)     "
               f"{percentiles(figures['diag_lateness'])}")
+        print(f"  worst tick time per 100 ms (CTRL_DIAG)    "
+              f"{percentiles(figures['diag_tick_time'])}")
         print(f"  latency from WHEEL_SPEEDS (burst start)   "
               f"{percentiles(figures['from_wheel_speeds'])}")
         print(f"  latency from DRIVER (burst end)           "
