@@ -138,7 +138,7 @@ class StabilityController:
     @property
     def kernel(self) -> Kernel:
         """The kernel that runs (``kernel`` in the tuning, unless it cannot be compiled)."""
-        return self.ltr_predictor.kernel
+        return Kernel.PYTHON if self.kernel_unavailable is not None else self.tuning.kernel
 
     @property
     def kernel_unavailable(self) -> str | None:

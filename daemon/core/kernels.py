@@ -1,4 +1,5 @@
-"""The LTR rollout compiled by Numba from the same Python source the reference path runs.
+"""The core's model-heavy functions (the LTR rollout, the linearisation) compiled by Numba
+from the same Python source the reference path runs.
 
 Functions marked :func:`kernel_part` (the tyre formulas, the model's derivatives, the steering
 profile) are plain Python functions: called from Python they are the reference path, the one
@@ -10,13 +11,12 @@ Compiling happens once per process, when a controller that wants the kernel is b
 daemon does that before it tells systemd READY=1, so the compile never lands in a tick).
 Where it cannot (Numba absent, or no executable memory: systemd's MemoryDenyWriteExecute=,
 SELinux's execmem) :class:`KernelUnavailable` says why, once per process, and the caller runs
-the Python source: the same results, only slower. The
-machine code is cached on disk (about 3 s to compile on the `python` machine kind, a tenth
-of that to load) under a directory named by a hash of every part's source and the Numba and
-Python versions: Numba's own cache tracks only the kernel's file, and a changed tyre formula
-must not run stale code. The cache root is ``$FWID_KERNEL_CACHE``, else systemd's
-``$CACHE_DIRECTORY``, else ``$XDG_CACHE_HOME`` or ``~/.cache``; where it cannot be written
-Numba compiles in memory and warns.
+the Python source: the same results, only slower. The machine code is cached on disk (about
+3 s to compile on the `python` machine kind, a sixth of that to load) under a directory named
+by a hash of every part's source and the Numba and Python versions: Numba's own cache tracks
+only the kernel's file, and a changed tyre formula must not run stale code. The cache root is
+``$FWID_KERNEL_CACHE``, else systemd's ``$CACHE_DIRECTORY``, else ``$XDG_CACHE_HOME`` or
+``~/.cache``; where it cannot be written Numba compiles in memory and warns.
 """
 
 from __future__ import annotations
@@ -39,6 +39,7 @@ class Kernel(enum.Enum):
 
     PYTHON = "python"       # the plain Python source: the reference
     COMPILED = "compiled"   # the same source compiled by Numba
+
 
 _PARTS: list[Callable[..., Any]] = []
 _COMPILED: dict[Callable[..., Any], Callable[..., Any]] = {}

@@ -79,11 +79,11 @@ class ModelPredictiveController:
         self.p, self.nc, self.dt = tuning.horizon, tuning.n_control, tuning.step
         self.soft = tuning.ltr_soft_constraint
         self.radius = model.wheel_radius
-        m, g, t = model.mass, GRAVITY, model.track
+        m, g, t = model.params.mass, GRAVITY, model.params.track
         # LTR = c_phi phi + c_rate phi_dot + c_ay a_y (eq. 15 + geometric part).
-        self.c_phi = 2.0 * model.roll_stiffness / (m * g * t)
-        self.c_rate = 2.0 * model.roll_damping / (m * g * t)
-        self.c_ay = 2.0 * model.geometric_height / (g * t)
+        self.c_phi = 2.0 * model.params.roll_stiffness / (m * g * t)
+        self.c_rate = 2.0 * model.params.roll_damping / (m * g * t)
+        self.c_ay = 2.0 * model.params.geometric_height / (g * t)
         self._build()
 
     # -- index helpers -------------------------------------------------------------------------

@@ -75,9 +75,9 @@ def permitted_lateral_accel(ltr_desired: float, steady_roll: float, ay: float, m
                             model: VehicleModel) -> float:
     """Eq. (17) with the geometric part: the a_y whose steady roll moment gives LTR_d (the
     sprung mass m_s rolls, eq. 4; the geometric part acts on the whole mass)."""
-    m, ms, h, t = model.mass, model.roll_mass, model.h, model.track
+    m, ms, h, t = model.params.mass, model.params.roll_mass, model.params.h, model.params.track
     value = (m * GRAVITY * t * ltr_desired - 2.0 * ms * GRAVITY * h * math.sin(steady_roll)) / (
-        2.0 * (ms * h * math.cos(steady_roll) + m * model.geometric_height))
+        2.0 * (ms * h * math.cos(steady_roll) + m * model.params.geometric_height))
     return min(abs(value), abs(ay), usable_lateral_accel(mu))
 
 

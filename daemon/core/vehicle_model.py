@@ -76,60 +76,49 @@ class Linearisation:
     yaw_accel_d_mu: float       # d(yaw moment / I_z) / d mu, for the estimator
 
 
+def model_params(vehicle: VehicleConfig) -> ModelParams:
+    """The model's constants from the vehicle description."""
+    body, susp = vehicle.body, vehicle.suspension
+    mass = float(body.mass)
+    lf, lr = body.cg_to_front_axle, body.cg_to_rear_axle
+    tf, tr = body.track_front, body.track_rear
+    mu_f, mu_r = susp.unsprung_mass_front, susp.unsprung_mass_rear
+    # Eq. (4) rolls the sprung mass only (Segel): m_s h is the roll moment arm mass. With the
+    # whole mass the steady roll reads ~16 % high (5.0 vs 4.2 deg at 8.3 m/s^2, plant data).
+    sprung = mass - 2 * (mu_f + mu_r)
+    wheel_centre = vehicle.tyre.effective_radius
+    # Lateral transfer per axle per unit lateral acceleration not seen by the springs:
+    # sprung axle share through the roll centre plus the unsprung masses at wheel centre.
+    geo_front = (sprung * lr / body.wheelbase * body.roll_centre_height_front
+                 + 2 * mu_f * wheel_centre) / tf
+    geo_rear = (sprung * lf / body.wheelbase * body.roll_centre_height_rear
+                + 2 * mu_r * wheel_centre) / tr
+    return ModelParams(
+        mass=mass, yaw_inertia=float(body.yaw_inertia), roll_inertia=float(body.roll_inertia),
+        h=float(body.cg_above_roll_axis), roll_stiffness=float(susp.roll_stiffness),
+        roll_damping=float(susp.roll_damping),
+        drag=float(0.5 * vehicle.driveline.air_density * vehicle.driveline.drag_area),
+        # Wheel contact positions (x forward, y left) relative to the CoG, FL FR RL RR.
+        pos_x=_floats((lf, lf, -lr, -lr)), pos_y=_floats((tf / 2, -tf / 2, tr / 2, -tr / 2)),
+        # The left tyres are mounted as mirror images of the right ones (the coefficient set
+        # is one right-hand tyre): Fy_left(alpha) = -Fy_right(-alpha), as the plant mounts them.
+        side=(-1.0, 1.0, -1.0, 1.0),
+        static_loads=_floats(vehicle.static_wheel_loads()),   # load transfer: wheel_loads
+        track_front=float(tf), track_rear=float(tr), track=float(body.track),
+        share_front=float(susp.roll_stiffness_share_front), roll_mass=float(sprung),
+        geo_front=float(geo_front), geo_rear=float(geo_rear),
+        pitch_transfer=float(mass * body.cg_height / body.wheelbase),
+        # Equivalent height of that part for the vehicle-level LTR (eq. 15 extension, eq. 17).
+        geometric_height=float((geo_front * tf + geo_rear * tr) / mass))
+
+
 class VehicleModel:
     def __init__(self, vehicle: VehicleConfig, kernel: Kernel = Kernel.PYTHON) -> None:
         """``kernel``: how ``linearise`` runs (``fwid.daemon.core.kernels``); where a compiled
         one cannot be had the source runs and ``kernel_unavailable`` says why."""
-        body, susp = vehicle.body, vehicle.suspension
         self.tyre = MagicFormulaTyre(vehicle.tyre)
-        self.mass = body.mass
-        self.yaw_inertia = body.yaw_inertia
-        self.roll_inertia = body.roll_inertia
-        self.h = body.cg_above_roll_axis
-        self.roll_stiffness = susp.roll_stiffness
-        self.roll_damping = susp.roll_damping
-        self.drag = 0.5 * vehicle.driveline.air_density * vehicle.driveline.drag_area
-        lf, lr = body.cg_to_front_axle, body.cg_to_rear_axle
-        tf, tr = body.track_front, body.track_rear
-        # Wheel contact positions (x forward, y left) relative to the CoG, FL FR RL RR.
-        self.pos_x = (lf, lf, -lr, -lr)
-        self.pos_y = (tf / 2, -tf / 2, tr / 2, -tr / 2)
-        # The left tyres are mounted as mirror images of the right ones (the coefficient set is
-        # one right-hand tyre): Fy_left(alpha) = -Fy_right(-alpha), as the plant mounts them.
-        self.side = (-1.0, 1.0, -1.0, 1.0)
-        # Load transfer (see wheel_loads).
-        self.static_loads = vehicle.static_wheel_loads()
-        self.track_front, self.track_rear = tf, tr
-        self.track = body.track
-        share_f = susp.roll_stiffness_share_front
-        self.share_front = share_f
-        mu_f, mu_r = susp.unsprung_mass_front, susp.unsprung_mass_rear
-        sprung = self.mass - 2 * (mu_f + mu_r)
-        # Eq. (4) rolls the sprung mass only (Segel): m_s h is the roll moment arm mass. With the
-        # whole mass the steady roll reads ~16 % high (5.0 vs 4.2 deg at 8.3 m/s^2, plant data).
-        self.roll_mass = sprung
-        wheel_centre = vehicle.tyre.effective_radius
-        self.wheel_radius = wheel_centre
-        # Lateral transfer per axle per unit lateral acceleration not seen by the springs:
-        # sprung axle share through the roll centre plus the unsprung masses at wheel centre.
-        self.geo_front = (sprung * lr / body.wheelbase * body.roll_centre_height_front
-                          + 2 * mu_f * wheel_centre) / tf
-        self.geo_rear = (sprung * lf / body.wheelbase * body.roll_centre_height_rear
-                         + 2 * mu_r * wheel_centre) / tr
-        self.pitch_transfer = self.mass * body.cg_height / body.wheelbase
-        # Equivalent height of that part for the vehicle-level LTR (eq. 15 extension, eq. 17).
-        self.geometric_height = (self.geo_front * tf + self.geo_rear * tr) / self.mass
-        self.params = ModelParams(
-            mass=float(self.mass), yaw_inertia=float(self.yaw_inertia),
-            roll_inertia=float(self.roll_inertia), h=float(self.h),
-            roll_stiffness=float(self.roll_stiffness), roll_damping=float(self.roll_damping),
-            drag=float(self.drag), pos_x=_floats(self.pos_x), pos_y=_floats(self.pos_y),
-            side=_floats(self.side), static_loads=_floats(self.static_loads),
-            track_front=float(tf), track_rear=float(tr), track=float(self.track),
-            share_front=float(share_f), roll_mass=float(sprung),
-            geo_front=float(self.geo_front), geo_rear=float(self.geo_rear),
-            pitch_transfer=float(self.pitch_transfer),
-            geometric_height=float(self.geometric_height))
+        self.wheel_radius = vehicle.tyre.effective_radius
+        self.params = model_params(vehicle)
         example = (self.params, self.tyre.params, (10.0, 0.0, 0.0, 0.0, 0.0),
                    (0.0, 0.0, 0.0, 0.0), 0.0, self.params.static_loads, 1.0)
         self._linearisation, self.kernel_unavailable = select(kernel, linearisation, *example)
@@ -146,8 +135,9 @@ class VehicleModel:
 
     def steady_roll(self, ay: float) -> float:
         """Roll angle the lateral acceleration ``ay`` gives in steady state (eq. 4, small angle)."""
-        mh = self.roll_mass * self.h
-        return mh * ay / (self.roll_stiffness - mh * GRAVITY)
+        p = self.params
+        mh = p.roll_mass * p.h
+        return mh * ay / (p.roll_stiffness - mh * GRAVITY)
 
     # -- dynamics -----------------------------------------------------------------------------
     def derivatives(self, x: State, u: Quad, delta: float, fz: Quad, mu: float) -> ModelOutput:

@@ -37,9 +37,9 @@ class VerticalLoadEstimator:
                                body.track_rear),
         )
         self.damping = (susp.heave_damping_front, susp.heave_damping_rear)
-        self.geometric = (model.geo_front, model.geo_rear)
-        self.anti_pitch = susp.anti_squat_dive * 0.5 * model.pitch_transfer
-        self.static = model.static_loads
+        self.geometric = (model.params.geo_front, model.params.geo_rear)
+        self.anti_pitch = susp.anti_squat_dive * 0.5 * model.params.pitch_transfer
+        self.static = model.params.static_loads
         self.rates = [FilteredDerivative(rate_filter_time) for _ in range(4)]
 
     def update(self, displacement: Quad, ay: float, ax: float, sample_time: float) -> Quad:

@@ -49,7 +49,7 @@ def test_eq17_inverts_the_roll_moment_balance(vehicle):
     sprung mass rolls; root found by bisection), LTR from eq. (15) plus the geometric part;
     eq. (17) must return a_y."""
     model = VehicleModel(vehicle)
-    m, h, k = model.roll_mass, model.h, model.roll_stiffness
+    m, h, k = model.params.roll_mass, model.params.h, model.params.roll_stiffness
     for ay in (2.0, 5.0, 7.5):
         lo_, hi_ = 0.0, 0.5
         for _ in range(200):

@@ -40,7 +40,7 @@ def test_pure_roll_loads_each_axle_with_its_share_of_the_roll_stiffness(vehicle)
     displacement = (-tf * phi / 2, tf * phi / 2, -tr * phi / 2, tr * phi / 2)
     assert roll_from_displacements(displacement, vehicle) == pytest.approx(phi, rel=1e-12)
     fz = loads(vehicle, displacement)
-    static = VehicleModel(vehicle).static_loads
+    static = VehicleModel(vehicle).params.static_loads
     share = susp.roll_stiffness_share_front
     for (left, right), track, axle_share in (((0, 1), tf, share), ((2, 3), tr, 1.0 - share)):
         moment = (fz[right] - fz[left]) * track / 2
@@ -52,7 +52,7 @@ def test_pure_heave_is_the_springs_alone(vehicle):
     susp = vehicle.suspension
     z = 0.01
     fz = loads(vehicle, (z,) * 4)
-    static = VehicleModel(vehicle).static_loads
+    static = VehicleModel(vehicle).params.static_loads
     springs = (susp.spring_rate_front,) * 2 + (susp.spring_rate_rear,) * 2
     assert [f - s for f, s in zip(fz, static, strict=True)] == pytest.approx(
         [k * z for k in springs], rel=1e-9)
@@ -89,14 +89,15 @@ def test_the_bypass_moves_load_to_the_outer_wheels_and_anti_dive_to_the_front(
     part; braking (a_x < 0) loads the front by the links' share of m h a_x / L, per wheel."""
     vehicle = anti_dive_vehicle
     model = VehicleModel(vehicle)
-    static = model.static_loads
+    static = model.params.static_loads
     ay = 4.0
     fz = loads(vehicle, (0.0,) * 4, ay=ay)
     assert [f - s for f, s in zip(fz, static, strict=True)] == pytest.approx(
-        [-model.geo_front * ay, model.geo_front * ay, -model.geo_rear * ay, model.geo_rear * ay],
+        [-model.params.geo_front * ay, model.params.geo_front * ay, -model.params.geo_rear * ay,
+         model.params.geo_rear * ay],
         rel=1e-12)
     ax = -5.0
-    share = vehicle.suspension.anti_squat_dive * 0.5 * model.pitch_transfer * ax
+    share = vehicle.suspension.anti_squat_dive * 0.5 * model.params.pitch_transfer * ax
     fz = loads(vehicle, (0.0,) * 4, ax=ax)
     assert [f - s for f, s in zip(fz, static, strict=True)] == pytest.approx(
         [-share, -share, share, share], rel=1e-12)
