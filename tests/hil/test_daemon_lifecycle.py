@@ -16,7 +16,7 @@ from fwid.daemon.health import SystemState
 from fwid.daemon.settings import load_daemon_settings
 from fwid.dbc.contract import COUNTER_MODULO, Contract, FrameChecker
 from fwid.dbc.enums import CommandState
-from fwid.offline.trace import BusTrace
+from fwid.offline.trace import BusTrace, in_sender_sequence
 from fwid.rig.processes import Recorder, read_candump_log, wait_for_line
 from fwid.rig.tool_shell import ToolShell
 
@@ -43,9 +43,11 @@ def running(rig, tmp_path):
 
 
 def trace_of(recorder: Recorder) -> BusTrace:
+    """The recording's frames of the daemon and the plant: the flood's random frames that pass
+    E2E on their identifiers (one in 256) would otherwise be read as theirs."""
     time.sleep(0.2)
     recorder.stop()
-    return BusTrace(read_candump_log(recorder.log_path), CONTRACT)
+    return BusTrace(in_sender_sequence(read_candump_log(recorder.log_path), CONTRACT), CONTRACT)
 
 
 def commands_sent(log_path, start: float, end: float) -> int:
@@ -53,7 +55,8 @@ def commands_sent(log_path, start: float, end: float) -> int:
     progression of the recorded frames' alive counters (frames candump missed included)."""
     checker = FrameChecker(CONTRACT)
     command_id = CONTRACT.messages["MOTOR_TORQUE_CMD"].frame_id
-    decoded = [checker.check(m.arbitration_id, bytes(m.data)) for m in read_candump_log(log_path)
+    frames = in_sender_sequence(read_candump_log(log_path), CONTRACT)
+    decoded = [checker.check(m.arbitration_id, bytes(m.data)) for m in frames
                if m.arbitration_id == command_id and start <= m.timestamp <= end]
     # cangen's random frames hit the command ID too; they fail the CRC and carry no counter.
     counters = [d.counter for d in decoded if d.counter is not None]
