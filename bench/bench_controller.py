@@ -7,8 +7,10 @@
    update + solve), p50 / p99 / max; once per kernel (``kernel``: the Python source, the
    reference, and the same compiled by Numba), alternated ``--rounds`` times in this one run,
    with their ratio.
-3. Solves every recorded QP again with DAQP (dense active-set, the family of the paper's CVXGEN
-   route; benchmark-only dependency) and prints the OSQP / DAQP time ratio.
+3. Solves every recorded QP again, outside the tick, with OSQP (as the controller sets it up,
+   warm-started along the recording) and with DAQP (dense active-set, the family of the paper's
+   CVXGEN route; benchmark-only dependency) and prints their time ratio; and the ratio of
+   OSQP's stage inside the tick to DAQP outside it.
 ``--scaling`` also prints the tick against the prediction horizon (0.5, 1, 2, 4 x its steps),
 the MPC horizon and the control horizon (the configured kernel); ``--ltr-study`` runs the
 closed loop with the soft LTR constraint at several weights.
@@ -101,15 +103,25 @@ def replay(recording: list[Measurements], tuning: ControllerTuning):
     return controller, ticks, stages, mpc_ticks, qps
 
 
-def daqp_times(controller: StabilityController, qps, repeat: int = 3):
+def solvers_compared(tuning: ControllerTuning, qps, repeat: int = 3):
+    """Every recorded QP solved again, in order, outside the tick by both solvers: OSQP
+    (update + solve, each once, warm-started along the sequence as in the loop, set up as the
+    controller sets it up) and DAQP (the dense matrices built before the clock starts, best of
+    ``repeat``: every advantage to DAQP). Returns both times, the first-step force
+    difference (N) and DAQP's failures."""
     import daqp
 
-    mpc = controller.mpc
+    mpc = StabilityController(load_vehicle(), tuning).mpc     # a fresh solver, as at start
     p_up = mpc.p_matrix.toarray()
     h = p_up + p_up.T - np.diag(np.diag(p_up))
-    times, disagreements, failures = [], [], 0
-    osqp_x = []
+    osqp_times, daqp_times, disagreements, failures = [], [], [], 0
+    i = mpc.iu(0)
+    gc.collect()
     for ax, q, lo, up in qps:
+        t0 = time.perf_counter()
+        mpc.solver.update(q=q, l=lo, u=up, Ax=ax)
+        z = mpc.solver.solve(raise_error=False).x
+        osqp_times.append(time.perf_counter() - t0)
         a = sp.csc_matrix((ax, mpc.a_matrix.indices, mpc.a_matrix.indptr),
                           shape=mpc.a_matrix.shape).toarray()
         sense = np.where(lo == up, 5, 0).astype(np.int32)
@@ -119,17 +131,14 @@ def daqp_times(controller: StabilityController, qps, repeat: int = 3):
             t0 = time.perf_counter()
             x, _, exitflag, _ = daqp.solve(h, q, a, up_f, lo_f, sense)
             best = min(best, time.perf_counter() - t0)
-        times.append(best)
-        if exitflag < 1:
-            failures += 1
-        osqp_x.append(x)
-    # Agreement with OSQP on the first-step wheel forces (re-solved with OSQP, same settings).
-    for (ax, q, lo, up), x in zip(qps, osqp_x, strict=True):
-        mpc.solver.update(q=q, l=lo, u=up, Ax=ax)
-        z = mpc.solver.solve(raise_error=False).x
-        i = mpc.iu(0)
+        daqp_times.append(best)
+        failures += exitflag < 1
         disagreements.append(float(np.max(np.abs(z[i:i + 4] - x[i:i + 4]))) * 1e3)
-    return times, disagreements, failures
+    return osqp_times, daqp_times, disagreements, failures
+
+
+def ratio(a: list[float], b: list[float], q: float) -> float:
+    return float(np.percentile(a, q) / np.percentile(b, q))
 
 
 def with_kernel(tuning: ControllerTuning, kernel: Kernel) -> ControllerTuning:
@@ -194,14 +203,19 @@ def main() -> None:
     recording, summary, _ = closed_loop(tuning, args.speed_kph)
     print(f"fishhook {args.speed_kph:.0f} km/h closed loop: {len(recording)} ticks at 100 Hz, "
           f"peak |LTR| {summary['max_abs_ltr']:.3f}, two-wheel lift {summary['two_wheel_lift']}")
-    controller, ticks, stages, mpc_ticks, qps = kernels_compared(recording, tuning, args.rounds)
+    _, ticks, stages, mpc_ticks, qps = kernels_compared(recording, tuning, args.rounds)
     print(f"configured kernel: {tuning.kernel.value}; ticks with MPC: "
           f"{len(mpc_ticks)} of {len(ticks)}")
-    osqp = [stages[i][3] for i in mpc_ticks]
-    times, disagreement, failures = daqp_times(controller, qps)
-    print(f"DAQP solve (dense)   {percentiles(times)}  failures {failures}")
-    print(f"time ratio OSQP/DAQP: p50 {np.percentile(osqp, 50) / np.percentile(times, 50):.2f}, "
-          f"p99 {np.percentile(osqp, 99) / np.percentile(times, 99):.2f}")
+    in_tick = [stages[i][3] for i in mpc_ticks]
+    osqp, daqp, disagreement, failures = solvers_compared(tuning, qps)
+    print(f"the recorded QPs again, outside the tick: OSQP update+solve {percentiles(osqp)}")
+    print(f"                                          DAQP solve (dense) {percentiles(daqp)}  "
+          f"failures {failures}")
+    print(f"time ratio OSQP/DAQP on the same QPs, both outside the tick: p50 "
+          f"{ratio(osqp, daqp, 50):.2f}, p99 {ratio(osqp, daqp, 99):.2f}")
+    print(f"  OSQP's stage in the tick (its caches shared with the rest of the tick, the "
+          f"result's checks and unpacking) against DAQP outside: p50 "
+          f"{ratio(in_tick, daqp, 50):.2f}, p99 {ratio(in_tick, daqp, 99):.2f}")
     print(f"first-step force difference OSQP vs DAQP: p50 {np.percentile(disagreement, 50):.1f} "
           f"N, max {max(disagreement):.1f} N")
     if args.scaling:

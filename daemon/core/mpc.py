@@ -278,8 +278,9 @@ class ModelPredictiveController:
     def solve(self) -> MpcSolution:
         """Update OSQP with the loaded values and solve, warm-started from the last solution."""
         ax, q, lo, up = self.loaded
-        if not (np.all(np.isfinite(ax)) and np.all(np.isfinite(q))
-                and not np.any(np.isnan(lo)) and not np.any(np.isnan(up))):
+        # (the arrays' own all()/any(): np.all's Python wrapper cost half of these checks)
+        if not (np.isfinite(ax).all() and np.isfinite(q).all()
+                and not np.isnan(lo).any() and not np.isnan(up).any()):
             return MpcSolution(SolverStatus.NON_FINITE, 0, (), math.nan, ())
         self.solver.update(q=q, l=lo, u=up, Ax=ax)
         result = self.solver.solve(raise_error=False)
@@ -288,7 +289,7 @@ class ModelPredictiveController:
         z = result.x
         if status not in (SolverStatus.SOLVED, SolverStatus.SOLVED_INACCURATE):
             return MpcSolution(status, iterations, (), math.nan, ())
-        if z is None or not np.all(np.isfinite(z)):
+        if z is None or not np.isfinite(z).all():
             return MpcSolution(SolverStatus.NON_FINITE, iterations, (), math.nan, ())
         zl = z.tolist()
         plan = tuple(

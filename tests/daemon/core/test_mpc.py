@@ -5,6 +5,7 @@ the dynamics rows reproduce the Euler step of the linearised model (eq. 23)."""
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -115,6 +116,22 @@ def test_non_finite_problem_is_flagged_not_raised(vehicle, tuning):
     problem = dataclasses.replace(make_problem(model, False, mpc.p), yaw_rate_ref=float("nan"))
     mpc.load(problem)
     assert mpc.solve().status is SolverStatus.NON_FINITE
+
+
+@pytest.mark.parametrize(("array", "value", "flagged"), [
+    (0, math.nan, True), (0, math.inf, True), (1, math.nan, True), (1, -math.inf, True),
+    (2, math.nan, True), (3, math.nan, True),
+    (2, -math.inf, False), (3, math.inf, False)])     # an open bound is a bound
+def test_each_qp_array_is_checked_before_osqp_sees_it(vehicle, tuning, array, value, flagged):
+    """The constraint values, the linear cost, the lower and the upper bounds: a NaN (or an
+    infinity where a finite value is needed) in any of them is NON_FINITE, not handed on."""
+    model = VehicleModel(vehicle)
+    mpc = ModelPredictiveController(model, tuning.mpc)
+    mpc.load(make_problem(model, False, mpc.p))
+    loaded = [a.copy() for a in mpc.loaded]
+    loaded[array][len(loaded[array]) // 2] = value
+    mpc.loaded = tuple(loaded)
+    assert (mpc.solve().status is SolverStatus.NON_FINITE) is flagged
 
 
 def test_the_qp_objective_is_eq25_evaluated_by_hand(vehicle, tuning):
