@@ -291,16 +291,13 @@ class ModelPredictiveController:
             return MpcSolution(status, iterations, (), math.nan, ())
         if z is None or not np.isfinite(z).all():
             return MpcSolution(SolverStatus.NON_FINITE, iterations, (), math.nan, ())
-        zl = z.tolist()
-        plan = tuple(
-            tuple(zl[self.iu(j) + k] * KN for k in range(NU)) for j in range(self.nc)
-        )
-        ltr_peak = 0.0
-        vxs = []
-        for j in range(1, self.p + 1):
-            i = self.ix(j)
-            vx, r, phi, rate = zl[i], zl[i + 2], zl[i + 3], zl[i + 4]
-            vxs.append(vx)
-            ltr = self.c_phi * phi + self.c_rate * rate + self.c_ay * vx * r
-            ltr_peak = max(ltr_peak, abs(ltr))
+        # x_1..x_p then u_0..u_{n_c-1}, contiguous (ix, iu); numpy's elementwise products and
+        # sums are the same IEEE operations, in the same order, as the scalar expressions.
+        plan = tuple(map(tuple, (z[self.iu(0):self.iu(self.nc)].reshape(self.nc, NU)
+                                 * KN).tolist()))
+        states = z[:NX * self.p].reshape(self.p, NX)
+        vx, r, phi, rate = states[:, 0], states[:, 2], states[:, 3], states[:, 4]
+        ltr = self.c_phi * phi + self.c_rate * rate + self.c_ay * vx * r
+        ltr_peak = float(np.abs(ltr).max())
+        vxs = vx.tolist()
         return MpcSolution(status, iterations, plan, ltr_peak, tuple(vxs))
