@@ -113,8 +113,11 @@ supervisor:
   # shared torque rate and mirrored tyres, L/R: 0.787/0.792 at 2.0, 0.760 (L) at 1.5,
   # 0.734/0.737 at 1.0, 0.740/0.740 at 0.5, 0.746 (L) at 0.25: the motors are saturated from
   # the reversal to the peak, so only a slower swing of the reference into the new turn lowers
-  # the roll overshoot.
-  rollover_yaw_ref_rate: 1.0   # rad/s^2, chosen
+  # the roll overshoot. With the rears trading too (mpc.rollover_rear_trade), dry fishhook L/R
+  # at 65 / 72.5 / 75 km/h: 0.684/0.685, 0.745/0.741, 0.760/0.756 at 1.0; 0.676/0.675,
+  # 0.729/0.729, 0.744/0.745 at 0.5 (FMVSS 126 5A 1.860/1.863 m, ISO 3888-2 unchanged; the
+  # rear motors' counter-yaw moment holds the car where the reference's swing lets it go).
+  rollover_yaw_ref_rate: 0.5   # rad/s^2, chosen
   # Leaving the mode, the reference returns to the new mode's at this rate (before: it jumped
   # at every exit). At 1.0 (the rate inside the mode) FMVSS 126 5A's true max |LTR| fell 0.728
   # -> 0.644 and the worst holds calmed, but the 65 km/h fishhook rose 0.745 -> 0.753, over
@@ -202,12 +205,22 @@ mpc:
   # Beyond the paper: in ROLLOVER_PREVENTION the front wheels' bound is margin x their
   # longitudinal peak, not the friction ellipse at their present lateral force. Driven or
   # braked past the ellipse a front tyre gives up lateral force (combined slip): understeer,
-  # the lever that lowers a_y and the roll moment, and the MPC's model has it (dFy/dFx). The
-  # rears keep the ellipse (their lateral force is the car's yaw stability). Dry fishhook true
+  # the lever that lowers a_y and the roll moment, and the MPC's model has it (dFy/dFx). (The
+  # rears: rollover_rear_trade, below.) Dry fishhook true
   # max |LTR| (left) at 65 / 70 / 75 / 80 km/h: 0.744 / 0.814 / 0.863 / 0.882 with the ellipse,
   # 0.741 / 0.783 / 0.824 / 0.861 with braking past it only, 0.710 / 0.743 / 0.777 / 0.808 with
   # both ways (fwid-offline run fishhook --speed-kph V).
   rollover_front_trade: true
+  # Beyond the paper: the rears the same while the rear slip angle is below beta_lim_deg (eq.
+  # 12's sliding limit). The lever that lowers the roll moment at the limit is the yaw moment,
+  # and the loaded outer rear, held to its ellipse at the lateral force it carries,
+  # gave the least of it (bench/fishhook_torque_patterns.py: every motor at its limit against
+  # the yaw reached 0.73 at 75 km/h where the controller reached 0.78). Dry fishhook true max
+  # |LTR| L/R at 65 / 72.5 / 75 / 80 km/h: 0.713 / 0.769 / 0.780 / 0.808 with the rears'
+  # ellipse, 0.684 / 0.745 / 0.760 / 0.796 traded; max |sideslip| 4.3 deg (4.0). Past the
+  # sliding limit beta_lim_deg they keep the ellipse (at beta_act_deg the trade never came in
+  # where it mattered: the loaded rear works at 3-6 deg of slip in the fishhook's holds).
+  rollover_rear_trade: true
   # Beyond the paper: soft constraint |LTR| <= LTR_max over the horizon (linearised eq. 15 plus
   # the geometric part), slack weighted quadratically. Measured on the 65 km/h fishhook with the
   # plant (bench/bench_controller.py --ltr-study): peak true LTR 0.786 without it, 0.786 / 0.785

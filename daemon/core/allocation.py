@@ -10,8 +10,7 @@ from fwid.daemon.core.measurements import Measurements, Quad
 from fwid.daemon.core.tyre_model import MagicFormulaTyre
 
 _MIN_ADHESION_SHARE = 0.05   # the friction-ellipse bound never shrinks below this share of Dx
-NO_WHEEL = (False, False, False, False)
-FRONT_WHEELS = (True, True, False, False)   # FL, FR, RL, RR (measurements.WHEELS)
+NO_WHEEL = (False, False, False, False)     # FL, FR, RL, RR (measurements.WHEELS)
 
 
 def passive_torques(measurements: Measurements, vehicle: VehicleConfig) -> Quad:

@@ -22,7 +22,6 @@ from dataclasses import dataclass, replace
 
 from fwid.config.vehicle import VehicleConfig
 from fwid.daemon.core.allocation import (
-    FRONT_WHEELS,
     NO_WHEEL,
     force_limits,
     forces_to_torques,
@@ -211,7 +210,7 @@ class StabilityController:
         lin = self.model.linearise(est.state, est.fx, est.delta, est.fz, est.mu)
         u_min, u_max = force_limits(m.wheel_speeds, est.fz, est.fy, est.mu,
                                     tuning.mpc.adhesion_margin, self.model.tyre, self.vehicle,
-                                    self._lateral_traded(refs.mode))
+                                    self._lateral_traded(refs.mode, est.rear_slip_angle))
         step = tuning.mpc.step
         self.mpc.load(MpcProblem(
             state=est.state, linearisation=lin, u_operating=est.fx,
@@ -249,14 +248,20 @@ class StabilityController:
             refs.mode, est, refs, prediction.ltr, solution.status, solution.iterations,
             fallback, timings)
 
-    def _lateral_traded(self, mode: ControlMode) -> tuple[bool, bool, bool, bool]:
-        """The wheels the MPC may drive or brake past the friction ellipse: the fronts in
-        ROLLOVER_PREVENTION (``mpc.rollover_front_trade``). A front tyre that gives up lateral
-        force understeers the car, which lowers a_y and the roll moment; the rears keep the
-        ellipse, their lateral force is the car's yaw stability."""
-        if mode is ControlMode.ROLLOVER_PREVENTION and self.tuning.mpc.rollover_front_trade:
-            return FRONT_WHEELS
-        return NO_WHEEL
+    def _lateral_traded(self, mode: ControlMode,
+                        rear_slip: float) -> tuple[bool, bool, bool, bool]:
+        """The wheels the MPC may drive or brake past the friction ellipse, in
+        ROLLOVER_PREVENTION only: the fronts (``mpc.rollover_front_trade``), and the rears
+        (``mpc.rollover_rear_trade``) while the rear slip angle is below eq. (12)'s sliding
+        limit beta_lim. A tyre that gives up lateral force for longitudinal lowers a_y and the
+        roll moment; at the rears that lateral force is also the car's yaw stability, so past
+        the sliding limit they keep the friction ellipse."""
+        if mode is not ControlMode.ROLLOVER_PREVENTION:
+            return NO_WHEEL
+        mpc = self.tuning.mpc
+        front = mpc.rollover_front_trade
+        rear = mpc.rollover_rear_trade and abs(rear_slip) < self.tuning.supervisor.beta_lim
+        return (front, front, rear, rear)
 
     def _rate_limited(self, torques: Quad, dt: float) -> Quad:
         """The torque rate eq. (26)'s increments are planned with (``mpc.torque_rate_max``, the

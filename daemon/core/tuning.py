@@ -135,6 +135,7 @@ class MpcTuning:
     torque_rate_max: float = field(metadata=bounds(100.0, 1e6))
     adhesion_margin: float = field(metadata=bounds(0.1, 1.0))
     rollover_front_trade: bool
+    rollover_rear_trade: bool
     ltr_soft_constraint: bool
     ltr_slack_weight: float = field(metadata=bounds(0.0, 1e9))
     plan_max_age: int = field(metadata=bounds(0, 100))

@@ -43,9 +43,12 @@ def test_fishhook_65_controlled_has_no_two_wheel_lift(lockstep, direction):
 
 
 @pytest.mark.parametrize("direction", ["left", "right"])
-def test_fishhook_65_controlled_keeps_true_ltr_below_ltr_max(lockstep, tuning, direction):
+@pytest.mark.parametrize("speed", [FISHHOOK_KPH, 75.0])
+def test_fishhook_controlled_keeps_true_ltr_below_ltr_max(lockstep, tuning, speed, direction):
+    """At the headline speed and at 75 km/h, the top of issue 13's range for LTR_max (the
+    grid holds the speeds between)."""
     ltr_max = tuning.supervisor.ltr_max        # config/controller.yaml supervisor.ltr_max
-    controlled = _pair(lockstep, "fishhook", FISHHOOK_KPH, direction)["controlled"]
+    controlled = _pair(lockstep, "fishhook", speed, direction)["controlled"]
     print(f"LTR_max (supervisor.ltr_max) = {ltr_max:g}; controlled true max |LTR| = "
           f"{controlled.max_true_ltr:.3f}")
     assert controlled.max_true_ltr < ltr_max

@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from fwid.daemon.core.allocation import FRONT_WHEELS, NO_WHEEL, force_limits
+from fwid.daemon.core.allocation import NO_WHEEL, force_limits
 from fwid.daemon.core.measurements import WHEELS
 from fwid.daemon.core.tyre_model import MagicFormulaTyre
 
@@ -56,7 +56,8 @@ def test_a_traded_wheel_is_bounded_by_its_longitudinal_peak_alone(vehicle):
     fz = (3000.0, 3500.0, 2500.0, 4000.0)
     tyre = MagicFormulaTyre(vehicle.tyre)
     fy = tuple(0.9 * margin * peaks_by_hand(vehicle, f, mu)[1] for f in fz)
-    lo, hi = force_limits((10.0,) * 4, fz, fy, mu, margin, tyre, vehicle, FRONT_WHEELS)
+    fronts = (True, True, False, False)
+    lo, hi = force_limits((10.0,) * 4, fz, fy, mu, margin, tyre, vehicle, fronts)
     for i in range(4):
         dx = peaks_by_hand(vehicle, fz[i], mu)[0]
         expected = margin * dx * (1.0 if i < 2 else math.sqrt(1.0 - 0.9 ** 2))
@@ -64,7 +65,7 @@ def test_a_traded_wheel_is_bounded_by_its_longitudinal_peak_alone(vehicle):
         assert lo[i] == pytest.approx(-expected, rel=1e-9)
 
 
-def test_the_front_wheels_are_the_ones_named_front():
-    assert [name for name, traded in zip(WHEELS, FRONT_WHEELS, strict=True) if traded] == [
-        "FL", "FR"]
+def test_the_wheels_are_ordered_fronts_first():
+    """The controller's (front, front, rear, rear) trade flags follow this order."""
+    assert WHEELS == ("FL", "FR", "RL", "RR")
     assert not any(NO_WHEEL)

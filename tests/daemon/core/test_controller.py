@@ -9,7 +9,6 @@ import math
 import pytest
 
 from fwid.daemon.core.allocation import (
-    FRONT_WHEELS,
     NO_WHEEL,
     force_limits,
     forces_to_torques,
@@ -389,31 +388,60 @@ def test_the_status_reports_the_estimated_lateral_speed(vehicle, tuning, recordi
     assert status.sideslip == pytest.approx(math.atan2(status.vy, status.vx), abs=1e-6)
 
 
-@pytest.mark.parametrize("front_trade", [True, False])
-def test_the_fronts_trade_lateral_force_in_rollover_prevention_only(
-        vehicle, tuning, recording, monkeypatch, front_trade):
-    """The force bounds let the front wheels past their friction ellipse exactly on the ticks
-    that run in ROLLOVER_PREVENTION, and only while mpc.rollover_front_trade is on."""
+@pytest.mark.parametrize(("front_trade", "rear_trade"), [(True, True), (True, False),
+                                                         (False, True), (False, False)])
+def test_wheels_trade_lateral_force_in_rollover_prevention_only(
+        vehicle, tuning, recording, monkeypatch, front_trade, rear_trade):
+    """The force bounds let the fronts past their friction ellipse exactly on the ticks that run
+    in ROLLOVER_PREVENTION while mpc.rollover_front_trade is on, and the rears on those of them
+    whose estimated rear slip angle is below beta_lim while mpc.rollover_rear_trade is on."""
     import fwid.daemon.core.controller as controller_module
 
-    calls = []
+    traded, rear_slips = [], []
 
     def spy(*args):
-        calls.append(args[-1])
+        traded.append(args[-1])
         return force_limits(*args)
 
     monkeypatch.setattr(controller_module, "force_limits", spy)
     t = dataclasses.replace(tuning, mpc=dataclasses.replace(
-        tuning.mpc, rollover_front_trade=front_trade))
+        tuning.mpc, rollover_front_trade=front_trade, rollover_rear_trade=rear_trade))
     c = StabilityController(vehicle, t)
-    modes = []
+    update = c.estimator.update
+
+    def estimated(*args):
+        est = update(*args)
+        rear_slips.append(est.rear_slip_angle)
+        return est
+
+    monkeypatch.setattr(c.estimator, "update", estimated)
+    modes, slips = [], []
     for m in recording:
-        before = len(calls)
+        before = len(traded)
         status = c.step(m)[1]
-        if len(calls) > before:
+        if len(traded) > before:
             modes.append(status.mode)
-    assert len(modes) == len(calls) > 0
+            slips.append(rear_slips[-1])
+    assert len(modes) == len(traded) > 0
     assert ControlMode.ROLLOVER_PREVENTION in modes and ControlMode.NORMAL in modes
-    expected = [FRONT_WHEELS if front_trade and mode is ControlMode.ROLLOVER_PREVENTION
-                else NO_WHEEL for mode in modes]
-    assert calls == expected
+    beta_lim = tuning.supervisor.beta_lim
+    assert any(abs(b) < beta_lim for b, mode in zip(slips, modes, strict=True)
+               if mode is ControlMode.ROLLOVER_PREVENTION)
+    expected = []
+    for mode, rear_slip in zip(modes, slips, strict=True):
+        rollover = mode is ControlMode.ROLLOVER_PREVENTION
+        front = front_trade and rollover
+        rear = rear_trade and rollover and abs(rear_slip) < beta_lim
+        expected.append((front, front, rear, rear))
+    assert traded == expected
+
+
+@pytest.mark.parametrize("rear_slip_deg", [0.0, 5.9, -5.9, 6.1, -6.1, 20.0])
+def test_a_rear_past_the_sliding_limit_keeps_its_friction_ellipse(vehicle, tuning,
+                                                                  rear_slip_deg):
+    """beta_lim_deg is 6 (config/controller.yaml): the rears trade below it, either side."""
+    assert tuning.supervisor.beta_lim_deg == 6.0
+    c = StabilityController(vehicle, tuning)
+    rears = c._lateral_traded(ControlMode.ROLLOVER_PREVENTION, math.radians(rear_slip_deg))[2:]
+    assert rears == ((True, True) if abs(rear_slip_deg) < 6.0 else (False, False))
+    assert c._lateral_traded(ControlMode.LATERAL_STABILITY, 0.0) == NO_WHEEL
