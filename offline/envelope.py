@@ -262,7 +262,9 @@ def smoothness_table(records: dict[str, dict]) -> str:
     """Per line, the controlled runs' torque smoothness in the handwheel holds
     (``offline.metrics.torque_smoothness``): median and worst over the line's points."""
     header = ["manoeuvre", "direction", "road mu",
-              "RMS tick-to-tick change N m: median / max", "RMS above 2 Hz N m: median / max"]
+              "RMS tick-to-tick change N m: median / max",
+              "the same in the busiest single hold: median / max",
+              "RMS above 2 Hz N m: median / max"]
     rows = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for (man, direction, mu), line in lines(records).items():
         if man == "iso3888_2":
@@ -270,6 +272,7 @@ def smoothness_table(records: dict[str, dict]) -> str:
         active = [r["modes"]["active"] for r in line]
         rows.append(f"| {man} | {direction} | {mu:g} | "
                     f"{_median_max([m.get('hold_torque_step_rms') for m in active])} | "
+                    f"{_median_max([m.get('hold_torque_step_rms_worst') for m in active])} | "
                     f"{_median_max([m.get('hold_torque_rms_above_2hz') for m in active])} |")
     return "\n".join(rows)
 

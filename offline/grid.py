@@ -139,6 +139,7 @@ def run_point(point: GridPoint) -> dict:
             "ltr_prediction_max_error": m.ltr_prediction_max_error,
             "hold_torque_step_rms": m.hold_torque_step_rms,
             "hold_torque_rms_above_2hz": m.hold_torque_rms_above_2hz,
+            "hold_torque_step_rms_worst": m.hold_torque_step_rms_worst,
             "fmvss126": m.fmvss126.as_dict() if m.fmvss126 is not None else None,
             "wall_time": result.wall_time[mode],
             "real_time_factor": result.real_time_factor[mode],

@@ -32,6 +32,7 @@ HOLD_TOLERANCE = math.radians(1.0)
 HOLD_LOOKBACK = 0.1              # s
 OSCILLATION_HZ = 2.0             # issue 13: no oscillation above this in the commanded torques
 MIN_SEGMENT = 0.5                # s: shorter holds give no spectrum
+MIN_HOLD_STEPS = 10              # tick pairs: a shorter hold is a passing moment of the handwheel
 
 
 @dataclass(frozen=True)
@@ -64,6 +65,7 @@ class RunMetrics:
     # Torque smoothness in the handwheel holds (``torque_smoothness``), N m; nan without a hold.
     hold_torque_step_rms: float = math.nan      # RMS tick-to-tick change of the sent torques
     hold_torque_rms_above_2hz: float = math.nan  # RMS of their content above 2 Hz
+    hold_torque_step_rms_worst: float = math.nan  # the first figure in the busiest single hold
 
     def as_dict(self) -> dict[str, object]:
         return asdict(self)
@@ -116,17 +118,23 @@ def hold_mask(trace: BusTrace, times: np.ndarray) -> np.ndarray:
 
 
 def torque_smoothness(times: np.ndarray, torques: np.ndarray, hold: np.ndarray
-                      ) -> tuple[float, float]:
-    """(RMS of the tick-to-tick change, RMS of the content above OSCILLATION_HZ) of the four
-    commanded torques (``torques``: 4 x n at ``times``) over the holds, pooled over the wheels.
-    The second is Parseval over each hold of at least MIN_SEGMENT with its linear trend
-    removed (a slow ramp of the torque is not an oscillation)."""
+                      ) -> tuple[float, float, float]:
+    """(RMS of the tick-to-tick change, RMS of the content above OSCILLATION_HZ, the largest
+    RMS tick-to-tick change of any single hold) of the four commanded torques (``torques``: 4 x
+    n at ``times``) over the holds, pooled over the wheels. The second is Parseval over each
+    hold of at least MIN_SEGMENT with its linear trend removed (a slow ramp of the torque is not
+    an oscillation); the third counts holds of at least MIN_HOLD_STEPS tick pairs (issue 13 asks
+    the limit of every hold phase; pooled, a long calm hold hides a short busy one)."""
     pairs = hold[1:] & hold[:-1]
-    steps = np.diff(torques, axis=1)[:, pairs]
+    all_steps = np.diff(torques, axis=1)
+    steps = all_steps[:, pairs]
     step_rms = float(np.sqrt(np.mean(steps ** 2))) if steps.size else math.nan
-    power, samples = 0.0, 0
+    power, samples, worst_hold = 0.0, 0, math.nan
     edges = np.flatnonzero(np.diff(np.concatenate(([0], hold.astype(np.int8), [0]))))
     for start, end in zip(edges[::2], edges[1::2], strict=True):
+        if end - 1 - start >= MIN_HOLD_STEPS:
+            hold_rms = float(np.sqrt(np.mean(all_steps[:, start:end - 1] ** 2)))
+            worst_hold = hold_rms if math.isnan(worst_hold) else max(worst_hold, hold_rms)
         t = times[start:end]
         if len(t) < 4 or t[-1] - t[0] < MIN_SEGMENT:
             continue
@@ -142,7 +150,7 @@ def torque_smoothness(times: np.ndarray, torques: np.ndarray, hold: np.ndarray
             power += float(np.sum((weight * spectrum)[freqs > OSCILLATION_HZ])) / len(t)
             samples += len(t)
     high_rms = math.sqrt(power / samples) if samples else math.nan
-    return step_rms, high_rms
+    return step_rms, high_rms, worst_hold
 
 
 def false_alarm(modes: np.ndarray, max_true_ltr: float) -> bool:
@@ -174,8 +182,8 @@ def compute_metrics(trace: BusTrace, summary: dict, vehicle: VehicleConfig, kind
     in_window = _in(cmd_t, window)
     torques = np.stack([trace.signal("MOTOR_TORQUE_CMD", f"TORQUE_CMD_{w}")
                         for w in ("FL", "FR", "RL", "RR")])[:, in_window]
-    step_rms, high_rms = torque_smoothness(cmd_t[in_window], torques,
-                                           hold_mask(trace, cmd_t[in_window]))
+    step_rms, high_rms, worst_hold = torque_smoothness(cmd_t[in_window], torques,
+                                                       hold_mask(trace, cmd_t[in_window]))
     vx_start, vx_end = np.interp(window, motion_t, vx)
     score = fmvss126.score(truth) if kind == "sine_with_dwell" and truth is not None else None
     verdict, rule = judge(kind, summary, score)
@@ -211,6 +219,7 @@ def compute_metrics(trace: BusTrace, summary: dict, vehicle: VehicleConfig, kind
         rollover_false_alarm=false_alarm(modes, float(summary["max_abs_ltr"])),
         hold_torque_step_rms=step_rms,
         hold_torque_rms_above_2hz=high_rms,
+        hold_torque_step_rms_worst=worst_hold,
     )
 
 

@@ -165,9 +165,10 @@ def test_false_alarms_and_prediction_errors_are_counted_per_line():
     row = envelope.prediction_table(recs).splitlines()[2]
     assert row == ("| fishhook | left | 1 | 2 of 3 | 1 (32.5) | 1 (35) | 0.100 / 0.200 | "
                    "0.170 / 0.300 |")
-    for record, (step, high) in zip(lines_of, ((10.0, 1.0), (30.0, 4.0), (20.0, None)),
-                                    strict=True):
+    for record, (step, worst, high) in zip(
+            lines_of, ((10.0, 12.0, 1.0), (30.0, 45.0, 4.0), (20.0, 21.0, None)), strict=True):
         record["modes"]["active"].update(hold_torque_step_rms=step,
+                                         hold_torque_step_rms_worst=worst,
                                          hold_torque_rms_above_2hz=high)
     row = envelope.smoothness_table(recs).splitlines()[2]
-    assert row == "| fishhook | left | 1 | 20.0 / 30.0 | 2.5 / 4.0 |"
+    assert row == "| fishhook | left | 1 | 20.0 / 30.0 | 21.0 / 45.0 | 2.5 / 4.0 |"

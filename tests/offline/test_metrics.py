@@ -210,7 +210,7 @@ def test_torque_smoothness_against_the_analytic_sine():
                                  rel=1e-9)
     t, torques = signal(200)   # 200 samples: whole periods
     hold = np.ones(200, dtype=bool)
-    step, high = torque_smoothness(t, torques, hold)
+    step, high, _ = torque_smoothness(t, torques, hold)
     assert high == pytest.approx(100.0 / math.sqrt(2.0), rel=1e-3)
     slow = np.tile(100.0 * np.cos(2 * np.pi * 1.0 * t), (4, 1))
     assert torque_smoothness(t, slow, hold)[1] < 5.0
@@ -227,6 +227,34 @@ def test_torque_smoothness_against_the_analytic_sine():
     assert torque_smoothness(t, early_jump, late)[0] == pytest.approx(step, rel=0.05)
     assert math.isnan(torque_smoothness(t, torques, short)[1])
     assert all(math.isnan(x) for x in torque_smoothness(t, torques, np.zeros(200, bool)))
+
+
+def test_the_busiest_single_hold_is_reported_beside_the_pooled_figure():
+    """Two holds, torques moving 10 and 40 N m per tick (alternating sign, so the RMS step is
+    the step itself): pooled over their 99 + 49 steps sqrt((99 x 100 + 49 x 1600) / 148), the
+    busiest hold 40. A hold of 5 ticks (4 pairs, under MIN_HOLD_STEPS) with 500 N m steps
+    counts in the pooled figure only."""
+    n = 200
+    t = np.arange(n) * 0.01
+    swing = np.where(np.arange(n) % 2 == 0, 1.0, -1.0)
+    torques = np.tile(np.where(np.arange(n) < 100, 5.0, 20.0) * swing, (4, 1))
+    hold = np.zeros(n, dtype=bool)
+    hold[:100] = True              # 99 steps of 10 N m
+    hold[150:] = True              # 49 steps of 40 N m
+    pooled, _, worst = torque_smoothness(t, torques, hold)
+    assert pooled == pytest.approx(math.sqrt((99 * 100.0 + 49 * 1600.0) / 148), rel=1e-12)
+    assert worst == pytest.approx(40.0, rel=1e-12)
+    blip = torques.copy()
+    blip[:, 120:125] = 250.0 * swing[120:125]
+    short = hold.copy()
+    short[120:125] = True          # 4 steps of 500 N m
+    pooled_blip, _, worst_blip = torque_smoothness(t, blip, short)
+    assert pooled_blip == pytest.approx(
+        math.sqrt((99 * 100.0 + 49 * 1600.0 + 4 * 500.0 ** 2) / 152), rel=1e-12)
+    assert worst_blip == pytest.approx(40.0, rel=1e-12)
+    early = hold.copy()
+    early[150:] = False
+    assert torque_smoothness(t, torques, early)[2] == pytest.approx(10.0, rel=1e-12)
 
 
 def _summary(**events) -> dict:
