@@ -31,8 +31,6 @@ _PEAK_UTILISATION = 0.999   # |Fx| / Dx above which the slip is held at (almost)
 LIFTED_WHEEL_LOAD = 10.0    # N: a lifted wheel is evaluated at this load (no division by zero)
 
 
-
-
 class TyreParams(NamedTuple):
     """The coefficients eq. (6)-(7) read, and constants derived from them, as plain floats."""
 

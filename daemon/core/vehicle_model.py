@@ -219,7 +219,7 @@ def derivatives(p: ModelParams, tyre: TyreParams, x: State, u: Quad, delta: floa
     """``VehicleModel.derivatives`` as (xdot, lateral acceleration, wheel lateral forces)."""
     vx, vy, r = x[0], x[1], x[2]
     cd, sd = math.cos(delta), math.sin(delta)
-    fy0 = fy1 = fy2 = fy3 = 0.0
+    fys = [0.0, 0.0, 0.0, 0.0]
     sum_fx = sum_fy = mz = 0.0
     for i in range(4):
         alpha = slip_angle(p, i, vx, vy, r, cd, sd)[2]
@@ -233,15 +233,9 @@ def derivatives(p: ModelParams, tyre: TyreParams, x: State, u: Quad, delta: floa
         sum_fx += fxv
         sum_fy += fyv
         mz += p.pos_x[i] * fyv - p.pos_y[i] * fxv
-        if i == 0:
-            fy0 = fy
-        elif i == 1:
-            fy1 = fy
-        elif i == 2:
-            fy2 = fy
-        else:
-            fy3 = fy
-    return state_derivative(p, x, sum_fx, sum_fy, mz), sum_fy / p.mass, (fy0, fy1, fy2, fy3)
+        fys[i] = fy
+    return (state_derivative(p, x, sum_fx, sum_fy, mz), sum_fy / p.mass,
+            (fys[0], fys[1], fys[2], fys[3]))
 
 
 Matrix5x5 = tuple[State, State, State, State, State]
