@@ -32,7 +32,9 @@ from fwid.config.vehicle import load_vehicle
 from fwid.daemon.core.controller import StabilityController
 from fwid.daemon.core.kernels import Kernel
 from fwid.daemon.core.measurements import WHEELS, Measurements
+from fwid.daemon.core.mpc import ModelPredictiveController
 from fwid.daemon.core.tuning import ControllerTuning, load_tuning
+from fwid.daemon.core.vehicle_model import VehicleModel
 from fwid.plant_emulator.plant import Plant
 from fwid.plant_emulator.reference import load_scaled_manoeuvre
 from fwid.plant_emulator.settings import load_plant_settings
@@ -111,7 +113,7 @@ def solvers_compared(tuning: ControllerTuning, qps, repeat: int = 3):
     difference (N) and DAQP's failures."""
     import daqp
 
-    mpc = StabilityController(load_vehicle(), tuning).mpc     # a fresh solver, as at start
+    mpc = ModelPredictiveController(VehicleModel(load_vehicle()), tuning.mpc)   # as at start
     p_up = mpc.p_matrix.toarray()
     h = p_up + p_up.T - np.diag(np.diag(p_up))
     osqp_times, daqp_times, disagreements, failures = [], [], [], 0

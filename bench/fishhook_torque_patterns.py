@@ -1,12 +1,12 @@
 """What the in-wheel motors can buy in a fishhook: fixed torque patterns against the controller.
 
 The plant emulator runs the NHTSA fishhook with the controller in the loop until the steer
-starts; from then on a pattern replaces the controller's torques (at the safety limiter's
-200 N m per tick, as the daemon would send them) or the controller goes on. Prints the true max
-|LTR|, two-wheel lift and max |sideslip| for each, both directions. A pattern that beats the
-controller here shows what a better control law could reach with the same motors (issue 13:
-true max |LTR| <= 0.75 up to 75 km/h); it is not a control law (it knows the manoeuvre, and
-spins the car where its sideslip says so).
+starts; from then on a pattern replaces the controller's torques or the controller goes on,
+every command through the daemon's safety limiter (200 N m per tick), as the daemon sends it.
+Prints the true max |LTR|, two-wheel lift and max |sideslip| for each, both directions. A
+pattern that beats the controller here shows what a better control law could reach with the
+same motors (issue 13: true max |LTR| <= 0.75 up to 75 km/h); it is not a control law (it
+knows the manoeuvre, and spins the car where its sideslip says so).
 
     python bench/fishhook_torque_patterns.py [--speed-kph 75]
 """
@@ -20,15 +20,15 @@ from bench_controller import to_measurements
 
 from fwid.config.vehicle import load_vehicle
 from fwid.daemon.core.controller import StabilityController
-from fwid.daemon.core.measurements import Measurements
+from fwid.daemon.core.measurements import Measurements, Quad
 from fwid.daemon.core.tuning import load_tuning
+from fwid.daemon.safety import SafetyLimiter
 from fwid.daemon.settings import load_daemon_settings
 from fwid.dbc.enums import CommandState
 from fwid.plant_emulator.plant import Plant
 from fwid.plant_emulator.reference import load_scaled_manoeuvre
 from fwid.plant_emulator.settings import load_plant_settings
 
-Quad = tuple[float, float, float, float]
 Pattern = Callable[[Measurements], Quad]
 TICK = 0.01            # s
 STEER_START = 0.02     # rad of handwheel: the steer has started
@@ -56,21 +56,16 @@ def run(speed_kph: float, direction: str, pattern: Pattern | None) -> dict:
                                       direction=direction)
     plant = Plant(vehicle, settings, manoeuvre, seed=1)
     controller = StabilityController(vehicle, load_tuning())
-    step = load_daemon_settings().safety.max_torque_rate * TICK
-    sent: Quad = (0.0, 0.0, 0.0, 0.0)
+    safety = load_daemon_settings().safety
+    limiter = SafetyLimiter(safety.max_torque, safety.max_torque_rate)
     steering = False
     while not plant.finished():
         plant.step(TICK)
         m = to_measurements(plant.time, plant.sensor_signals())
         commands, _ = controller.step(m)
-        torques = commands.torques
         steering = steering or abs(m.steering_wheel_angle) > STEER_START
-        if steering and pattern is not None:
-            wanted = pattern(m)
-            torques = tuple(max(s - step, min(s + step, w)) for s, w in zip(sent, wanted,
-                                                                             strict=True))
-        sent = torques
-        plant.apply_motor_commands(torques, CommandState.ACTIVE)
+        wanted = pattern(m) if steering and pattern is not None else commands.torques
+        plant.apply_motor_commands(limiter.limit(wanted, TICK), CommandState.ACTIVE)
     return plant.summary()
 
 
