@@ -46,7 +46,6 @@ from fwid.daemon.core.vehicle_model import (
 )
 
 _MIN_SPEED = 1.0   # m/s: the rollout stops when the predicted vehicle has (almost) stopped
-_FIT_DEGREE = 2    # the steering extrapolation is quadratic: (c0, c1, c2)
 _TIME_TOLERANCE = 1e-6  # s: a sample at the window's edge leaves, whatever the times' rounding
 
 
@@ -88,30 +87,31 @@ class SteeringExtrapolator:
             # rate carries the angle.
             return latest, self.sensor_rate, 0.0
         # Normal equations of the fit in tau = t - t_now, solved by Cramer's rule:
-        # s[k] = sum tau^k (k <= 4), b[k] = sum tau^k y (k <= 2).
-        s = [0.0] * (2 * _FIT_DEGREE + 1)
-        b = [0.0] * (_FIT_DEGREE + 1)
+        # s_k = sum tau^k (k <= 4), b_k = sum tau^k y (k <= 2).
+        s0 = s1 = s2 = s3 = s4 = b0 = b1 = b2 = 0.0
         for t, y in self.samples:
             tau = t - t_now
-            p = 1.0
-            for k in range(len(s)):
-                if k < len(b):
-                    b[k] += p * y
-                s[k] += p
-                p *= tau
-        m = ((s[0], s[1], s[2]), (s[1], s[2], s[3]), (s[2], s[3], s[4]))
-        det = _det3(m)
+            tau2 = tau * tau
+            tau3 = tau2 * tau
+            s0 += 1.0
+            s1 += tau
+            s2 += tau2
+            s3 += tau3
+            s4 += tau3 * tau
+            b0 += y
+            b1 += tau * y
+            b2 += tau2 * y
+        det = _det3(((s0, s1, s2), (s1, s2, s3), (s2, s3, s4)))
         if abs(det) < 1e-18:
             return latest, 0.0, 0.0
-        coeffs = []
-        for col in range(3):
-            mc = tuple(tuple(b[r] if c == col else m[r][c] for c in range(3)) for r in range(3))
-            coeffs.append(_det3(mc) / det)
+        coeffs = (_det3(((b0, s1, s2), (b1, s2, s3), (b2, s3, s4))) / det,
+                  _det3(((s0, b0, s2), (s1, b1, s3), (s2, b2, s4))) / det,
+                  _det3(((s0, s1, b0), (s1, s2, b1), (s2, s3, b2))) / det)
         if coeffs[1] * (latest - self.samples[0][1]) < 0.0:
             # The fitted rate opposes the window's net motion: the corner at the end of a ramp
             # bent the fit, the driver is holding. (A reversal moves the window the new way.)
             return coeffs[0], 0.0, 0.0
-        return coeffs[0], coeffs[1], coeffs[2]
+        return coeffs
 
     def _gap_in_window(self) -> bool:
         """A spacing over steering_stall_factor x the window's median spacing."""
