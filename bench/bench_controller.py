@@ -121,8 +121,8 @@ def solvers_compared(tuning: ControllerTuning, qps, repeat: int = 3):
     gc.collect()
     for ax, q, lo, up in qps:
         t0 = time.perf_counter()
-        mpc.solver.update(q=q, l=lo, u=up, Ax=ax)
-        z = mpc.solver.solve(raise_error=False).x
+        mpc.solver.update(ax, q, lo, up)
+        z = mpc.solver.solve()[2]
         osqp_times.append(time.perf_counter() - t0)
         a = sp.csc_matrix((ax, mpc.a_matrix.indices, mpc.a_matrix.indptr),
                           shape=mpc.a_matrix.shape).toarray()

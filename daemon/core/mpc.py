@@ -1,4 +1,5 @@
-"""MPC of eq. (23)-(26) as one sparse QP, set up once, updated in place and solved with OSQP.
+"""MPC of eq. (23)-(26) as one sparse QP, set up once, updated in place and solved with OSQP
+(``qp_solver``).
 
 Decision vector z = [x_1 .. x_p, u_0 .. u_{n_c-1}, s_1 .. s_p] (states, wheel forces in kN, LTR
 slacks when the soft LTR constraint is on); inputs after the control horizon are held at
@@ -24,6 +25,7 @@ import scipy.sparse as sp
 
 from fwid.config.vehicle import GRAVITY
 from fwid.daemon.core.measurements import Quad
+from fwid.daemon.core.qp_solver import SparseQpSolver
 from fwid.daemon.core.tuning import MpcTuning
 from fwid.daemon.core.vehicle_model import Linearisation, State, VehicleModel
 from fwid.dbc.enums import SolverStatus
@@ -167,12 +169,11 @@ class ModelPredictiveController:
         self._preset_bounds()
         self.n = n
         self.loaded: tuple[np.ndarray, ...] = ()
-        self.solver = osqp.OSQP()
         s = self.tuning.solver
         # Fixed adaptive-rho interval: OSQP's default derives it from the measured set-up time,
         # which would make the iterates (and the outputs) depend on the wall clock.
-        self.solver.setup(
-            self.p_matrix, self.q, self.a_matrix, -np.ones(self.m), np.ones(self.m),
+        self.solver = SparseQpSolver(
+            self.p_matrix, self.a_matrix,
             verbose=False, warm_starting=True, polishing=False, max_iter=s.max_iter,
             eps_abs=s.eps_abs, eps_rel=s.eps_rel, rho=s.rho,
             check_termination=s.check_termination, adaptive_rho_interval=25,
@@ -282,11 +283,9 @@ class ModelPredictiveController:
         if not (np.isfinite(ax).all() and np.isfinite(q).all()
                 and not np.isnan(lo).any() and not np.isnan(up).any()):
             return MpcSolution(SolverStatus.NON_FINITE, 0, (), math.nan, ())
-        self.solver.update(q=q, l=lo, u=up, Ax=ax)
-        result = self.solver.solve(raise_error=False)
-        status = _OSQP_STATUS.get(result.info.status_val, SolverStatus.ERROR)
-        iterations = int(result.info.iter)
-        z = result.x
+        self.solver.update(ax, q, lo, up)
+        osqp_status, iterations, z = self.solver.solve()
+        status = _OSQP_STATUS.get(osqp_status, SolverStatus.ERROR)
         if status not in (SolverStatus.SOLVED, SolverStatus.SOLVED_INACCURATE):
             return MpcSolution(status, iterations, (), math.nan, ())
         if z is None or not np.isfinite(z).all():

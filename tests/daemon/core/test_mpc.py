@@ -60,7 +60,7 @@ def test_osqp_matches_kkt_solution_on_active_set(vehicle, tuning, soft, tight):
     assert solution.status is SolverStatus.SOLVED
     ax, q, lo, up = mpc.loaded
     a = dense(mpc, ax)
-    z = mpc.solver.solve(raise_error=False).x   # same problem again: the primal vector
+    z = mpc.solver.solve()[2]   # same problem again: the primal vector
     az = a @ z
     assert np.all(az >= lo - 1e-5) and np.all(az <= up + 1e-5)
     # Active set: equalities and bounds met with equality.
@@ -216,7 +216,7 @@ def test_the_plan_forward_simulated_gives_the_solutions_speeds_and_ltr_peak(vehi
     assert solution.predicted_ltr_peak == pytest.approx(peak, abs=1e-4)
     # Every state of every step, not only vx and the peak (a roll angle that never integrates
     # its roll rate, A[3][4] missing, leaves both nearly as they are).
-    z = mpc.solver.solve(raise_error=False).x   # the same problem again: the primal vector
+    z = mpc.solver.solve()[2]   # the same problem again: the primal vector
     x = x0.copy()
     for j in range(1, mpc.p + 1):
         u = np.array(solution.plan[min(j - 1, mpc.nc - 1)])
