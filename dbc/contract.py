@@ -20,6 +20,7 @@ import cantools
 
 from fwid.dbc import DBC_PATH
 from fwid.dbc.crc8 import e2e_crc
+from fwid.dbc.packing import MessagePacker
 from fwid.dbc.secoc import (
     DIRECTION_OF_SENDER,
     PDU_BYTES,
@@ -134,10 +135,6 @@ class MessageSpec:
     def signal(self, name: str) -> SignalSpec:
         return next(s for s in self.signals if s.name == name)
 
-    @cached_property
-    def signal_names(self) -> frozenset[str]:
-        return frozenset(s.name for s in self.signals)
-
 
 @dataclass(frozen=True)
 class DecodedFrame:
@@ -167,16 +164,19 @@ def _required(value: float | None, what: str) -> float:
 
 
 class Contract:
-    """The parsed DBC: message specs by name and by ID, and the cantools database."""
+    """The parsed DBC: message specs by name and by ID, their packers by name, and the
+    cantools database."""
 
     def __init__(self, path: str | Path = DBC_PATH) -> None:
         self.database = load_database(path)
         self.messages: dict[str, MessageSpec] = {}
         self.by_id: dict[int, MessageSpec] = {}
+        self.packers: dict[str, MessagePacker] = {}
         for message in self.database.messages:
             spec = _message_spec(message)
             self.messages[spec.name] = spec
             self.by_id[spec.frame_id] = spec
+            self.packers[spec.name] = MessagePacker(message)
 
     def sent_by(self, node: str) -> tuple[MessageSpec, ...]:
         return tuple(m for m in self.messages.values() if m.sender == node)
@@ -254,10 +254,7 @@ class FrameEncoder:
             if not math.isfinite(value):
                 raise ValueError(f"{name}: {signal.name} is not finite")
             physical[signal.name] = min(max(value, signal.minimum), signal.maximum)
-        message = self._contract.database.get_message_by_name(name)
-        payload = bytearray(message.encode(
-            {k: v for k, v in physical.items() if k in spec.signal_names}, scaling=True,
-            strict=False))[:spec.pdu_length]
+        payload = bytearray(self._contract.packers[name].pack(physical)[:spec.pdu_length])
         payload[0] = e2e_crc(spec.data_id, payload)
         if spec.direction is None:
             return spec.frame_id, bytes(payload)
@@ -313,8 +310,7 @@ class FrameChecker:
             return DecodedFrame(frame_id, spec.name, Verdict.BAD_CRC, freshness=freshness)
         counter = data[1] & 0x0F
         verdict, lost = self._counter_verdict(frame_id, counter)
-        message = self._contract.database.get_message_by_frame_id(frame_id)
-        raw = message.decode_simple(bytes(data), decode_choices=False, scaling=True)
+        raw = self._contract.packers[spec.name].unpack(data)
         values: dict[str, float] = {}
         out_of_range = []
         for signal in spec.data_signals:
