@@ -58,6 +58,11 @@ def figures(output: str, match: re.Pattern[str]) -> list[tuple[str, list[float]]
              [float(n) for n in NUMBER.findall(line)]) for line in lines]
 
 
+def shape(template: str) -> str:
+    """A figure line's words: a wider number moves the columns, not the line."""
+    return " ".join(template.split())
+
+
 def run(command: list[str], cwd: Path, pythonpath: Path | None) -> str:
     env = dict(os.environ)
     if pythonpath is not None:
@@ -105,8 +110,9 @@ def main() -> int:
         runs["new"].append(figures(run(command, ROOT, None), match))
         print(f"round {round_} of {args.rounds} done", file=sys.stderr, flush=True)
     templates = [t for t, _ in runs["base"][0]]
+    shapes = [shape(t) for t in templates]
     for label, rounds in runs.items():
-        if any([t for t, _ in r] != templates for r in rounds):
+        if any([shape(t) for t, _ in r] != shapes for r in rounds):
             sys.exit(f"ab: the {label} runs print other figure lines than the first base run")
     print(f"{args.base} -> this tree, medians of {args.rounds} alternated rounds "
           f"(command: {' '.join(command)}):")

@@ -31,3 +31,10 @@ def test_comparison_is_the_median_of_the_rounds_and_settings_print_once():
     new = [[65.0, 0.5], [65.0, 4.0], [65.0, 1.0]]
     line = ab.compared("{} km/h: {} ms", base, new)
     assert line == "65 km/h: 2 -> 1 (0.50x) [lowest 1 -> 0.5] ms"
+
+
+def test_a_wider_number_leaves_the_line_the_same_figure_line():
+    (narrow, _), = ab.figures("tick p50    9.44 ms", re.compile("p50"))
+    (wide, _), = ab.figures("tick p50   13.53 ms", re.compile("p50"))
+    (other, _), = ab.figures("tock p50   13.53 ms", re.compile("p50"))
+    assert narrow != wide and ab.shape(narrow) == ab.shape(wide) != ab.shape(other)
