@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from operator import mul
+from typing import Any
 
 import numpy as np
 import osqp
@@ -26,7 +27,7 @@ import scipy.sparse as sp
 from fwid.config.vehicle import GRAVITY
 from fwid.daemon.core.measurements import Quad
 from fwid.daemon.core.qp_solver import SparseQpSolver
-from fwid.daemon.core.tuning import MpcTuning
+from fwid.daemon.core.tuning import MpcTuning, SolverTuning
 from fwid.daemon.core.vehicle_model import Linearisation, State, VehicleModel
 from fwid.dbc.enums import SolverStatus
 
@@ -73,6 +74,15 @@ class MpcSolution:
     plan: tuple[Quad, ...]         # u_0 .. u_{n_c-1}, N (empty unless solved)
     predicted_ltr_peak: float      # max |LTR| over the horizon in the solution
     predicted_vx: tuple[float, ...]
+
+
+def osqp_settings(s: SolverTuning) -> dict[str, Any]:
+    """The OSQP settings the MPC solves with. The adaptive-rho interval is fixed: OSQP's
+    default derives it from the measured set-up time, which would make the iterates (and the
+    outputs) depend on the wall clock."""
+    return dict(verbose=False, warm_starting=True, polishing=False, max_iter=s.max_iter,
+                eps_abs=s.eps_abs, eps_rel=s.eps_rel, rho=s.rho,
+                check_termination=s.check_termination, adaptive_rho_interval=25)
 
 
 class ModelPredictiveController:
@@ -169,15 +179,8 @@ class ModelPredictiveController:
         self._preset_bounds()
         self.n = n
         self.loaded: tuple[np.ndarray, ...] = ()
-        s = self.tuning.solver
-        # Fixed adaptive-rho interval: OSQP's default derives it from the measured set-up time,
-        # which would make the iterates (and the outputs) depend on the wall clock.
-        self.solver = SparseQpSolver(
-            self.p_matrix, self.a_matrix,
-            verbose=False, warm_starting=True, polishing=False, max_iter=s.max_iter,
-            eps_abs=s.eps_abs, eps_rel=s.eps_rel, rho=s.rho,
-            check_termination=s.check_termination, adaptive_rho_interval=25,
-        )
+        self.solver = SparseQpSolver(self.p_matrix, self.a_matrix,
+                                     **osqp_settings(self.tuning.solver))
 
     def _preset_bounds(self) -> None:
         """Buffers and the bound/cost entries that do not change from tick to tick."""

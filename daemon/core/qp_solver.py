@@ -26,11 +26,10 @@ class SparseQpSolver:
     def __init__(self, p_matrix: sp.csc_matrix, a_matrix: sp.csc_matrix,
                  **settings: Any) -> None:
         m, n = a_matrix.shape
-        self.interface = osqp.OSQP()
-        self.interface.setup(p_matrix, np.zeros(n), a_matrix, -np.ones(m), np.ones(m),
-                             **settings)
-        self._solver = self.interface._solver   # the extension's OSQPSolver (pybind11)
-        self._infinity = float(self.interface.constant("OSQP_INFTY"))
+        interface = osqp.OSQP()
+        interface.setup(p_matrix, np.zeros(n), a_matrix, -np.ones(m), np.ones(m), **settings)
+        self._solver = interface._solver   # the extension's OSQPSolver (pybind11)
+        self._infinity = float(interface.constant("OSQP_INFTY"))
 
     def update(self, ax: np.ndarray, q: np.ndarray, lower: np.ndarray,
                upper: np.ndarray) -> None:

@@ -12,7 +12,7 @@ import numpy as np
 import osqp
 import pytest
 
-from fwid.daemon.core.mpc import ModelPredictiveController, MpcProblem
+from fwid.daemon.core.mpc import ModelPredictiveController, MpcProblem, osqp_settings
 from fwid.daemon.core.qp_solver import SparseQpSolver
 from fwid.daemon.core.vehicle_model import VehicleModel
 
@@ -40,12 +40,9 @@ def test_direct_calls_give_the_interfaces_iterates_bit_for_bit(vehicle, tuning, 
     mt = dataclasses.replace(tuning.mpc, ltr_soft_constraint=soft)
     model = VehicleModel(vehicle)
     mpc = ModelPredictiveController(model, mt)
-    s = mt.solver
     reference = osqp.OSQP()
     reference.setup(mpc.p_matrix, np.zeros(mpc.n), mpc.a_matrix, -np.ones(mpc.m),
-                    np.ones(mpc.m), verbose=False, warm_starting=True, polishing=False,
-                    max_iter=s.max_iter, eps_abs=s.eps_abs, eps_rel=s.eps_rel, rho=s.rho,
-                    check_termination=s.check_termination, adaptive_rho_interval=25)
+                    np.ones(mpc.m), **osqp_settings(mt.solver))
     infinite_bounds = 0
     for problem in problems(model, mpc.p, 40):
         ax, q, lo, up = (a.copy() for a in mpc.matrices(problem))
