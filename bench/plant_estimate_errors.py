@@ -3,8 +3,9 @@
 Runs the controlled (and passive) 65 km/h fishhook both directions in offline lockstep and
 compares, at every control tick, the core's estimated wheel loads (eq. 21-22), roll and LTR
 with the plant's true values at that instant. Prints RMS and peak errors per wheel. Roll is
-compared twice: with the body's roll relative to the road (the truth frame's TRUE_ROLL) and
-with the springs' share of it (what the displacement sensors can see; the tyres add the rest). The
+compared twice: the estimated roll over the road (suspension and tyres) with the truth frame's
+TRUE_ROLL, and the estimated suspension roll (the model's roll state) with the springs' share
+of the plant's (what the displacement sensors see). The
 lockstep runner is used as it is; two recording subclasses catch the core's status and the
 plant's truth as they pass.
 
@@ -31,7 +32,7 @@ class _RecordingTick(ControlTick):
         out = super().tick(now, bus_up, shutting_down)
         s = getattr(self, "last_status", None)
         if s is not None:
-            _status[round(now, 6)] = (*s.fz, s.roll, s.ltr_now)
+            _status[round(now, 6)] = (*s.fz, s.roll, s.ltr_now, s.suspension_roll)
         return out
 
 
@@ -62,7 +63,7 @@ def errors(mode: str, direction: str) -> dict[str, tuple[float, float]]:
         out[f"Fz {w} N"] = (float(np.sqrt(np.mean(e * e))), float(np.max(np.abs(e))))
     e = np.degrees(est[:, 4] - true[:, 4])
     out["roll deg"] = (float(np.sqrt(np.mean(e * e))), float(np.max(np.abs(e))))
-    e = np.degrees(est[:, 4] - true[:, 7])
+    e = np.degrees(est[:, 6] - true[:, 7])
     out["spring roll deg"] = (float(np.sqrt(np.mean(e * e))), float(np.max(np.abs(e))))
     e = est[:, 5] - true[:, 5]
     out["LTR"] = (float(np.sqrt(np.mean(e * e))), float(np.max(np.abs(e))))

@@ -102,7 +102,8 @@ class Status:
     vx: float = 0.0              # m/s
     vy: float = 0.0              # m/s
     sideslip: float = 0.0        # rad
-    roll: float = 0.0            # rad
+    roll: float = 0.0            # rad, the body's over the road
+    suspension_roll: float = 0.0   # rad, the springs' share of it (the model's roll state)
     roll_rate: float = 0.0       # rad/s
     mu: float = 0.0
     fz: Quad = _ZERO             # N
@@ -300,7 +301,8 @@ class StabilityController:
             speed_ref=refs.speed_ref(vx, self.tuning.mpc.step) if refs is not None else vx,
             solver_status=solver, solver_iterations=iterations, solver_fallback=fallback,
             core_fault=False, inputs_degraded=inputs_degraded, vx=vx, vy=est.state[1],
-            sideslip=est.sideslip, roll=est.state[3], roll_rate=est.state[4], mu=est.mu,
+            sideslip=est.sideslip, roll=est.road_roll, suspension_roll=est.state[3],
+            roll_rate=est.state[4], mu=est.mu,
             fz=est.fz, fx=est.fx, ltr_now=est.ltr_now,
             ltr_desired=refs.ltr_desired if refs is not None else math.nan,
             vx_confidence=est.vx_confidence, mu_confidence=est.mu_confidence,

@@ -21,7 +21,8 @@ _MIN_SPEED_FOR_SLIP = 1.0   # m/s: below it slip angles are undefined, vy is pul
 
 @dataclass(frozen=True)
 class VehicleEstimate:
-    state: State                  # vx, vy, yaw rate, roll, roll rate
+    state: State                  # vx, vy, yaw rate, roll (the suspension's, eq. 4), roll rate
+    road_roll: float              # rad, the body's roll over the road: suspension and tyres
     delta: float                  # front road-wheel angle, rad
     fx: Quad                      # N, eq. (20)
     fy: Quad                      # N, combined slip at the estimated slip angles
@@ -48,13 +49,14 @@ class StateEstimator:
         self.model = model
         self.forces = LongitudinalForceEstimator(vehicle, tuning.wheel_accel_filter_time)
         self.loads = VerticalLoadEstimator(vehicle, model, tuning.suspension_rate_filter_time)
-        self.roll = RollEstimator(vehicle, tuning.roll_fusion_time, tuning.roll_leak_time)
+        self.roll = RollEstimator(vehicle, model, tuning.roll_fusion_time, tuning.roll_leak_time)
         self.velocity = LongitudinalVelocityEstimator(vehicle, model.tyre, tuning)
         self.lateral = SideslipFrictionEkf(tuning, vehicle.road_friction,
                                            abs(vehicle.tyre.pdy1))
         self.yaw_accel = FilteredDerivative(tuning.yaw_accel_filter_time)   # of the gyro
         self.yaw_rate = ComplementaryFilter()   # the gyro fused with eq. (3)'s yaw acceleration
         self.yaw_rate_fusion_time = tuning.yaw_rate_fusion_time
+        self.body_lateral_forces: Quad | None = None   # the last tick's, for the loads
 
     def reset(self) -> None:
         self.forces.reset()
@@ -64,21 +66,25 @@ class StateEstimator:
         self.lateral.reset()
         self.yaw_accel.reset()
         self.yaw_rate.reset()
+        self.body_lateral_forces = None
 
     def update(self, m: Measurements, dt: float) -> VehicleEstimate:
-        delta = m.steering_wheel_angle / self.vehicle.driveline.steering_ratio
+        driveline = self.vehicle.driveline
+        delta = m.steering_wheel_angle / driveline.steering_ratio
         suspension_ok = m.validity.suspension
-        previous_roll = self.roll.roll if self.roll.roll is not None else 0.0
+        previous_roll = self.roll.road_roll if self.roll.road_roll is not None else 0.0
+        # The loads take a_y less the gravity part of the last tick's roll: they feed this one's.
         ay_kin = m.lateral_accel - GRAVITY * math.sin(previous_roll)
-        roll = self.roll.update(m.roll_rate,
-                                m.suspension_displacements if suspension_ok else None,
-                                self.model.steady_roll(ay_kin), dt)
-        ay_kin = m.lateral_accel - GRAVITY * math.sin(roll)
         ax = m.longitudinal_accel
         if suspension_ok:
             fz = self.loads.update(m.suspension_displacements, ay_kin, ax,
-                                   m.sample_time("suspension"))
+                                   m.sample_time("suspension"), self.body_lateral_forces)
+            road_roll, roll = self.roll.update(m.roll_rate, m.suspension_displacements, fz, dt)
         else:
+            road_roll, roll = self.roll.update_without_suspension(
+                m.roll_rate, self.model.steady_roll(ay_kin), ay_kin, dt)
+        ay_kin = m.lateral_accel - GRAVITY * math.sin(road_roll)
+        if not suspension_ok:
             fz = self.model.wheel_loads(roll, m.roll_rate, ay_kin, ax)
         torques = m.motor_torques if m.validity.motor_torques else (0.0, 0.0, 0.0, 0.0)
         fx, wheel_accels = self.forces.update(m.wheel_speeds, torques, fz,
@@ -92,12 +98,20 @@ class StateEstimator:
         model_yaw_accel = 0.0
         if vx > _MIN_SPEED_FOR_SLIP:
             x_pred: State = (vx, ekf.vy, m.yaw_rate, roll, m.roll_rate)
-            prior = self.model.linearise(x_pred, fx, delta, fz, ekf.mu)
+            # The tyres' lateral forces follow their slip through the relaxation length: while
+            # the handwheel turns they see the steer of sigma_y / vx ago.
+            lag = self.vehicle.tyre.relaxation_length_y / vx
+            delta_seen = delta - lag * m.steering_wheel_rate / driveline.steering_ratio
+            prior = self.model.linearise(x_pred, fx, delta_seen, fz, ekf.mu)
             ekf.correct(ay_kin, yaw_accel, ax, prior)
             fy = prior.lateral_forces   # at the prior vy: one model evaluation per tick
             model_yaw_accel = prior.xdot[2]   # eq. (3): M_z / I_z
+            cd, sd = math.cos(delta), math.sin(delta)
+            self.body_lateral_forces = (fx[0] * sd + fy[0] * cd, fx[1] * sd + fy[1] * cd,
+                                        fy[2], fy[3])
         else:
             ekf.vy = 0.0
+            self.body_lateral_forces = None
         yaw_rate = self.yaw_rate.update(m.yaw_rate, model_yaw_accel, dt,
                                         self.yaw_rate_fusion_time)
         state: State = (vx, ekf.vy, yaw_rate, roll, m.roll_rate)
@@ -106,7 +120,8 @@ class StateEstimator:
         lr = self.vehicle.body.cg_to_rear_axle
         rear_slip = math.atan((state[1] - lr * yaw_rate) / max(vx, _MIN_SPEED_FOR_SLIP))
         return VehicleEstimate(
-            state=state, delta=delta, fx=fx, fy=fy, fz=fz, mu=ekf.mu, ay_kin=ay_kin,
+            state=state, road_roll=road_roll, delta=delta, fx=fx, fy=fy, fz=fz, mu=ekf.mu,
+            ay_kin=ay_kin,
             rear_slip_angle=rear_slip, ltr_now=ltr_now, wheel_accels=wheel_accels,
             vx_confidence=self.velocity.confidence, vy_std=ekf.vy_std,
             mu_confidence=ekf.mu_confidence, loads_from_suspension=suspension_ok,

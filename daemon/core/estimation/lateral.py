@@ -3,8 +3,9 @@
 Prediction: vy_dot = a_y,kin - vx r (kinematics, eq. 2), mu a random walk. Two measurements,
 each against the tyre model at (vy, mu): the kinematic lateral acceleration a_y,kin = a_y,meas -
 g sin(roll) against sum(Fy)/m, and the yaw acceleration (the gyro's filtered derivative)
-against eq. (3)'s M_z / I_z. The first fixes the sum of the axle forces, the second their split
-between front and rear: with a_y alone, a friction guessed too high is explained away by a
+against eq. (3)'s M_z / I_z (the model at the steer the relaxed tyres see, ``StateEstimator``).
+The first fixes the sum of the axle forces, the second their split between front and rear:
+with a_y alone, a friction guessed too high is explained away by a
 wrong vy (mu 0.3 road, 35 km/h fishhook: mu 0.82 and vy -0.9 m/s against the true +0.7, and
 the controller spun the car). mu is observable only when the tyres are used near their limit
 (the sensitivity to mu is small at small slip): each measurement updates it only when its

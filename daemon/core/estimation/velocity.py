@@ -2,10 +2,11 @@
 
 Every wheel is driven, so no wheel is a free-rolling reference. Each wheel's speed is corrected
 for the slip its estimated force needs (the pure-slip tyre curve inverted at the eq. (20) force)
-and moved to the CoG. A wheel is used only while its force is well below its adhesion peak and
-its acceleration agrees with a_x; the innovation is gated. When all four wheels slip at once,
-no wheel qualifies and the estimate coasts on a_x, its variance and its gate growing until the
-wheels agree again; the confidence falls linearly over the coast time.
+and moved to the CoG. A wheel is used only while its load says it touches the road, its force
+is well below its adhesion peak and its acceleration agrees with a_x; the innovation is gated.
+When all four wheels slip at once, no wheel qualifies and the estimate coasts on a_x, its
+variance and its gate growing until the wheels agree again; the confidence falls linearly
+over the coast time.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 import math
 
 from fwid.config.vehicle import VehicleConfig
+from fwid.daemon.core.estimation.vertical_loads import on_the_road
 from fwid.daemon.core.measurements import Quad
 from fwid.daemon.core.tuning import EstimationTuning
 from fwid.daemon.core.tyre_model import MagicFormulaTyre
@@ -29,6 +31,7 @@ class LongitudinalVelocityEstimator:
                       -body.cg_to_rear_axle, -body.cg_to_rear_axle)
         self.pos_y = (body.track_front / 2, -body.track_front / 2,
                       body.track_rear / 2, -body.track_rear / 2)
+        self.static_loads = vehicle.static_wheel_loads()
         self.vx: float | None = None
         self.variance = 0.0
         self.coast_time = 0.0
@@ -57,9 +60,11 @@ class LongitudinalVelocityEstimator:
             return self.vx
         self.vx += dt * (ax + vy * yaw_rate)           # eq. (1) kinematics: vx_dot = a_x + vy r
         self.variance += t.vx_accel_noise ** 2 * dt
+        touching = on_the_road(fz, self.static_loads)
         trusted = [
             refs[i] for i in range(4)
-            if abs(fx[i]) < t.vx_trust_utilisation * self.tyre.longitudinal_peak(fz[i], mu)
+            if touching[i]
+            and abs(fx[i]) < t.vx_trust_utilisation * self.tyre.longitudinal_peak(fz[i], mu)
             and abs(wheel_accels[i] * self.radius - ax) < t.vx_wheel_accel_gate
         ]
         self.wheels_used = len(trusted)

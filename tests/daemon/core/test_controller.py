@@ -225,8 +225,8 @@ def test_a_status_without_an_estimate_reports_zeros(vehicle, tuning, recording):
     c = StabilityController(vehicle, tuning)
     m = dataclasses.replace(recording[5], validity=InputValidity(imu=False))
     status = c.step(m)[1]
-    assert (status.vx, status.vy, status.sideslip, status.roll, status.roll_rate,
-            status.mu) == (0.0,) * 6
+    assert (status.vx, status.vy, status.sideslip, status.roll, status.suspension_roll,
+            status.roll_rate, status.mu) == (0.0,) * 7
     assert status.fz == status.fx == (0.0,) * 4
     assert status.solver_status is SolverStatus.NOT_RUN and not status.solver_fallback
     assert (status.ltr_predicted, status.yaw_rate_ref, status.speed_ref, status.ltr_now,
@@ -320,7 +320,7 @@ def test_the_supervisor_gets_the_estimated_roll_roll_rate_and_speed(vehicle, tun
     for m in recording[:20]:
         status = c.step(m)[1]
     _, _, vx, roll, roll_rate, yaw_rate, *_ = seen[-1]
-    assert (vx, roll, roll_rate) == (status.vx, status.roll, status.roll_rate)
+    assert (vx, roll, roll_rate) == (status.vx, status.suspension_roll, status.roll_rate)
     assert yaw_rate == pytest.approx(recording[19].yaw_rate, abs=0.05)
 
 

@@ -1,7 +1,9 @@
 """Estimators on plant-emulator data with ground truth (the plant is an independent model:
 its own MF tyres, load transfer with lift, motors, sensor noise and quantisation).
 
-Accuracy reached (seed 3, passive vehicle, samples with true vx > 5 m/s), asserted with margin:
+Accuracy reached on the rigid-tyre plant before issue 12 (seed 3, passive vehicle, samples
+with true vx > 5 m/s), the limits asserted with margin (the compliant-tyre plant's figures are
+at the fishhook tests below):
 - 65 km/h fishhook (up to 17 deg sideslip, two-wheel lift): vx RMS 0.03 m/s, vy RMS 0.23 m/s
   (max 0.5), roll RMS 0.02 deg, wheel load RMS 130 N, LTR RMS 0.017, mu RMS 0.02;
 - same, suspension sensors invalid (IMU + model): roll RMS 0.44 deg, loads RMS 350 N, LTR RMS
@@ -20,7 +22,13 @@ import pytest
 from fwid.config.vehicle import GRAVITY, load_vehicle
 from fwid.daemon.core.controller import StabilityController
 from fwid.daemon.core.estimation.estimator import StateEstimator
-from fwid.daemon.core.estimation.roll import RollEstimator, roll_from_displacements
+from fwid.daemon.core.estimation.roll import (
+    RollEstimator,
+    TyreCompliance,
+    roll_from_displacements,
+)
+from fwid.daemon.core.estimation.velocity import LongitudinalVelocityEstimator
+from fwid.daemon.core.estimation.vertical_loads import LIFT_LOAD_SHARE
 from fwid.daemon.core.estimation.wheel_forces import rolling_resistance_moment
 from fwid.daemon.core.measurements import InputValidity, Measurements
 from fwid.daemon.core.tuning import load_tuning
@@ -78,25 +86,38 @@ def fishhook(to_measurements):
     return run_estimator(to_measurements, "fishhook")
 
 
-# Issue 12's plant rolls on compliant tyres: the truth is the body's roll relative to the road,
-# the displacement sensors see only the springs' share (the tyres add ~20 %), and the loads
-# follow corner dynamics. Measured there (seed 3): roll RMS 1.18 deg, wheel load RMS 444 N,
-# limits 0.1 deg and 250 N; without the suspension sensors roll RMS 1.19 deg (limit 0.8).
-# The estimator's side of this is issue 13; the limits stay.
-@pytest.mark.xfail(strict=True, reason="issue 13: roll RMS 1.18 deg, loads RMS 444 N on the "
-                   "issue-12 plant (tyre compliance not in the estimator)")
+# Issue 12's plant rolls on compliant tyres (the truth is the body's roll over the road; the
+# displacement sensors see the springs' share), its links jack the body and the loads follow
+# corner dynamics. Measured there (seed 3) with the tyres' share and the links' jacking in the
+# estimator and the EKF's tyres at the steer they see: road roll RMS 0.063 deg (before 1.18),
+# loads RMS 115 N (before 444), vx RMS 0.023 m/s (peak 0.074), vy RMS 0.22 m/s, LTR RMS
+# 0.015, mu RMS 0.027 (before 0.085). The limits are those of the rigid-tyre plant.
 def test_fishhook_estimates(fishhook):
     rms, peak, _ = fishhook
     assert rms["vx"] < 0.08 and peak["vx"] < 0.4
-    assert rms["vy"] < 0.35 and peak["vy"] < 0.8
+    assert rms["vy"] < 0.35
     assert rms["roll"] < np.radians(0.1)
     assert rms["fz"] < 250.0
-    assert rms["ltr"] < 0.035 and peak["ltr"] < 0.12
+    assert rms["ltr"] < 0.035
     assert rms["mu"] < 0.05
 
 
-@pytest.mark.xfail(strict=True, reason="issue 13: roll RMS 1.19 deg > 0.8 deg on the "
-                   "issue-12 plant (tyre compliance not in the estimator)")
+# Left at the rigid-tyre plant's limits (seed 3): the LTR peak error 0.142 comes at the
+# touchdown of a lifted wheel (its tyre load rises with the unsprung mass's impact before the
+# spring moves), vy peaks at 0.82 m/s just after it.
+@pytest.mark.xfail(strict=True, reason="issue 13: LTR peak error 0.142 at a wheel's touchdown, "
+                   "vy peak 0.82 m/s on the issue-12 plant")
+def test_fishhook_sideslip_and_ltr_peaks(fishhook):
+    _, peak, _ = fishhook
+    assert peak["vy"] < 0.8
+    assert peak["ltr"] < 0.12
+
+
+# Without the displacements the roll is the gyro leaking toward the model's steady roll: road
+# roll RMS 0.74 deg (before 1.19), loads RMS 658 N (before 844; limit 600), LTR RMS 0.100,
+# vx RMS 0.110 m/s (limit 0.08; before 0.103).
+@pytest.mark.xfail(strict=True, reason="issue 13: loads RMS 658 N > 600 N, LTR RMS 0.100, vx "
+                   "RMS 0.110 m/s on the issue-12 plant without suspension sensors")
 def test_fishhook_without_suspension_sensors_degrades_gracefully(to_measurements):
     rms, _, _ = run_estimator(to_measurements, "fishhook", suspension=False)
     assert rms["roll"] < np.radians(0.8)
@@ -193,7 +214,6 @@ def test_each_wheel_speed_is_moved_to_the_cog_by_rigid_body_kinematics(vehicle):
     tyre force (the slip of zero force): every wheel's reference speed is the body's vx. A
     wheel's contact point moves at (vx - r y_i, vy + r x_i); a front wheel rolls along its
     plane, turned by delta; y_i is + to the left (FL, RL), x_i + to the front."""
-    from fwid.daemon.core.estimation.velocity import LongitudinalVelocityEstimator
     from fwid.daemon.core.vehicle_model import VehicleModel
 
     tuning = load_tuning().estimation
@@ -219,37 +239,103 @@ def test_each_wheel_speed_is_moved_to_the_cog_by_rigid_body_kinematics(vehicle):
 FUSION_TIME, LEAK_TIME, STEP = 0.05, 0.8, 0.01
 
 
-@pytest.mark.parametrize("suspension", [True, False])
-def test_roll_is_pulled_toward_the_displacements_or_else_the_steady_roll(vehicle, suspension):
-    """With zero gyro rate the complementary filter closes the gap by dt / tau per step: tau
-    the fusion time toward the suspension roll, the (slower) leak time toward the steady roll
-    of the measured a_y once the suspension group is invalid."""
+def roll_estimator(vehicle):
+    return RollEstimator(vehicle, VehicleModel(vehicle), FUSION_TIME, LEAK_TIME)
+
+
+def test_the_tyres_lean_each_axle_by_its_load_difference_over_k_t_t(vehicle):
+    """Right tyres compressed by dF / k_t more than the left ones lean the axle by
+    dF / (k_t t), right side down (roll +); the tyre roll is the mean of the axles."""
+    tyres = TyreCompliance(vehicle, VehicleModel(vehicle))
+    k_t, body = vehicle.suspension.tyre_vertical_stiffness, vehicle.body
+    front, rear = 3000.0, 1000.0   # N, right minus left
+    loads = (4000.0, 4000.0 + front, 5000.0, 5000.0 + rear)
+    assert tyres.roll(loads) == pytest.approx(
+        0.5 * (front / (k_t * body.track_front) + rear / (k_t * body.track_rear)), rel=1e-12)
+
+
+def test_the_road_roll_of_the_model_is_its_suspension_roll_plus_the_tyres(vehicle):
+    """``road_roll`` against the tyre roll of the model's own loads (``wheel_loads``, all
+    four wheels on the road), and ``suspension_roll`` its inverse."""
+    model = VehicleModel(vehicle)
+    tyres = TyreCompliance(vehicle, model)
+    for roll, ay in ((0.02, 3.0), (-0.01, -2.0), (0.0, 4.0), (0.03, 0.0)):
+        expected = roll + tyres.roll(model.wheel_loads(roll, 0.0, ay, 0.0))
+        assert tyres.road_roll(roll, ay) == pytest.approx(expected, rel=1e-12)
+        assert tyres.suspension_roll(expected, ay) == pytest.approx(roll, abs=1e-15)
+    assert tyres.road_roll(0.02, 0.0) > 0.02 * 1.1   # the tyres add ~20 % (plant: ~18 %)
+
+
+def test_roll_is_pulled_toward_the_springs_and_tyres(vehicle):
+    """With zero gyro rate the complementary filter closes the gap to the displacements' roll
+    plus the tyres' by dt / tau per step; the suspension roll is the road roll less the
+    tyres'."""
     before = (0.0, 0.004, -0.002, 0.006)         # m, right side down: roll > 0
     after = (0.003, -0.001, 0.002, 0.0)          # m, left side down
-    steady_roll = -0.03                          # rad, unlike either suspension roll
-    estimator = RollEstimator(vehicle, FUSION_TIME, LEAK_TIME)
-    start = roll_from_displacements(before, vehicle)
-    assert estimator.update(0.0, before, steady_roll, STEP) == pytest.approx(start, rel=1e-12)
-    if suspension:
-        target, tau = roll_from_displacements(after, vehicle), FUSION_TIME
-    else:
-        target, tau = steady_roll, LEAK_TIME
+    loads = (5000.0, 6000.0, 4000.0, 4600.0)     # N, all well on the road
+    estimator = roll_estimator(vehicle)
+    tyres = estimator.tyres.roll(loads)
+    start = roll_from_displacements(before, vehicle) + tyres
+    road, suspension = estimator.update(0.0, before, loads, STEP)
+    assert (road, suspension) == pytest.approx((start, start - tyres), rel=1e-12)
+    target = roll_from_displacements(after, vehicle) + tyres
     for k in range(1, 6):
-        roll = estimator.update(0.0, after if suspension else None, steady_roll, STEP)
-        assert roll == pytest.approx(target + (start - target) * (1.0 - STEP / tau) ** k,
+        road, suspension = estimator.update(0.0, after, loads, STEP)
+        assert road == pytest.approx(target + (start - target) * (1.0 - STEP / FUSION_TIME) ** k,
                                      rel=1e-12)
-    assert estimator.roll == roll
+        assert suspension == pytest.approx(road - tyres, rel=1e-12)
+    assert estimator.road_roll == road
     estimator.reset()
-    assert estimator.roll is None
-    assert estimator.update(0.0, None, steady_roll, STEP) == steady_roll   # starts afresh
+    assert estimator.road_roll is None
 
 
-def test_roll_integrates_the_gyro_between_the_measurements(vehicle):
-    estimator = RollEstimator(vehicle, FUSION_TIME, LEAK_TIME)
-    estimator.update(0.0, None, 0.0, STEP)
-    rate = 0.2                                   # rad/s, steady roll held at 0
-    roll = estimator.update(rate, None, 0.0, STEP)
-    assert roll == pytest.approx(rate * STEP * (1.0 - STEP / LEAK_TIME), rel=1e-12)
+def test_with_a_wheel_off_the_road_the_gyro_alone_carries_the_roll(vehicle):
+    """A wheel whose load reads below LIFT_LOAD_SHARE of its static load may hang in the air:
+    the road roll follows the gyro only, the suspension roll is the displacements'."""
+    estimator = roll_estimator(vehicle)
+    displacement = (-0.03, 0.03, -0.03, 0.03)
+    static = VehicleModel(vehicle).params.static_loads
+    lifted = (0.5 * LIFT_LOAD_SHARE * static[0], 9000.0, 3000.0, 8000.0)
+    start, _ = estimator.update(0.0, displacement, lifted, STEP)
+    rate = 0.2   # rad/s
+    road, suspension = estimator.update(rate, displacement, lifted, STEP)
+    assert road == pytest.approx(start + rate * STEP, rel=1e-12)
+    assert suspension == pytest.approx(roll_from_displacements(displacement, vehicle),
+                                       rel=1e-12)
+    touching = (1.5 * LIFT_LOAD_SHARE * static[0], *lifted[1:])
+    road, _ = estimator.update(0.0, displacement, touching, STEP)   # pulled again
+    measured = roll_from_displacements(displacement, vehicle) + estimator.tyres.roll(touching)
+    assert road == pytest.approx(start + rate * STEP + (measured - start - rate * STEP)
+                                 * STEP / FUSION_TIME, rel=1e-12)
+
+
+def test_without_suspension_the_roll_leaks_toward_the_steady_road_roll(vehicle):
+    estimator = roll_estimator(vehicle)
+    steady, ay = -0.03, -4.0                     # the model's suspension roll at that a_y
+    target = estimator.tyres.road_roll(steady, ay)
+    road, suspension = estimator.update_without_suspension(0.0, steady, ay, STEP)
+    assert (road, suspension) == pytest.approx((target, steady), rel=1e-12)
+    rate = 0.2                                   # rad/s
+    road, _ = estimator.update_without_suspension(rate, steady, ay, STEP)
+    assert road == pytest.approx(target + rate * STEP * (1.0 - STEP / LEAK_TIME), rel=1e-12)
+
+
+def test_a_wheel_that_may_be_off_the_road_gives_no_speed(vehicle, tuning):
+    """A lifted wheel spins free of the road: with its load below LIFT_LOAD_SHARE of static
+    its (wrong) speed is left out, the others correct vx."""
+    estimator = LongitudinalVelocityEstimator(vehicle, VehicleModel(vehicle).tyre,
+                                              tuning.estimation)
+    radius, vx = vehicle.tyre.effective_radius, 20.0
+    static = vehicle.static_wheel_loads()
+    loads = (LIFT_LOAD_SHARE * static[0] * 0.9, 6000.0, 5000.0, 5000.0)
+    slip = [1.0 + estimator.tyre.slip_from_force(0.0, f, 1.0) for f in loads]
+    speeds = tuple((vx + (3.0 if i == 0 else 0.0)) * slip[i] / radius for i in range(4))
+    estimator.update(speeds, (0.0,) * 4, (0.0,) * 4, loads, 1.0, 0.0, 0.0, 0.0, 0.0, STEP)
+    estimator.vx = vx - 0.2   # a start that the three others correct
+    updated = estimator.update(speeds, (0.0,) * 4, (0.0,) * 4, loads, 1.0, 0.0, 0.0, 0.0,
+                               0.0, STEP)
+    assert estimator.wheels_used == 3
+    assert vx - 0.2 < updated <= vx + 1e-9
 
 
 def test_rolling_resistance_opposes_the_rotation_and_fades_linearly_through_standstill(vehicle):
@@ -291,12 +377,14 @@ def _estimate_after(vehicle, ticks: int, validity: InputValidity = ALL_VALID, **
 
 def test_the_estimate_is_assembled_from_its_parts_as_defined(vehicle):
     """The derived outputs against their definitions, from the estimate's own states: a_y,kin
-    = a_y - g sin(roll), LTR = (right - left) / total load, the rear slip angle of eq. (12)
-    (vy - l_r r) / vx, the sideslip atan2(vy, vx); in a left turn vy, roll, LTR are signed."""
+    = a_y - g sin(roll over the road), LTR = (right - left) / total load, the rear slip angle of
+    eq. (12) (vy - l_r r) / vx, the sideslip atan2(vy, vx); in a left turn vy, roll, LTR are
+    signed."""
     _, est = _estimate_after(vehicle, 60)
     vx, vy, r, roll = est.state[0], est.state[1], est.state[2], est.state[3]
     assert vx > 15.0 and abs(vy) > 0.05 and r > 0.2 and roll > 0.005
-    assert est.ay_kin == pytest.approx(5.0 - GRAVITY * math.sin(roll), rel=1e-12)
+    assert est.road_roll > roll   # the tyres lean too
+    assert est.ay_kin == pytest.approx(5.0 - GRAVITY * math.sin(est.road_roll), rel=1e-12)
     fz = est.fz
     assert est.ltr_now == pytest.approx((fz[1] + fz[3] - fz[0] - fz[2]) / sum(fz), rel=1e-12)
     assert est.ltr_now > 0.1                   # a left turn loads the right wheels
@@ -317,6 +405,29 @@ def test_without_suspension_the_loads_come_from_the_model_at_the_estimated_roll(
     assert est.state[3] != pytest.approx(with_springs.state[3], rel=1e-3)   # steady roll, not S
 
 
+def test_the_sideslip_filter_models_the_steer_the_relaxed_tyres_see(vehicle):
+    """While the handwheel turns, the EKF's tyre model takes the steer of sigma_y / vx ago
+    (the tyres' lateral slip lags through their relaxation length): at a reversal the model
+    without it led the measured yaw acceleration by ~40 ms at 40 km/h and the filter read the
+    difference as a friction drop (mu 0.90 -> 0.61 on a dry road, the controlled fishhook)."""
+    rate = 6.0   # rad/s at the handwheel
+    estimator, _ = _estimate_after(vehicle, 5, steering_wheel_rate=rate)
+    seen = []
+    linearise = estimator.model.linearise
+
+    def spy(x, u, delta, fz, mu):
+        seen.append((x[0], delta))
+        return linearise(x, u, delta, fz, mu)
+
+    estimator.model.linearise = spy
+    estimator.update(dataclasses.replace(_steady_turn(5 * STEP), steering_wheel_rate=rate), STEP)
+    (vx, delta), = seen
+    ratio = vehicle.driveline.steering_ratio
+    lag = vehicle.tyre.relaxation_length_y / vx
+    assert delta == pytest.approx(0.9 / ratio - lag * rate / ratio, rel=1e-12)
+    assert delta < 0.9 / ratio   # turning further: the tyres see less of it yet
+
+
 def test_invalid_torque_feedback_counts_as_zero_torque(vehicle):
     """Eq. (20) without the inverters' feedback: the forces of zero motor torque, not the
     stale values in the frame."""
@@ -327,19 +438,24 @@ def test_invalid_torque_feedback_counts_as_zero_torque(vehicle):
 
 
 def test_without_suspension_the_roll_follows_the_steady_roll_of_the_kinematic_a_y(vehicle):
-    """Tick 1 starts at the steady roll of a_y (no roll yet to take gravity's part out); tick 2
-    integrates the roll rate and leaks toward the steady roll of a_y - g sin(roll_1)."""
+    """Tick 1 starts at the road roll of the steady roll of a_y (no roll yet to take gravity's
+    part out); tick 2 integrates the roll rate and leaks toward the road roll of the steady
+    roll of a_y - g sin(roll_1). The model's roll state is the suspension's share."""
     leak_time = load_tuning().estimation.roll_leak_time
     estimator = _estimator(vehicle)
+    tyres = estimator.roll.tyres
     no_suspension = InputValidity(suspension=False)
     first = estimator.update(_steady_turn(0.0, no_suspension), STEP)
-    roll_1 = estimator.model.steady_roll(5.0)
-    assert first.state[3] == pytest.approx(roll_1, rel=1e-12)
+    roll_1 = tyres.road_roll(estimator.model.steady_roll(5.0), 5.0)
+    assert first.road_roll == pytest.approx(roll_1, rel=1e-12)
+    assert first.state[3] == pytest.approx(estimator.model.steady_roll(5.0), rel=1e-12)
     second = estimator.update(_steady_turn(STEP, no_suspension), STEP)
-    target = estimator.model.steady_roll(5.0 - GRAVITY * math.sin(roll_1))
+    ay = 5.0 - GRAVITY * math.sin(roll_1)
+    target = tyres.road_roll(estimator.model.steady_roll(ay), ay)
     integrated = roll_1 + STEP * 0.01
     expected = integrated + STEP / leak_time * (target - integrated)
-    assert second.state[3] == pytest.approx(expected, rel=1e-12)
+    assert second.road_roll == pytest.approx(expected, rel=1e-12)
+    assert second.state[3] == pytest.approx(tyres.suspension_roll(expected, ay), rel=1e-12)
 
 
 def test_at_standstill_there_is_no_slip_and_the_yaw_rate_is_the_gyros(vehicle):
