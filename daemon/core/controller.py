@@ -9,8 +9,8 @@ Degradation by input validity:
 - wheel speeds, IMU, steering or driver invalid, non-finite inputs, speed below
   ``supervisor.min_speed``, no enable request, or ``mode: passive``: passive split
   (``Status.mode`` PASSIVE; estimation, prediction and references still run where they can);
-- suspension invalid: roll from the gyro + steady roll of a_y, loads from the model, LTR
-  thresholds and LTR_max lowered by ``ltr_margin_no_suspension``;
+- suspension invalid: roll from the gyro + eq. (4)'s response to a_y, loads from the model,
+  LTR thresholds and LTR_max lowered by ``ltr_margin_no_suspension``;
 - motor torque feedback invalid: eq. (20) uses the torques last commanded.
 """
 

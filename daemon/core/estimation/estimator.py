@@ -81,8 +81,7 @@ class StateEstimator:
                                    m.sample_time("suspension"), self.body_lateral_forces)
             road_roll, roll = self.roll.update(m.roll_rate, m.suspension_displacements, fz, dt)
         else:
-            road_roll, roll = self.roll.update_without_suspension(
-                m.roll_rate, self.model.steady_roll(ay_kin), ay_kin, dt)
+            road_roll, roll = self.roll.update_without_suspension(m.roll_rate, ay_kin, dt)
         ay_kin = m.lateral_accel - GRAVITY * math.sin(road_roll)
         if not suspension_ok:
             fz = self.model.wheel_loads(roll, m.roll_rate, ay_kin, ax)

@@ -1,14 +1,14 @@
 """Roll angle: the body's roll over the road, suspension displacements and the tyres'
 deflection fused with the gyro roll rate (complementary filter); without valid displacements
-the gyro is integrated and pulled toward the steady roll of the measured lateral acceleration
-(eq. 4 in steady state). The model's roll state (eq. 4, Table 1's K relative to the wheels) is
-the suspension's share of it: the road roll less the tyres' share."""
+the gyro is integrated and pulled toward eq. (4)'s response to the measured lateral
+acceleration (``RollResponse``). The model's roll state (eq. 4, Table 1's K relative to the
+wheels) is the suspension's share of it: the road roll less the tyres' share."""
 
 from __future__ import annotations
 
 import math
 
-from fwid.config.vehicle import VehicleConfig
+from fwid.config.vehicle import GRAVITY, VehicleConfig
 from fwid.daemon.core.estimation.filters import ComplementaryFilter
 from fwid.daemon.core.estimation.vertical_loads import on_the_road
 from fwid.daemon.core.measurements import Quad
@@ -52,6 +52,36 @@ class TyreCompliance:
         return (1.0 + self.per_roll) * suspension_roll + self.per_ay * ay
 
 
+class RollResponse:
+    """Eq. (4) driven by the measured lateral acceleration: the suspension roll the model's
+    body has at it, its inertia and damping included (the steady roll is this settled)."""
+
+    def __init__(self, model: VehicleModel) -> None:
+        self.model = model
+        self.roll: float | None = None
+        self.rate = 0.0
+
+    def follow(self, roll: float, rate: float) -> None:
+        """Take the measured state (while the displacements are valid)."""
+        self.roll, self.rate = roll, rate
+
+    def step(self, ay: float, dt: float) -> float:
+        """The roll after ``dt`` at the kinematic lateral acceleration ``ay`` (semi-implicit
+        Euler; the roll mode's omega_n dt is 0.06 at 10 ms). Starts at the steady roll."""
+        if self.roll is None:
+            self.roll, self.rate = self.model.steady_roll(ay), 0.0
+            return self.roll
+        p = self.model.params
+        moment = (p.roll_mass * p.h * (ay * math.cos(self.roll) + GRAVITY * math.sin(self.roll))
+                  - p.roll_stiffness * self.roll - p.roll_damping * self.rate)   # eq. (4)
+        self.rate += dt * moment / p.roll_inertia
+        self.roll += dt * self.rate
+        return self.roll
+
+    def reset(self) -> None:
+        self.roll, self.rate = None, 0.0
+
+
 class RollEstimator:
     def __init__(self, vehicle: VehicleConfig, model: VehicleModel, fusion_time: float,
                  leak_time: float) -> None:
@@ -61,6 +91,7 @@ class RollEstimator:
         self.fusion_time = fusion_time
         self.leak_time = leak_time
         self.filter = ComplementaryFilter()
+        self.response = RollResponse(model)
 
     @property
     def road_roll(self) -> float | None:
@@ -75,18 +106,24 @@ class RollEstimator:
         carries the road roll, and the suspension's is the displacements'."""
         springs, tyres = roll_from_displacements(displacement, self.vehicle), \
             self.tyres.roll(loads)
+        suspension_rate = roll_rate / (1.0 + self.tyres.per_roll)
         if not all(on_the_road(loads, self.static_loads)):
-            return self.filter.update(springs + tyres, roll_rate, dt, math.inf), springs
+            road = self.filter.update(springs + tyres, roll_rate, dt, math.inf)
+            self.response.follow(springs, suspension_rate)
+            return road, springs
         road = self.filter.update(springs + tyres, roll_rate, dt, self.fusion_time)
+        self.response.follow(road - tyres, suspension_rate)
         return road, road - tyres
 
-    def update_without_suspension(self, roll_rate: float, steady_roll: float, ay: float,
+    def update_without_suspension(self, roll_rate: float, ay: float,
                                   dt: float) -> tuple[float, float]:
         """(road roll, suspension roll) with the suspension group invalid: the gyro pulled
-        toward the road roll of ``steady_roll`` (the model's suspension roll at ``ay``)."""
-        road = self.filter.update(self.tyres.road_roll(steady_roll, ay), roll_rate, dt,
+        toward the road roll of eq. (4)'s response to the kinematic a_y ``ay``."""
+        modelled = self.response.step(ay, dt)
+        road = self.filter.update(self.tyres.road_roll(modelled, ay), roll_rate, dt,
                                   self.leak_time)
         return road, self.tyres.suspension_roll(road, ay)
 
     def reset(self) -> None:
         self.filter.reset()
+        self.response.reset()

@@ -24,6 +24,7 @@ from fwid.daemon.core.controller import StabilityController
 from fwid.daemon.core.estimation.estimator import StateEstimator
 from fwid.daemon.core.estimation.roll import (
     RollEstimator,
+    RollResponse,
     TyreCompliance,
     roll_from_displacements,
 )
@@ -113,16 +114,27 @@ def test_fishhook_sideslip_and_ltr_peaks(fishhook):
     assert peak["ltr"] < 0.12
 
 
-# Without the displacements the roll is the gyro leaking toward the model's steady roll: road
-# roll RMS 0.74 deg (before 1.19), loads RMS 658 N (before 844; limit 600), LTR RMS 0.100,
-# vx RMS 0.110 m/s (limit 0.08; before 0.103).
-@pytest.mark.xfail(strict=True, reason="issue 13: loads RMS 658 N > 600 N, LTR RMS 0.100, vx "
-                   "RMS 0.110 m/s on the issue-12 plant without suspension sensors")
-def test_fishhook_without_suspension_sensors_degrades_gracefully(to_measurements):
-    rms, _, _ = run_estimator(to_measurements, "fishhook", suspension=False)
+# Without the displacements the roll is the gyro leaking toward the road roll of eq. (4)'s
+# response to the measured a_y: road roll RMS 0.56 deg (1.19 before the tyres' share, 0.74 with
+# the steady roll as the target), loads RMS 559 N (844, 658), LTR RMS 0.074 (0.113, 0.100).
+@pytest.fixture(scope="module")
+def fishhook_without_suspension(to_measurements):
+    return run_estimator(to_measurements, "fishhook", suspension=False)
+
+
+def test_fishhook_without_suspension_sensors_degrades_gracefully(fishhook_without_suspension):
+    rms, _, _ = fishhook_without_suspension
     assert rms["roll"] < np.radians(0.8)
     assert rms["fz"] < 600.0
     assert rms["ltr"] < 0.09
+
+
+# vx RMS 0.102 m/s (0.103 on the rigid-tyre plant already, 0.023 with the displacements); the
+# cause not looked into yet.
+@pytest.mark.xfail(strict=True, reason="issue 13: vx RMS 0.102 m/s > 0.08 without suspension "
+                   "sensors")
+def test_fishhook_without_suspension_sensors_keeps_the_speed(fishhook_without_suspension):
+    rms, _, _ = fishhook_without_suspension
     assert rms["vx"] < 0.08
 
 
@@ -309,15 +321,47 @@ def test_with_a_wheel_off_the_road_the_gyro_alone_carries_the_roll(vehicle):
                                  * STEP / FUSION_TIME, rel=1e-12)
 
 
-def test_without_suspension_the_roll_leaks_toward_the_steady_road_roll(vehicle):
+def test_without_suspension_the_roll_leaks_toward_the_models_response(vehicle):
+    """The target is the road roll of eq. (4)'s response to a_y: it starts at the steady roll
+    and then follows the model's own roll dynamics."""
     estimator = roll_estimator(vehicle)
-    steady, ay = -0.03, -4.0                     # the model's suspension roll at that a_y
+    model = VehicleModel(vehicle)
+    ay = -4.0
+    steady = model.steady_roll(ay)
+    road, suspension = estimator.update_without_suspension(0.0, ay, STEP)
     target = estimator.tyres.road_roll(steady, ay)
-    road, suspension = estimator.update_without_suspension(0.0, steady, ay, STEP)
     assert (road, suspension) == pytest.approx((target, steady), rel=1e-12)
+    response = RollResponse(model)
+    response.step(ay, STEP)
     rate = 0.2                                   # rad/s
-    road, _ = estimator.update_without_suspension(rate, steady, ay, STEP)
-    assert road == pytest.approx(target + rate * STEP * (1.0 - STEP / LEAK_TIME), rel=1e-12)
+    road, _ = estimator.update_without_suspension(rate, 1.5 * ay, STEP)
+    target = estimator.tyres.road_roll(response.step(1.5 * ay, STEP), 1.5 * ay)
+    integrated = estimator.tyres.road_roll(steady, ay) + rate * STEP
+    assert road == pytest.approx(integrated + STEP / LEAK_TIME * (target - integrated),
+                                 rel=1e-12)
+
+
+def test_eq4_response_settles_at_the_steady_roll_with_the_models_damped_frequency(vehicle):
+    """A step of a_y from a level body: the roll overshoots and settles at the small-angle
+    steady roll m_s h a_y / (K - m_s h g); its first peak comes at pi / omega_d, omega_d the
+    damped frequency of I phi'' + C phi' + (K - m_s h g) phi = m_s h a_y."""
+    model = VehicleModel(vehicle)
+    p = model.params
+    response = RollResponse(model)
+    response.follow(0.0, 0.0)
+    ay, dt = 3.0, 0.001
+    trace = [response.step(ay, dt) for _ in range(8000)]   # 8 s
+    steady = model.steady_roll(ay)
+    assert trace[-1] == pytest.approx(steady, rel=2e-3)
+    stiffness = p.roll_stiffness - p.roll_mass * p.h * GRAVITY
+    omega_n = math.sqrt(stiffness / p.roll_inertia)
+    zeta = p.roll_damping / (2.0 * math.sqrt(stiffness * p.roll_inertia))
+    omega_d = omega_n * math.sqrt(1.0 - zeta * zeta)
+    peak = int(np.argmax(trace[:4000]))
+    assert peak * dt == pytest.approx(math.pi / omega_d, rel=0.03)
+    assert trace[peak] == pytest.approx(steady * (1.0 + math.exp(-zeta * math.pi
+                                                                  / math.sqrt(1 - zeta**2))),
+                                        rel=0.03)
 
 
 def test_a_wheel_that_may_be_off_the_road_gives_no_speed(vehicle, tuning):
@@ -437,21 +481,22 @@ def test_invalid_torque_feedback_counts_as_zero_torque(vehicle):
     assert all(f < 0.0 for f in stale.fx)     # rolling resistance only: a retarding force
 
 
-def test_without_suspension_the_roll_follows_the_steady_roll_of_the_kinematic_a_y(vehicle):
+def test_without_suspension_the_roll_follows_eq4s_response_to_the_kinematic_a_y(vehicle):
     """Tick 1 starts at the road roll of the steady roll of a_y (no roll yet to take gravity's
-    part out); tick 2 integrates the roll rate and leaks toward the road roll of the steady
-    roll of a_y - g sin(roll_1). The model's roll state is the suspension's share."""
+    part out); tick 2 integrates the roll rate and leaks toward the road roll of eq. (4)'s
+    response to a_y - g sin(roll_1). The model's roll state is the suspension's share."""
     leak_time = load_tuning().estimation.roll_leak_time
     estimator = _estimator(vehicle)
     tyres = estimator.roll.tyres
+    response = RollResponse(estimator.model)
     no_suspension = InputValidity(suspension=False)
     first = estimator.update(_steady_turn(0.0, no_suspension), STEP)
-    roll_1 = tyres.road_roll(estimator.model.steady_roll(5.0), 5.0)
+    roll_1 = tyres.road_roll(response.step(5.0, STEP), 5.0)
     assert first.road_roll == pytest.approx(roll_1, rel=1e-12)
     assert first.state[3] == pytest.approx(estimator.model.steady_roll(5.0), rel=1e-12)
     second = estimator.update(_steady_turn(STEP, no_suspension), STEP)
     ay = 5.0 - GRAVITY * math.sin(roll_1)
-    target = tyres.road_roll(estimator.model.steady_roll(ay), ay)
+    target = tyres.road_roll(response.step(ay, STEP), ay)
     integrated = roll_1 + STEP * 0.01
     expected = integrated + STEP / leak_time * (target - integrated)
     assert second.road_roll == pytest.approx(expected, rel=1e-12)
