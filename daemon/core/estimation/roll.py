@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import math
 
-from fwid.config.vehicle import GRAVITY, VehicleConfig
+from fwid.config.vehicle import VehicleConfig
 from fwid.daemon.core.estimation.filters import ComplementaryFilter
 from fwid.daemon.core.estimation.vertical_loads import on_the_road
 from fwid.daemon.core.measurements import Quad
-from fwid.daemon.core.vehicle_model import VehicleModel
+from fwid.daemon.core.vehicle_model import VehicleModel, state_derivative
 
 
 def roll_from_displacements(displacement: Quad, vehicle: VehicleConfig) -> float:
@@ -72,9 +72,9 @@ class RollResponse:
             self.roll, self.rate = self.model.steady_roll(ay), 0.0
             return self.roll
         p = self.model.params
-        moment = (p.roll_mass * p.h * (ay * math.cos(self.roll) + GRAVITY * math.sin(self.roll))
-                  - p.roll_stiffness * self.roll - p.roll_damping * self.rate)   # eq. (4)
-        self.rate += dt * moment / p.roll_inertia
+        roll_accel = state_derivative(p, (0.0, 0.0, 0.0, self.roll, self.rate), 0.0,
+                                      p.mass * ay, 0.0)[4]   # eq. (4), sum Fy = m a_y
+        self.rate += dt * roll_accel
         self.roll += dt * self.rate
         return self.roll
 
