@@ -41,29 +41,29 @@ def on_the_road(loads: Quad, static_loads: Quad) -> tuple[bool, bool, bool, bool
 def anti_roll_bar_rate(axle_roll_stiffness: float, spring_rate: float, track: float) -> float:
     """Bar rate K_arb (N/m of S_l - S_r) so that springs + bar give the axle's roll stiffness.
 
-    In pure roll S_r = -S_l = t phi / 2, the axle moment is (k_s + 2 K_arb) t^2 phi / 2.
+    In pure roll S_r = -S_l = t phi / 2, the axle moment is (k_s + 2 K_arb) t^2 phi / 2. The
+    same holds for damping: C_arb (N s/m of S_l' - S_r') from the axle's roll damping and the
+    corner dampers' rate.
     """
     return max(0.0, 0.5 * (2.0 * axle_roll_stiffness / (track * track) - spring_rate))
+
+
+def bar_rates(vehicle: VehicleConfig, roll_rate: float, front_corner: float,
+              rear_corner: float) -> tuple[float, float]:
+    """(front, rear) ``anti_roll_bar_rate`` for Table 1's total ``roll_rate`` (K or C) shared
+    between the axles as the roll stiffness is, over the corners' own rates."""
+    share, body = vehicle.suspension.roll_stiffness_share_front, vehicle.body
+    return (anti_roll_bar_rate(share * roll_rate, front_corner, body.track_front),
+            anti_roll_bar_rate((1.0 - share) * roll_rate, rear_corner, body.track_rear))
 
 
 class VerticalLoadEstimator:
     def __init__(self, vehicle: VehicleConfig, model: VehicleModel, rate_filter_time: float):
         susp, body = vehicle.suspension, vehicle.body
-        share = susp.roll_stiffness_share_front
         self.spring = (susp.spring_rate_front, susp.spring_rate_rear)
-        self.bar = (
-            anti_roll_bar_rate(share * susp.roll_stiffness, susp.spring_rate_front,
-                               body.track_front),
-            anti_roll_bar_rate((1.0 - share) * susp.roll_stiffness, susp.spring_rate_rear,
-                               body.track_rear),
-        )
+        self.bar = bar_rates(vehicle, susp.roll_stiffness, *self.spring)
         self.damping = (susp.heave_damping_front, susp.heave_damping_rear)
-        self.bar_damping = (
-            anti_roll_bar_rate(share * susp.roll_damping, susp.heave_damping_front,
-                               body.track_front),
-            anti_roll_bar_rate((1.0 - share) * susp.roll_damping, susp.heave_damping_rear,
-                               body.track_rear),
-        )
+        self.bar_damping = bar_rates(vehicle, susp.roll_damping, *self.damping)
         p = model.params
         self.unsprung = (susp.unsprung_mass_front,) * 2 + (susp.unsprung_mass_rear,) * 2
         roll_centre = (body.roll_centre_height_front,) * 2 + (body.roll_centre_height_rear,) * 2
