@@ -3,7 +3,9 @@
 Every wheel is driven, so no wheel is a free-rolling reference. Each wheel's speed is corrected
 for the slip its estimated force needs (the pure-slip tyre curve inverted at the eq. (20) force)
 and moved to the CoG. A wheel is used only while its load says it touches the road, its force
-is well below its adhesion peak and its acceleration agrees with a_x; the innovation is gated.
+is well below its adhesion peak and its acceleration agrees with a_x; where some wheels agree
+with the prediction, a wheel farther from it than its own 3 sigma is left out (a lifted wheel
+whose load the estimate misses spins free of the road), and the mean's innovation is gated.
 When all four wheels slip at once, no wheel qualifies and the estimate coasts on a_x, its
 variance and its gate growing until the wheels agree again; the confidence falls linearly
 over the coast time.
@@ -61,12 +63,17 @@ class LongitudinalVelocityEstimator:
         self.vx += dt * (ax + vy * yaw_rate)           # eq. (1) kinematics: vx_dot = a_x + vy r
         self.variance += t.vx_accel_noise ** 2 * dt
         touching = on_the_road(fz, self.static_loads)
-        trusted = [
+        candidates = [
             refs[i] for i in range(4)
             if touching[i]
             and abs(fx[i]) < t.vx_trust_utilisation * self.tyre.longitudinal_peak(fz[i], mu)
             and abs(wheel_accels[i] * self.radius - ax) < t.vx_wheel_accel_gate
         ]
+        # A wheel off the road spins on at its own speed: where some wheels agree with the
+        # prediction, one farther off than its own 3 sigma is left out.
+        wheel_gate = 3.0 * math.sqrt(self.variance + t.vx_wheel_noise ** 2)
+        agreeing = [v for v in candidates if abs(v - self.vx) <= wheel_gate]
+        trusted = agreeing or candidates
         self.wheels_used = len(trusted)
         if trusted:
             measured = sum(trusted) / len(trusted)

@@ -129,11 +129,9 @@ def test_fishhook_without_suspension_sensors_degrades_gracefully(fishhook_withou
     assert rms["ltr"] < 0.09
 
 
-# vx RMS 0.102 m/s (0.103 on the rigid-tyre plant already, 0.023 with the displacements): 0.029
+# vx RMS 0.020 m/s (0.023 with the displacements). Before the single wheel's gate 0.102: 0.029
 # outside the two-wheel lift, 0.235 in it, where the model's loads read the lifted wheels at
-# 0.5-3.3 kN (its roll lags the lifting body) and their free-spinning speeds are trusted.
-@pytest.mark.xfail(strict=True, reason="issue 13: vx RMS 0.102 m/s > 0.08 without suspension "
-                   "sensors")
+# 0.5-3.3 kN (its roll lags the lifting body) and their free-spinning speeds were trusted.
 def test_fishhook_without_suspension_sensors_keeps_the_speed(fishhook_without_suspension):
     rms, _, _ = fishhook_without_suspension
     assert rms["vx"] < 0.08

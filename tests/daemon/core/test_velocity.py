@@ -1,6 +1,7 @@
 """The longitudinal-speed Kalman filter (daemon/core/estimation/velocity.py) step by step
 against the scalar KF written out by hand: the kinematic prediction of eq. (1), the process
-and measurement variances, the gain, the innovation gate, and the coasting confidence."""
+and measurement variances, the gain, the innovation gate, the single wheel's gate, and the
+coasting confidence."""
 
 from __future__ import annotations
 
@@ -96,6 +97,30 @@ def test_a_wheel_speed_outside_the_innovation_gate_is_refused(estimator):
     before = estimator.vx
     step(estimator, straight(estimator, before + 1.4))
     assert estimator.wheels_used == 4 and estimator.vx > before + 0.5   # the gain is ~0.8
+
+
+def test_a_wheel_off_the_others_and_the_prediction_is_left_out(estimator):
+    """A lifted wheel whose load the estimate misses spins on at its own speed: one wheel 1 m/s
+    fast (beyond its own 3 sigma, inside the mean's 1.5 m/s gate) while three agree with the
+    prediction gives the KF step on those three; 2 sigma off it is used with the others."""
+    t = estimator.tuning
+    step(estimator, straight(estimator, 20.0))
+    vx0, p0 = estimator.vx, estimator.variance
+    p = p0 + t.vx_accel_noise ** 2 * DT
+    wheel_sigma = math.sqrt(p + t.vx_wheel_noise ** 2)
+    assert 3.0 * wheel_sigma < 1.0 < t.vx_innovation_gate
+    speeds = list(straight(estimator, 20.0))
+    speeds[2] = straight(estimator, 21.0)[0]   # the inner rear, say
+    refs = estimator.wheel_reference_speeds(speeds, NO_FORCE, FZ, 1.0, 0.0, 0.0, 0.0)
+    gain = p / (p + t.vx_wheel_noise ** 2 / 3)
+    measured = (refs[0] + refs[1] + refs[3]) / 3
+    assert step(estimator, tuple(speeds)) == pytest.approx(vx0 + gain * (measured - vx0),
+                                                           rel=1e-12)
+    assert estimator.wheels_used == 3
+    before, p = estimator.vx, estimator.variance + t.vx_accel_noise ** 2 * DT
+    speeds[2] = straight(estimator, before + 2.0 * math.sqrt(p + t.vx_wheel_noise ** 2))[0]
+    step(estimator, tuple(speeds))
+    assert estimator.wheels_used == 4
 
 
 def test_a_wheel_near_its_adhesion_peak_is_not_trusted(estimator):
