@@ -26,7 +26,6 @@ import gc
 import time
 
 import numpy as np
-import scipy.sparse as sp
 
 from fwid.config.vehicle import load_vehicle
 from fwid.daemon.core.controller import StabilityController
@@ -87,8 +86,7 @@ def replay(recording: list[Measurements], tuning: ControllerTuning):
 
     def capture(problem):
         load(problem)
-        ax, q, lo, up = controller.mpc.loaded
-        qps.append((ax.copy(), q.copy(), lo.copy(), up.copy()))
+        qps.append(tuple(a.copy() for a in controller.mpc.loaded))
 
     controller.mpc.load = capture
     ticks, stages, mpc_ticks = [], [], []
@@ -114,18 +112,15 @@ def solvers_compared(tuning: ControllerTuning, qps, repeat: int = 3):
     import daqp
 
     mpc = ModelPredictiveController(VehicleModel(load_vehicle()), tuning.mpc)   # as at start
-    p_up = mpc.p_matrix.toarray()
-    h = p_up + p_up.T - np.diag(np.diag(p_up))
     osqp_times, daqp_times, disagreements, failures = [], [], [], 0
-    i = mpc.iu(0)
     gc.collect()
-    for ax, q, lo, up in qps:
+    for px, ax, q, lo, up in qps:
         t0 = time.perf_counter()
-        mpc.solver.update(ax, q, lo, up)
+        mpc.solver.update(px, ax, q, lo, up)
         z = mpc.solver.solve()[2]
         osqp_times.append(time.perf_counter() - t0)
-        a = sp.csc_matrix((ax, mpc.a_matrix.indices, mpc.a_matrix.indptr),
-                          shape=mpc.a_matrix.shape).toarray()
+        mpc.loaded = (px, ax, q, lo, up)
+        h, a = mpc.dense()
         sense = np.where(lo == up, 5, 0).astype(np.int32)
         lo_f, up_f = np.maximum(lo, -1e30), np.minimum(up, 1e30)
         best = np.inf
@@ -135,7 +130,7 @@ def solvers_compared(tuning: ControllerTuning, qps, repeat: int = 3):
             best = min(best, time.perf_counter() - t0)
         daqp_times.append(best)
         failures += exitflag < 1
-        disagreements.append(float(np.max(np.abs(z[i:i + 4] - x[i:i + 4]))) * 1e3)
+        disagreements.append(float(np.max(np.abs(z[:4] - x[:4]))) * 1e3)
     return osqp_times, daqp_times, disagreements, failures
 
 

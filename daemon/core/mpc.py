@@ -1,28 +1,33 @@
-"""MPC of eq. (23)-(26) as one sparse QP, set up once, updated in place and solved with OSQP
-(``qp_solver``).
+"""MPC of eq. (23)-(26) as one condensed QP, set up once, updated in place and solved with
+OSQP (``qp_solver``).
 
-Decision vector z = [x_1 .. x_p, u_0 .. u_{n_c-1}, s_1 .. s_p] (states, wheel forces in kN, LTR
-slacks when the soft LTR constraint is on); inputs after the control horizon are held at
-u_{n_c-1}. Dynamics: the Euler-discretised linearisation of eq. (23),
-x_{j+1} = Ad x_j + Bd u_j + e with Ad = I + A dT, Bd = B dT, e = dT (f0 - A x0 - B u0),
-so the prediction is exact to first order around the operating point (x0, u0). Cost (eq. 25):
-sum_j w_v (vx_j - vx_ref_j)^2 + w_r (r_j - r_ref)^2 (outputs of eq. 24) + w_du |u_j - u_{j-1}|^2
-+ w_s |u_j - u_driver|^2 + rho s_j^2. Constraints (eq. 26): force boxes, force increments, and
-optionally |LTR_j| <= LTR_max + s_j with LTR linearised from eq. (15) plus the geometric part
-(a_y taken as vx r). The sparsity pattern covers every entry that can be non-zero; only the
-values of q, l, u and A change per tick.
+Decision vector z = [u_0 .. u_{n_c-1}, s_1 .. s_p] (wheel forces in kN, LTR slacks when the
+soft LTR constraint is on); inputs after the control horizon are held at u_{n_c-1}. The states
+are not decision variables: the Euler-discretised linearisation of eq. (23),
+x_{j+1} = Ad x_j + Bd u_j + e with Ad = I + A dT, Bd = B dT, e = dT (f0 - A x0 - B u0) (exact
+to first order around the operating point (x0, u0)), gives every predicted state as its free
+response plus its response to the inputs, x_j = F_j + G_j u, from one block-triangular solve a
+tick. Cost (eq. 25): sum_j w_v (vx_j - vx_ref_j)^2 + w_r (r_j - r_ref)^2 (outputs of eq. 24)
++ w_du |u_j - u_{j-1}|^2 + w_s |u_j - u_driver|^2 + rho s_j^2, written in u: P's values change
+per tick (its dense upper triangle), q with it. Constraints (eq. 26): force boxes and force
+increments (fixed rows), and optionally |LTR_j| <= LTR_max + s_j with LTR linearised from eq.
+(15) plus the geometric part (a_y taken as vx r), whose rows follow the dynamics.
+
+Before, the states were decision variables and the dynamics equality rows (75 of them, their
+values new every tick) made OSQP refactor a KKT system four times the size; the solve took
+0.17 ms of the tick where this one takes 0.05 (`bench/bench_controller.py`).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from operator import mul
 from typing import Any
 
 import numpy as np
 import osqp
 import scipy.sparse as sp
+from scipy.linalg.lapack import dtrtrs
 
 from fwid.config.vehicle import GRAVITY
 from fwid.daemon.core.measurements import Quad
@@ -33,11 +38,6 @@ from fwid.dbc.enums import SolverStatus
 
 NX, NU = 5, 4
 KN = 1000.0   # the QP works in kN
-# Entries of A = df/dx and B = df/du that can be non-zero (see vehicle_model.linearise).
-_A_MASK = [(k, col) for k in (0, 1, 2) for col in (0, 1, 2)] + [(3, 4)] + [
-    (4, col) for col in range(NX)]
-_AD_MASK = sorted(set(_A_MASK) | {(k, k) for k in range(NX)})
-_B_MASK = [(k, col) for k in (0, 1, 2, 4) for col in range(NU)]
 
 
 _OSQP_STATUS = {
@@ -85,6 +85,16 @@ def osqp_settings(s: SolverTuning) -> dict[str, Any]:
                 check_termination=s.check_termination, adaptive_rho_interval=25)
 
 
+def _csc_order(rows: np.ndarray, cols: np.ndarray,
+               shape: tuple[int, int]) -> tuple[sp.csc_matrix, np.ndarray, np.ndarray]:
+    """The pattern of the entries (rows, cols) as a CSC matrix of ones, and those entries'
+    coordinates in its data order (explicit zeros kept: a value may be 0 on one tick)."""
+    order = sp.csc_matrix((np.arange(1, len(rows) + 1, dtype=float), (rows, cols)), shape=shape)
+    index = order.data.astype(int) - 1
+    pattern = sp.csc_matrix((np.ones(len(rows)), order.indices, order.indptr), shape=shape)
+    return pattern, np.asarray(rows)[index], np.asarray(cols)[index]
+
+
 class ModelPredictiveController:
     def __init__(self, model: VehicleModel, tuning: MpcTuning) -> None:
         self.tuning = tuning
@@ -99,106 +109,98 @@ class ModelPredictiveController:
         self._build()
 
     # -- index helpers -------------------------------------------------------------------------
-    def ix(self, j: int) -> int:
-        """Column of x_j[0], j = 1..p."""
-        return (j - 1) * NX
-
     def iu(self, j: int) -> int:
         """Column of u_j[0], j = 0..n_c-1."""
-        return NX * self.p + NU * j
+        return NU * j
 
     def islack(self, j: int) -> int:
-        return NX * self.p + NU * self.nc + (j - 1)
+        """Column of s_j, j = 1..p."""
+        return NU * self.nc + (j - 1)
 
     # -- set-up once ---------------------------------------------------------------------------
     def _build(self) -> None:
-        p, nc = self.p, self.nc
-        n = NX * p + NU * nc + (p if self.soft else 0)
-        n_ad, n_b = len(_AD_MASK), len(_B_MASK)
-        # theta: the values the A matrix entries are drawn from, refreshed each tick.
-        self.theta_ad = slice(2, 2 + n_ad)
-        self.theta_b = slice(2 + n_ad, 2 + n_ad + n_b)
-        self.theta_ltr = slice(2 + n_ad + n_b, 2 + n_ad + n_b + 4)
-        self.theta = np.zeros(2 + n_ad + n_b + 4)
-        self.theta[0], self.theta[1] = 1.0, -1.0
-        rows, cols, src = [], [], []
-
-        def put(r: int, c: int, s: int) -> None:
-            rows.append(r)
-            cols.append(c)
-            src.append(s)
-
-        row = 0
-        for j in range(p):   # dynamics rows for x_{j+1}
-            for k in range(NX):
-                put(row + k, self.ix(j + 1) + k, 0)
-            if j >= 1:
-                for idx, (k, c) in enumerate(_AD_MASK):
-                    put(row + k, self.ix(j) + c, self.theta_ad.start + idx)
-            ju = min(j, nc - 1)
-            for idx, (k, c) in enumerate(_B_MASK):
-                put(row + k, self.iu(ju) + c, self.theta_b.start + idx)
-            row += NX
-        self.rows_dyn = slice(0, row)
-        self.rows_box = slice(row, row + NU * nc)
-        for j in range(nc):
-            for k in range(NU):
-                put(row, self.iu(j) + k, 0)
-                row += 1
-        self.rows_inc = slice(row, row + NU * nc)
-        for j in range(nc):
-            for k in range(NU):
-                put(row, self.iu(j) + k, 0)
-                if j >= 1:
-                    put(row, self.iu(j - 1) + k, 1)
-                row += 1
-        if self.soft:
-            self.rows_ltr_hi = slice(row, row + p)
-            self.rows_ltr_lo = slice(row + p, row + 2 * p)
-            for side, slack_src in ((0, 1), (1, 0)):
-                for j in range(1, p + 1):
-                    r = row + side * p + (j - 1)
-                    for idx, c in enumerate((0, 2, 3, 4)):   # vx, r, phi, phi_dot
-                        put(r, self.ix(j) + c, self.theta_ltr.start + idx)
-                    put(r, self.islack(j), slack_src)
-            row += 2 * p
-            self.rows_slack = slice(row, row + p)
-            for j in range(1, p + 1):
-                put(row, self.islack(j), 0)
-                row += 1
-        self.m = row
-        order = sp.csc_matrix(
-            (np.arange(1, len(src) + 1, dtype=float), (rows, cols)), shape=(self.m, n))
-        self.src_csc = np.asarray(src)[order.data.astype(int) - 1]
-        self.a_matrix = sp.csc_matrix((np.ones(len(src)), order.indices, order.indptr),
-                                      shape=(self.m, n))
-        self.p_matrix = self._cost_matrix(n)
-        self.q = np.zeros(n)
-        self.lower = np.zeros(self.m)
-        self.upper = np.zeros(self.m)
-        self._preset_bounds()
-        self.n = n
-        self.loaded: tuple[np.ndarray, ...] = ()
-        self.solver = SparseQpSolver(self.p_matrix, self.a_matrix,
-                                     **osqp_settings(self.tuning.solver))
-
-    def _preset_bounds(self) -> None:
-        """Buffers and the bound/cost entries that do not change from tick to tick."""
         p, nc, t = self.p, self.nc, self.tuning
-        # Flat indices of the masked entries in the row-major 5x5 Ad and 5x4 Bd.
-        self.ad_flat = np.array([k * NX + c for k, c in _AD_MASK])
-        self.b_flat = np.array([k * NU + c for k, c in _B_MASK])
-        self.eye = np.eye(NX)
-        # Per-row views: dynamics rows (p x NX), box rows (nc x NU), first increment rows.
-        self.lo_dyn = self.lower[self.rows_dyn].reshape(p, NX)
-        self.up_dyn = self.upper[self.rows_dyn].reshape(p, NX)
-        self.lo_box = self.lower[self.rows_box].reshape(nc, NU)
-        self.up_box = self.upper[self.rows_box].reshape(nc, NU)
-        # Box rows stay reachable from u_prev within the increments: (j + 1) du at u_j.
+        nu = NU * nc
+        n = nu + (p if self.soft else 0)
+        self.n, self.nu = n, nu
+        # Cost: the tracking part (new each tick) over the dense u block, plus the constant
+        # move and driver-split terms and the slacks' weight; OSQP takes the upper triangle.
+        self.cost_constant = np.zeros((n, n))
+        for j in range(nc):
+            moves = 2 if j < nc - 1 else 1   # increments j and j+1 touch u_j
+            for k in range(NU):
+                i = self.iu(j) + k
+                self.cost_constant[i, i] = 2.0 * (t.weight_move * moves + t.weight_driver_split)
+                if j >= 1:
+                    i_before = self.iu(j - 1) + k
+                    self.cost_constant[i, i_before] = -2.0 * t.weight_move
+                    self.cost_constant[i_before, i] = -2.0 * t.weight_move
+        rows, cols = np.triu_indices(nu)
+        if self.soft:
+            for j in range(1, p + 1):
+                self.cost_constant[self.islack(j), self.islack(j)] = 2.0 * t.ltr_slack_weight
+            slacks = np.arange(nu, n)
+            rows, cols = np.concatenate([rows, slacks]), np.concatenate([cols, slacks])
+        self.p_pattern, self.p_rows, self.p_cols = _csc_order(rows, cols, (n, n))
+        # Constraints: force boxes, increments (eq. 26), the soft LTR rows and the slacks.
+        self.rows_box = slice(0, nu)
+        self.rows_inc = slice(nu, 2 * nu)
+        m = 2 * nu + (3 * p if self.soft else 0)
+        self.m = m
+        self.constraints = np.zeros((m, n))
+        mask = np.zeros((m, n), dtype=bool)
+        for i in range(nu):
+            self.constraints[i, i] = 1.0                  # box
+            self.constraints[nu + i, i] = 1.0             # increment from the previous input
+            if i >= NU:
+                self.constraints[nu + i, i - NU] = -1.0
+        mask[self.constraints != 0.0] = True
+        if self.soft:
+            self.rows_ltr_hi = slice(2 * nu, 2 * nu + p)
+            self.rows_ltr_lo = slice(2 * nu + p, 2 * nu + 2 * p)
+            self.rows_slack = slice(2 * nu + 2 * p, m)
+            mask[2 * nu:2 * nu + 2 * p, :nu] = True       # LTR_j over every input
+            for j in range(p):
+                self.constraints[self.rows_ltr_hi.start + j, nu + j] = -1.0
+                self.constraints[self.rows_ltr_lo.start + j, nu + j] = 1.0
+                self.constraints[self.rows_slack.start + j, nu + j] = 1.0
+                mask[2 * nu + j, nu + j] = mask[2 * nu + p + j, nu + j] = True
+                mask[self.rows_slack.start + j, nu + j] = True
+        self.a_pattern, self.a_rows, self.a_cols = _csc_order(*np.nonzero(mask), (m, n))
+        self.q = np.zeros(n)
+        self.lower = np.zeros(m)
+        self.upper = np.zeros(m)
+        self._preset()
+        self.loaded: tuple[np.ndarray, ...] = ()
+        self.sensitivity = np.zeros((p, NX, nu + 1))
+        # OSQP is set up with the constant cost terms and the constant constraint entries (a
+        # positive definite P: the driver split weighs every input).
+        self.p_setup = sp.csc_matrix((self.px_constant.copy(), self.p_pattern.indices,
+                                      self.p_pattern.indptr), shape=(n, n))
+        self.a_setup = sp.csc_matrix((self.ax.copy(), self.a_pattern.indices,
+                                      self.a_pattern.indptr), shape=(m, n))
+        self.solver = SparseQpSolver(self.p_setup, self.a_setup, **osqp_settings(t.solver))
+
+    def _preset(self) -> None:
+        """Buffers and the entries that do not change from tick to tick."""
+        p, nc, nu, t = self.p, self.nc, self.nu, self.tuning
+        # The block-triangular system of the Euler steps: x_{j+1} - Ad x_j = Bd u_j + e, its
+        # right-hand side one column per input and one for the free response.
+        self.steps = np.eye(NX * p)
+        self.steps_blocks = self.steps.reshape(p, NX, p, NX)
+        later, rows, cols = np.arange(1, p)[:, None, None], np.arange(NX)[:, None], np.arange(NX)
+        self.ad_index = (later, rows, later - 1, cols)           # block (j, j-1): -Ad
+        self.rhs = np.zeros((p, NX, nu + 1))
+        steps = np.arange(p)[:, None, None]
+        held = np.minimum(steps, nc - 1)                         # u_j held after n_c - 1
+        self.bd_index = (steps, rows, NU * held + np.arange(NU))  # block (j, u_j): Bd
         # Eq. (26)'s increment: the torque rate the controller sends at (one rate limit for
-        # the plan and the commands), as force over one MPC step, kN.
+        # the plan and the commands), as force over one MPC step, kN. Box rows stay reachable
+        # from u_prev within the increments: (j + 1) du at u_j.
         self.du = t.torque_rate_max * self.dt / self.radius / KN
         self.reach = np.array([[(j + 1) * self.du] for j in range(nc)])
+        self.lo_box = self.lower[self.rows_box].reshape(nc, NU)
+        self.up_box = self.upper[self.rows_box].reshape(nc, NU)
         inc = self.rows_inc.start
         self.lower[inc + NU:self.rows_inc.stop] = -self.du
         self.upper[inc + NU:self.rows_inc.stop] = self.du
@@ -207,73 +209,86 @@ class ModelPredictiveController:
             self.upper[self.rows_ltr_lo] = math.inf
             self.lower[self.rows_slack] = 0.0
             self.upper[self.rows_slack] = math.inf
-        # Cost vector: vx and yaw-rate entries of x_1..x_p, the input entries (nc x NU).
-        self.q_vx = self.q[self.ix(1):self.ix(p + 1):NX]
-        self.q_r = self.q[self.ix(1) + 2:self.ix(p + 1):NX]
-        self.q_u = self.q[self.iu(0):self.iu(nc)].reshape(nc, NU)
-        self.q_vx_scale = -2.0 * t.weight_speed
-        self.q_r_scale = -2.0 * t.weight_yaw_rate
+        # The tracked outputs (eq. 24), vx and r of every step, each scaled by its weight's root.
+        self.output_scale = np.tile([math.sqrt(t.weight_speed), math.sqrt(t.weight_yaw_rate)],
+                                    p)
+        self.references = np.zeros(2 * p)
+        # P's values: the constant terms, to which the tracking part of the u block (the first
+        # entries in CSC order) is added; A's values, of which only the LTR rows change.
+        self.px_constant = self.cost_constant[self.p_rows, self.p_cols]
+        self.n_triangle = nu * (nu + 1) // 2
+        self.tri_rows, self.tri_cols = self.p_rows[:self.n_triangle], self.p_cols[:self.n_triangle]
+        self.ax = self.constraints[self.a_rows, self.a_cols]
+        self.q_u = self.q[:nu].reshape(nc, NU)
         self.q_driver_scale = -2.0 * t.weight_driver_split
         self.q_move_scale = 2.0 * t.weight_move
-
-    def _cost_matrix(self, n: int) -> sp.csc_matrix:
-        t = self.tuning
-        diag = np.zeros(n)
-        for j in range(1, self.p + 1):
-            diag[self.ix(j)] = 2.0 * t.weight_speed
-            diag[self.ix(j) + 2] = 2.0 * t.weight_yaw_rate
-        rows, cols, vals = list(range(n)), list(range(n)), [float(d) for d in diag]
-        for j in range(self.nc):
-            moves = 2 if j < self.nc - 1 else 1   # increments j and j+1 touch u_j
-            for k in range(NU):
-                i = self.iu(j) + k
-                vals[i] += 2.0 * (t.weight_move * moves + t.weight_driver_split)
-                if j >= 1:   # -2 w between u_j and u_{j-1}, upper triangle only
-                    rows.append(self.iu(j - 1) + k)
-                    cols.append(i)
-                    vals.append(-2.0 * t.weight_move)
-        if self.soft:
-            for j in range(1, self.p + 1):
-                vals[self.islack(j)] += 2.0 * t.ltr_slack_weight
-        return sp.csc_matrix((vals, (rows, cols)), shape=(n, n))
+        self.eye = np.eye(NX)
 
     # -- per tick ------------------------------------------------------------------------------
+    def predicted_states(self, u: np.ndarray) -> np.ndarray:
+        """x_1 .. x_p (p x NX) for the inputs u (kN, n_c x NU flattened) of the loaded tick."""
+        g = self.sensitivity
+        return g[:, :, :self.nu] @ u[:self.nu] + g[:, :, self.nu]
+
     def matrices(self, problem: MpcProblem) -> tuple[np.ndarray, ...]:
-        """Fill theta, q, l, u for ``problem``; returns (Ax values, q, l, u) (arrays are views
-        of this object's buffers). Only the entries that change per tick are written."""
-        dt = self.dt
+        """This tick's P values (CSC order of its upper triangle), A values (CSC order), q, l
+        and u for ``problem`` (views of this object's buffers)."""
+        dt, p, nu = self.dt, self.p, self.nu
         lin = problem.linearisation
-        a, b = lin.a, lin.b
-        ad = self.eye + dt * np.array(a)            # Ad = I + A dT
-        th = self.theta
-        th[self.theta_ad] = -ad.flat[self.ad_flat]
-        th[self.theta_b] = (-dt * KN) * np.array(b).flat[self.b_flat]   # -Bd (u in kN)
-        x0, u0 = problem.state, problem.u_operating
-        vx0, r0 = x0[0], x0[2]
-        th[self.theta_ltr] = (self.c_ay * r0, self.c_ay * vx0, self.c_phi, self.c_rate)
-        # e = dT (f0 - A x0 - B u0); the first step also carries Ad x0.
-        e = [dt * (f0 - sum(map(mul, a_row, x0)) - sum(map(mul, b_row, u0)))
-             for f0, a_row, b_row in zip(lin.xdot, a, b, strict=True)]
-        first = [sum(map(mul, ad_row, x0)) + e_k
-                 for ad_row, e_k in zip(ad.tolist(), e, strict=True)]
-        self.lo_dyn[0] = self.up_dyn[0] = first
-        self.lo_dyn[1:] = self.up_dyn[1:] = e
-        lo, up, du = self.lower, self.upper, self.du
+        a, b = np.array(lin.a), np.array(lin.b)
+        x0 = np.array(problem.state)
+        e = dt * (np.array(lin.xdot) - a @ x0 - b @ np.array(problem.u_operating))
+        ad = dt * a
+        ad += self.eye                              # Ad = I + A dT
+        self.steps_blocks[self.ad_index] = -ad
+        rhs = self.rhs
+        rhs[self.bd_index] = (dt * KN) * b          # Bd, u in kN
+        rhs[:, :, nu] = e                           # the free response: e every step,
+        rhs[0, :, nu] += ad @ x0                    # the first step also carries Ad x0
+        # Lower triangular, unit diagonal: its transpose is the same memory in Fortran order.
+        solution, _ = dtrtrs(self.steps.T, rhs.reshape(NX * p, nu + 1), lower=0, trans=1,
+                             unitdiag=1)
+        self.sensitivity = g = solution.reshape(p, NX, nu + 1)
+        # Tracking (eq. 24-25): outputs y = S u + f against the references, weighted.
+        refs = self.references
+        refs[0::2] = problem.speed_refs
+        refs[1::2] = problem.yaw_rate_ref
+        outputs = g[:, (0, 2), :].reshape(2 * p, nu + 1) * self.output_scale[:, None]
+        s, f = outputs[:, :nu], outputs[:, nu] - self.output_scale * refs
+        px = self.px_constant.copy()
+        px[:self.n_triangle] += 2.0 * (s.T @ s)[self.tri_rows, self.tri_cols]
         u_prev = np.array(problem.u_previous) / KN
+        q_u = self.q_u
+        q_u[:] = (2.0 * (s.T @ f)).reshape(self.nc, NU)
+        q_u += self.q_driver_scale / KN * np.array(problem.u_driver)
+        q_u[0] -= self.q_move_scale * u_prev
+        lo, up, du = self.lower, self.upper, self.du
         np.minimum(np.array(problem.u_min) / KN, u_prev + self.reach, out=self.lo_box)
         np.maximum(np.array(problem.u_max) / KN, u_prev - self.reach, out=self.up_box)
         inc = self.rows_inc.start
         lo[inc:inc + NU] = u_prev - du
         up[inc:inc + NU] = u_prev + du
+        ax = self.ax
         if self.soft:
-            constant = -self.c_ay * vx0 * r0   # a_y ~ vx r linearised: vx0 r + r0 vx - vx0 r0
+            vx0, r0 = x0[0], x0[2]
+            # LTR_j = L x_j + constant, a_y ~ vx r linearised: vx0 r + r0 vx - vx0 r0
+            ltr = np.array((self.c_ay * r0, 0.0, self.c_ay * vx0, self.c_phi, self.c_rate)) @ g
+            constant = -self.c_ay * vx0 * r0 + ltr[:, nu]
+            self.constraints[self.rows_ltr_hi, :nu] = ltr[:, :nu]
+            self.constraints[self.rows_ltr_lo, :nu] = ltr[:, :nu]
+            ax = self.constraints[self.a_rows, self.a_cols]
             up[self.rows_ltr_hi] = problem.ltr_max - constant
             lo[self.rows_ltr_lo] = -problem.ltr_max - constant
-        self.q_vx[:] = self.q_vx_scale * np.array(problem.speed_refs)
-        self.q_r[:] = self.q_r_scale * problem.yaw_rate_ref
-        self.q_u[:] = self.q_driver_scale * np.array(problem.u_driver) / KN
-        self.q_u[0] -= self.q_move_scale * u_prev
-        return th[self.src_csc], self.q, lo, up
+        return px, ax, self.q, lo, up
+
+    def dense(self) -> tuple[np.ndarray, np.ndarray]:
+        """The loaded tick's P (full, symmetric) and A, dense (tests, benchmarks)."""
+        px, ax = self.loaded[0], self.loaded[1]
+        p_up = sp.csc_matrix((px, self.p_pattern.indices, self.p_pattern.indptr),
+                             shape=(self.n, self.n)).toarray()
+        a = sp.csc_matrix((ax, self.a_pattern.indices, self.a_pattern.indptr),
+                          shape=(self.m, self.n)).toarray()
+        return p_up + p_up.T - np.diag(np.diag(p_up)), a
 
     def load(self, problem: MpcProblem) -> None:
         """Compute this tick's QP values (the linearisation stage)."""
@@ -281,25 +296,21 @@ class ModelPredictiveController:
 
     def solve(self) -> MpcSolution:
         """Update OSQP with the loaded values and solve, warm-started from the last solution."""
-        ax, q, lo, up = self.loaded
+        px, ax, q, lo, up = self.loaded
         # (the arrays' own all()/any(): np.all's Python wrapper cost half of these checks)
-        if not (np.isfinite(ax).all() and np.isfinite(q).all()
+        if not (np.isfinite(px).all() and np.isfinite(ax).all() and np.isfinite(q).all()
                 and not np.isnan(lo).any() and not np.isnan(up).any()):
             return MpcSolution(SolverStatus.NON_FINITE, 0, (), math.nan, ())
-        self.solver.update(ax, q, lo, up)
+        self.solver.update(px, ax, q, lo, up)
         osqp_status, iterations, z = self.solver.solve()
         status = _OSQP_STATUS.get(osqp_status, SolverStatus.ERROR)
         if status not in (SolverStatus.SOLVED, SolverStatus.SOLVED_INACCURATE):
             return MpcSolution(status, iterations, (), math.nan, ())
         if z is None or not np.isfinite(z).all():
             return MpcSolution(SolverStatus.NON_FINITE, iterations, (), math.nan, ())
-        # x_1..x_p then u_0..u_{n_c-1}, contiguous (ix, iu); numpy's elementwise products and
-        # sums are the same IEEE operations, in the same order, as the scalar expressions.
-        plan = tuple(map(tuple, (z[self.iu(0):self.iu(self.nc)].reshape(self.nc, NU)
-                                 * KN).tolist()))
-        states = z[:NX * self.p].reshape(self.p, NX)
+        plan = tuple(map(tuple, (z[:self.nu].reshape(self.nc, NU) * KN).tolist()))
+        states = self.predicted_states(z)
         vx, r, phi, rate = states[:, 0], states[:, 2], states[:, 3], states[:, 4]
         ltr = self.c_phi * phi + self.c_rate * rate + self.c_ay * vx * r
         ltr_peak = float(np.abs(ltr).max())
-        vxs = vx.tolist()
-        return MpcSolution(status, iterations, plan, ltr_peak, tuple(vxs))
+        return MpcSolution(status, iterations, plan, ltr_peak, tuple(vx.tolist()))

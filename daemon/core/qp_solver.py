@@ -20,8 +20,8 @@ import scipy.sparse as sp
 
 
 class SparseQpSolver:
-    """min 1/2 z'Pz + q'z subject to l <= Az <= u, warm-started from call to call; P and A
-    keep their sparsity pattern, their values and q, l, u change."""
+    """min 1/2 z'Pz + q'z subject to l <= Az <= u, warm-started from call to call; P (upper
+    triangle) and A keep their sparsity pattern, their values and q, l, u change."""
 
     def __init__(self, p_matrix: sp.csc_matrix, a_matrix: sp.csc_matrix,
                  **settings: Any) -> None:
@@ -31,14 +31,15 @@ class SparseQpSolver:
         self._solver = interface._solver   # the extension's OSQPSolver (pybind11)
         self._infinity = float(interface.constant("OSQP_INFTY"))
 
-    def update(self, ax: np.ndarray, q: np.ndarray, lower: np.ndarray,
+    def update(self, px: np.ndarray, ax: np.ndarray, q: np.ndarray, lower: np.ndarray,
                upper: np.ndarray) -> None:
-        """New values of A (in its CSC order), q and the bounds; ``lower`` and ``upper`` are
-        clipped to +-OSQP_INFTY in place, as the interface clips copies of them."""
+        """New values of P and A (each in its CSC order), q and the bounds; ``lower`` and
+        ``upper`` are clipped to +-OSQP_INFTY in place, as the interface clips copies of
+        them."""
         np.maximum(lower, -self._infinity, out=lower)
         np.minimum(upper, self._infinity, out=upper)
         self._solver.update_data_vec(q=q, l=lower, u=upper)
-        self._solver.update_data_mat(P_x=None, P_i=None, A_x=ax, A_i=None)
+        self._solver.update_data_mat(P_x=px, P_i=None, A_x=ax, A_i=None)
 
     def solve(self) -> tuple[osqp.SolverStatus, int, np.ndarray]:
         """(OSQP's status, iterations, primal vector z: the solver's own buffer, read it

@@ -1,6 +1,7 @@
-"""The QP of eq. (25)-(26): OSQP's solution satisfies the constraints and matches a second
-method, a dense KKT solve (numpy) of the equality-constrained QP on the active set OSQP found;
-the dynamics rows reproduce the Euler step of the linearised model (eq. 23)."""
+"""The condensed QP of eq. (25)-(26): OSQP's solution satisfies the constraints and matches a
+second method, a dense KKT solve (numpy) of the equality-constrained QP on the active set OSQP
+found; the predicted states, the cost and the LTR rows are held to the Euler steps of the
+linearised model (eq. 23) stepped by hand."""
 
 from __future__ import annotations
 
@@ -9,7 +10,6 @@ import math
 
 import numpy as np
 import pytest
-import scipy.sparse as sp
 
 from fwid.daemon.core.mpc import KN, NU, ModelPredictiveController, MpcProblem, SolverStatus
 from fwid.daemon.core.vehicle_model import VehicleModel
@@ -45,21 +45,31 @@ def loaded_constraints(model: VehicleModel, mpc_tuning) -> tuple:
     mpc = ModelPredictiveController(model, mpc_tuning)
     problem = make_problem(model, False, mpc.p)
     mpc.load(problem)
-    ax, _, lo, up = mpc.loaded
-    return mpc, problem, dense(mpc, ax), lo, up
+    _, _, _, lo, up = mpc.loaded
+    return mpc, problem, mpc.dense()[1], lo, up
 
 
-def dense(mpc: ModelPredictiveController, ax: np.ndarray) -> np.ndarray:
-    """The constraint matrix with this tick's values ``ax``, dense."""
-    return sp.csc_matrix((ax, mpc.a_matrix.indices, mpc.a_matrix.indptr),
-                         shape=mpc.a_matrix.shape).toarray()
+def euler_states(problem: MpcProblem, u: np.ndarray, p: int, nc: int, dt: float) -> np.ndarray:
+    """x_1 .. x_p stepped by hand through eq. (23) linearised, x_(j+1) = x_j + dT (f0 + A (x_j -
+    x0) + B (u_j - u0)), u (kN) held after the control horizon: the reference the condensed
+    QP's sensitivities are held to."""
+    lin = problem.linearisation
+    x0, u0 = np.array(problem.state), np.array(problem.u_operating)
+    a, b, f0 = np.array(lin.a), np.array(lin.b), np.array(lin.xdot)
+    x, states = x0.copy(), []
+    for j in range(p):
+        uj = u[NU * min(j, nc - 1):NU * min(j, nc - 1) + NU] * KN
+        x = x + dt * (f0 + a @ (x - x0) + b @ (uj - u0))
+        states.append(x)
+    return np.array(states)
+
 
 @pytest.mark.parametrize(("soft", "tight"), [(False, False), (False, True), (True, True)])
 def test_osqp_matches_kkt_solution_on_active_set(vehicle, tuning, soft, tight):
     mpc, _problem, solution = solve_tight(vehicle, tuning, soft, tight)
     assert solution.status is SolverStatus.SOLVED
-    ax, q, lo, up = mpc.loaded
-    a = dense(mpc, ax)
+    _, _, q, lo, up = mpc.loaded
+    p_full, a = mpc.dense()
     z = mpc.solver.solve()[2]   # same problem again: the primal vector
     az = a @ z
     assert np.all(az >= lo - 1e-5) and np.all(az <= up + 1e-5)
@@ -69,9 +79,7 @@ def test_osqp_matches_kkt_solution_on_active_set(vehicle, tuning, soft, tight):
     at_up = np.abs(az - up) <= scale
     active = at_lo | at_up
     if tight:
-        assert active.sum() > mpc.rows_dyn.stop   # some input bounds are active
-    p_up = mpc.p_matrix.toarray()
-    p_full = p_up + p_up.T - np.diag(np.diag(p_up))
+        assert active.sum() > 0   # some input bounds are active
     a_act = a[active]
     b_act = np.where(at_lo, lo, up)[active]
     n, k = p_full.shape[0], a_act.shape[0]
@@ -88,7 +96,7 @@ def test_osqp_matches_kkt_solution_on_active_set(vehicle, tuning, soft, tight):
     assert np.all(y_ref[inequality & lower] <= 1e-5)
 
 
-def test_dynamics_rows_are_the_euler_step_of_the_linearisation(vehicle, tuning):
+def test_the_first_predicted_step_is_the_euler_step_of_the_linearisation(vehicle, tuning):
     mpc, problem, solution = solve_tight(vehicle, tuning, False, False)
     lin, x0, u0 = problem.linearisation, problem.state, problem.u_operating
     u_first = solution.plan[0]
@@ -119,12 +127,13 @@ def test_non_finite_problem_is_flagged_not_raised(vehicle, tuning):
 
 
 @pytest.mark.parametrize(("array", "value", "flagged"), [
-    (0, math.nan, True), (0, math.inf, True), (1, math.nan, True), (1, -math.inf, True),
-    (2, math.nan, True), (3, math.nan, True),
-    (2, -math.inf, False), (3, math.inf, False)])     # an open bound is a bound
+    (0, math.nan, True), (0, math.inf, True), (1, math.nan, True), (1, math.inf, True),
+    (2, math.nan, True), (2, -math.inf, True), (3, math.nan, True), (4, math.nan, True),
+    (3, -math.inf, False), (4, math.inf, False)])     # an open bound is a bound
 def test_each_qp_array_is_checked_before_osqp_sees_it(vehicle, tuning, array, value, flagged):
-    """The constraint values, the linear cost, the lower and the upper bounds: a NaN (or an
-    infinity where a finite value is needed) in any of them is NON_FINITE, not handed on."""
+    """The cost values, the constraint values, the linear cost, the lower and the upper
+    bounds: a NaN (or an infinity where a finite value is needed) in any of them is
+    NON_FINITE, not handed on."""
     model = VehicleModel(vehicle)
     mpc = ModelPredictiveController(model, tuning.mpc)
     mpc.load(make_problem(model, False, mpc.p))
@@ -135,39 +144,39 @@ def test_each_qp_array_is_checked_before_osqp_sees_it(vehicle, tuning, array, va
 
 
 def test_the_qp_objective_is_eq25_evaluated_by_hand(vehicle, tuning):
-    """0.5 z'Pz + q'z plus the constant terms equals eq. (25) summed by hand for an arbitrary
-    decision vector: w_v (vx_j - vx_ref_j)^2 + w_r (r_j - r_ref)^2 over the horizon, w_du per
-    force increment (the first from the previous command) and w_s toward the driver's split,
-    forces in kN, over the control horizon."""
+    """0.5 z'Pz + q'z differs between two arbitrary decision vectors by what eq. (25) summed by
+    hand does (its constant terms cancel): w_v (vx_j - vx_ref_j)^2 + w_r (r_j - r_ref)^2 over
+    the horizon with the states stepped by hand (euler_states), w_du per force increment (the
+    first from the previous command) and w_s toward the driver's split, forces in kN, over the
+    control horizon."""
     model = VehicleModel(vehicle)
     mt = tuning.mpc
     mpc = ModelPredictiveController(model, mt)
     problem = make_problem(model, False, mpc.p)
     mpc.load(problem)
-    _, q, _, _ = mpc.loaded
-    z = np.random.default_rng(7).normal(size=mpc.n) * 3.0
-    p_up = mpc.p_matrix.toarray()
-    p_full = p_up + p_up.T - np.diag(np.diag(p_up))
+    _, _, q, _, _ = mpc.loaded
+    p_full = mpc.dense()[0]
     u_prev = np.array(problem.u_previous) / KN
     u_driver = np.array(problem.u_driver) / KN
-    constant = (mt.weight_speed * sum(v * v for v in problem.speed_refs)
-                + mt.weight_yaw_rate * mpc.p * problem.yaw_rate_ref ** 2
-                + mt.weight_move * u_prev @ u_prev
-                + mt.weight_driver_split * mpc.nc * u_driver @ u_driver)
-    qp = 0.5 * z @ p_full @ z + q @ z + constant
-    by_hand = 0.0
-    for j in range(1, mpc.p + 1):
-        vx, r = z[mpc.ix(j)], z[mpc.ix(j) + 2]
-        by_hand += mt.weight_speed * (vx - problem.speed_refs[j - 1]) ** 2
-        by_hand += mt.weight_yaw_rate * (r - problem.yaw_rate_ref) ** 2
-    previous = u_prev
-    for j in range(mpc.nc):
-        u = z[mpc.iu(j):mpc.iu(j) + NU]
-        by_hand += mt.weight_move * np.sum((u - previous) ** 2)
-        by_hand += mt.weight_driver_split * np.sum((u - u_driver) ** 2)
-        previous = u
+
+    def by_hand(z: np.ndarray) -> float:
+        total = 0.0
+        for j, x in enumerate(euler_states(problem, z, mpc.p, mpc.nc, mpc.dt)):
+            total += mt.weight_speed * (x[0] - problem.speed_refs[j]) ** 2
+            total += mt.weight_yaw_rate * (x[2] - problem.yaw_rate_ref) ** 2
+        previous = u_prev
+        for j in range(mpc.nc):
+            u = z[mpc.iu(j):mpc.iu(j) + NU]
+            total += mt.weight_move * np.sum((u - previous) ** 2)
+            total += mt.weight_driver_split * np.sum((u - u_driver) ** 2)
+            previous = u
+        return total
+
+    rng = np.random.default_rng(7)
+    z1, z2 = (rng.normal(size=mpc.n) * 0.5 for _ in range(2))
+    qp = [0.5 * z @ p_full @ z + q @ z for z in (z1, z2)]
     assert mt.weight_speed != mt.weight_yaw_rate   # else a swap would not show
-    assert qp == pytest.approx(by_hand, rel=1e-9)
+    assert qp[0] - qp[1] == pytest.approx(by_hand(z1) - by_hand(z2), rel=1e-9)
 
 
 @pytest.mark.parametrize(("roll", "rate", "ay"), [(0.05, 0.0, 0.0), (0.0, 0.3, 0.0),
@@ -217,11 +226,9 @@ def test_the_plan_forward_simulated_gives_the_solutions_speeds_and_ltr_peak(vehi
     # Every state of every step, not only vx and the peak (a roll angle that never integrates
     # its roll rate, A[3][4] missing, leaves both nearly as they are).
     z = mpc.solver.solve()[2]   # the same problem again: the primal vector
-    x = x0.copy()
-    for j in range(1, mpc.p + 1):
-        u = np.array(solution.plan[min(j - 1, mpc.nc - 1)])
-        x = x + mpc.dt * (f0 + a @ (x - x0) + b @ (u - u0))
-        np.testing.assert_allclose(z[mpc.ix(j):mpc.ix(j) + 5], x, rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(mpc.predicted_states(z),
+                               euler_states(problem, z, mpc.p, mpc.nc, mpc.dt),
+                               rtol=1e-9, atol=1e-9)
 
 
 def test_the_increment_rows_are_each_input_less_its_predecessor(vehicle, tuning):
@@ -243,26 +250,26 @@ def test_the_increment_rows_are_each_input_less_its_predecessor(vehicle, tuning)
 
 
 def test_the_soft_ltr_rows_are_the_linearised_eq15_minus_the_slack(vehicle, tuning):
-    """For an arbitrary decision vector, each LTR row of the soft constraint is c_phi phi_j +
-    c_rate phi_dot_j + c_ay (r0 vx_j + vx0 r_j) -/+ s_j (a_y = vx r linearised about x0), the
-    bounds +/-LTR_max less the linearisation's constant -c_ay vx0 r0, and the slacks >= 0."""
+    """For an arbitrary decision vector, each LTR row of the soft constraint, less its bound,
+    is c_phi phi_j + c_rate phi_dot_j + c_ay (r0 vx_j + vx0 r_j - vx0 r0) -/+ s_j -/+ LTR_max
+    (a_y = vx r linearised about x0) at the states stepped by hand, and the slacks >= 0 with
+    their weight on P's diagonal."""
     soft = dataclasses.replace(tuning.mpc, ltr_soft_constraint=True)
     mpc, problem, a, lo, up = loaded_constraints(VehicleModel(vehicle), soft)
     z = np.random.default_rng(11).normal(size=mpc.n)
     vx0, r0 = problem.state[0], problem.state[2]
-    constant = -mpc.c_ay * vx0 * r0
     az = a @ z
+    states = euler_states(problem, z, mpc.p, mpc.nc, mpc.dt)
     for j in range(1, mpc.p + 1):
-        i = mpc.ix(j)
-        vx, r, phi, rate, slack = z[i], z[i + 2], z[i + 3], z[i + 4], z[mpc.islack(j)]
-        ltr = mpc.c_phi * phi + mpc.c_rate * rate + mpc.c_ay * (r0 * vx + vx0 * r)
-        assert az[mpc.rows_ltr_hi.start + j - 1] == pytest.approx(ltr - slack, rel=1e-12)
-        assert az[mpc.rows_ltr_lo.start + j - 1] == pytest.approx(ltr + slack, rel=1e-12)
+        vx, _, r, phi, rate = states[j - 1]
+        slack = z[mpc.islack(j)]
+        ltr = mpc.c_phi * phi + mpc.c_rate * rate + mpc.c_ay * (r0 * vx + vx0 * r - vx0 * r0)
+        hi, low = mpc.rows_ltr_hi.start + j - 1, mpc.rows_ltr_lo.start + j - 1
+        assert az[hi] - up[hi] == pytest.approx(ltr - slack - problem.ltr_max, abs=1e-9)
+        assert az[low] - lo[low] == pytest.approx(ltr + slack + problem.ltr_max, abs=1e-9)
         assert az[mpc.rows_slack.start + j - 1] == pytest.approx(slack, rel=1e-12)
-    assert up[mpc.rows_ltr_hi] == pytest.approx(problem.ltr_max - constant)
-    assert lo[mpc.rows_ltr_lo] == pytest.approx(-problem.ltr_max - constant)
     assert np.all(lo[mpc.rows_ltr_hi] == -np.inf) and np.all(up[mpc.rows_ltr_lo] == np.inf)
     assert np.all(lo[mpc.rows_slack] == 0.0) and np.all(up[mpc.rows_slack] == np.inf)
-    p_diag = mpc.p_matrix.diagonal()
+    p_diag = np.diag(mpc.dense()[0])
     assert [p_diag[mpc.islack(j)] for j in range(1, mpc.p + 1)] == pytest.approx(
         [2.0 * soft.ltr_slack_weight] * mpc.p)

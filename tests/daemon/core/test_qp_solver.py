@@ -41,15 +41,15 @@ def test_direct_calls_give_the_interfaces_iterates_bit_for_bit(vehicle, tuning, 
     model = VehicleModel(vehicle)
     mpc = ModelPredictiveController(model, mt)
     reference = osqp.OSQP()
-    reference.setup(mpc.p_matrix, np.zeros(mpc.n), mpc.a_matrix, -np.ones(mpc.m),
+    reference.setup(mpc.p_setup, np.zeros(mpc.n), mpc.a_setup, -np.ones(mpc.m),
                     np.ones(mpc.m), **osqp_settings(mt.solver))
     infinite_bounds = 0
     for problem in problems(model, mpc.p, 40):
-        ax, q, lo, up = (a.copy() for a in mpc.matrices(problem))
+        px, ax, q, lo, up = (a.copy() for a in mpc.matrices(problem))
         infinite_bounds += int(np.isinf(lo).sum() + np.isinf(up).sum())
-        reference.update(q=q, l=lo, u=up, Ax=ax)
+        reference.update(q=q, l=lo, u=up, Px=px, Ax=ax)
         expected = reference.solve(raise_error=False)
-        mpc.solver.update(ax, q, lo, up)
+        mpc.solver.update(px, ax, q, lo, up)
         status, iterations, z = mpc.solver.solve()
         assert status == expected.info.status_val
         assert iterations == expected.info.iter
@@ -59,10 +59,11 @@ def test_direct_calls_give_the_interfaces_iterates_bit_for_bit(vehicle, tuning, 
 
 def test_bounds_are_clipped_to_osqps_infinity_in_place(vehicle, tuning):
     mpc = ModelPredictiveController(VehicleModel(vehicle), tuning.mpc)
-    solver = SparseQpSolver(mpc.p_matrix, mpc.a_matrix, verbose=False)
+    solver = SparseQpSolver(mpc.p_setup, mpc.a_setup, verbose=False)
     lower, upper = np.full(mpc.m, -math.inf), np.full(mpc.m, math.inf)
     lower[0], upper[0] = -2.0, 3.0
-    solver.update(mpc.a_matrix.data.copy(), np.zeros(mpc.n), lower, upper)
+    solver.update(mpc.p_setup.data.copy(), mpc.a_setup.data.copy(), np.zeros(mpc.n), lower,
+                  upper)
     infinity = osqp.OSQP().constant("OSQP_INFTY")
     assert lower[0] == -2.0 and upper[0] == 3.0
     assert np.all(lower[1:] == -infinity) and np.all(upper[1:] == infinity)
