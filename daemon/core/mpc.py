@@ -6,8 +6,7 @@ soft LTR constraint is on); inputs after the control horizon are held at u_{n_c-
 are not decision variables: the Euler-discretised linearisation of eq. (23),
 x_{j+1} = Ad x_j + Bd u_j + e with Ad = I + A dT, Bd = B dT, e = dT (f0 - A x0 - B u0) (exact
 to first order around the operating point (x0, u0)), gives every predicted state as its free
-response plus its response to the inputs, x_j = F_j + G_j u, from one block-triangular solve a
-tick. Cost (eq. 25): sum_j w_v (vx_j - vx_ref_j)^2 + w_r (r_j - r_ref)^2 (outputs of eq. 24)
+response plus its response to the inputs, x_j = F_j + G_j u, stepped once a tick. Cost (eq. 25): sum_j w_v (vx_j - vx_ref_j)^2 + w_r (r_j - r_ref)^2 (outputs of eq. 24)
 + w_du |u_j - u_{j-1}|^2 + w_s |u_j - u_driver|^2 + rho s_j^2, written in u: P's values change
 per tick (its dense upper triangle), q with it. Constraints (eq. 26): force boxes and force
 increments (fixed rows), and optionally |LTR_j| <= LTR_max + s_j with LTR linearised from eq.
@@ -27,7 +26,6 @@ from typing import Any
 import numpy as np
 import osqp
 import scipy.sparse as sp
-from scipy.linalg.lapack import dtrtrs
 
 from fwid.config.vehicle import GRAVITY
 from fwid.daemon.core.measurements import Quad
@@ -184,12 +182,9 @@ class ModelPredictiveController:
     def _preset(self) -> None:
         """Buffers and the entries that do not change from tick to tick."""
         p, nc, nu, t = self.p, self.nc, self.nu, self.tuning
-        # The block-triangular system of the Euler steps: x_{j+1} - Ad x_j = Bd u_j + e, its
-        # right-hand side one column per input and one for the free response.
-        self.steps = np.eye(NX * p)
-        self.steps_blocks = self.steps.reshape(p, NX, p, NX)
-        later, rows, cols = np.arange(1, p)[:, None, None], np.arange(NX)[:, None], np.arange(NX)
-        self.ad_index = (later, rows, later - 1, cols)           # block (j, j-1): -Ad
+        # The Euler steps' own terms, x_{j+1} = Ad x_j + Bd u_j + e: one column per input and
+        # one for the free response; Bd in the columns of the input each step holds.
+        rows = np.arange(NX)[:, None]
         self.rhs = np.zeros((p, NX, nu + 1))
         steps = np.arange(p)[:, None, None]
         held = np.minimum(steps, nc - 1)                         # u_j held after n_c - 1
@@ -240,15 +235,17 @@ class ModelPredictiveController:
         e = dt * (np.array(lin.xdot) - a @ x0 - b @ np.array(problem.u_operating))
         ad = dt * a
         ad += self.eye                              # Ad = I + A dT
-        self.steps_blocks[self.ad_index] = -ad
         rhs = self.rhs
         rhs[self.bd_index] = (dt * KN) * b          # Bd, u in kN
         rhs[:, :, nu] = e                           # the free response: e every step,
         rhs[0, :, nu] += ad @ x0                    # the first step also carries Ad x0
-        # Lower triangular, unit diagonal: its transpose is the same memory in Fortran order.
-        solution, _ = dtrtrs(self.steps.T, rhs.reshape(NX * p, nu + 1), lower=0, trans=1,
-                             unitdiag=1)
-        self.sensitivity = g = solution.reshape(p, NX, nu + 1)
+        # x_(j+1) = Ad x_j + (Bd u_j + e): each step's responses from the step before. (Not
+        # one LAPACK triangular solve: OpenBLAS spreads that over its worker threads, whose
+        # wake-ups on a busy core took its p99 from 0.03 to 8 ms.)
+        g = self.sensitivity
+        np.copyto(g, rhs)
+        for j in range(1, p):
+            g[j] += ad @ g[j - 1]
         # Tracking (eq. 24-25): outputs y = S u + f against the references, weighted.
         refs = self.references
         refs[0::2] = problem.speed_refs
