@@ -6,15 +6,15 @@ soft LTR constraint is on); inputs after the control horizon are held at u_{n_c-
 are not decision variables: the Euler-discretised linearisation of eq. (23),
 x_{j+1} = Ad x_j + Bd u_j + e with Ad = I + A dT, Bd = B dT, e = dT (f0 - A x0 - B u0) (exact
 to first order around the operating point (x0, u0)), gives every predicted state as its free
-response plus its response to the inputs, x_j = F_j + G_j u, stepped once a tick. Cost (eq. 25): sum_j w_v (vx_j - vx_ref_j)^2 + w_r (r_j - r_ref)^2 (outputs of eq. 24)
-+ w_du |u_j - u_{j-1}|^2 + w_s |u_j - u_driver|^2 + rho s_j^2, written in u: P's values change
-per tick (its dense upper triangle), q with it. Constraints (eq. 26): force boxes and force
-increments (fixed rows), and optionally |LTR_j| <= LTR_max + s_j with LTR linearised from eq.
-(15) plus the geometric part (a_y taken as vx r), whose rows follow the dynamics.
+response plus its response to the inputs, x_j = F_j + G_j u, stepped once a tick. Cost
+(eq. 25): sum_j w_v (vx_j - vx_ref_j)^2 + w_r (r_j - r_ref)^2 (outputs of eq. 24) + w_du
+|u_j - u_{j-1}|^2 + w_s |u_j - u_driver|^2 + rho s_j^2, written in u: P's values (its dense
+upper triangle) and q change per tick. Constraints (eq. 26): force boxes and force increments
+(fixed rows), and optionally |LTR_j| <= LTR_max + s_j with LTR linearised from eq. (15) plus
+the geometric part (a_y taken as vx r), whose rows follow the dynamics.
 
-Before, the states were decision variables and the dynamics equality rows (75 of them, their
-values new every tick) made OSQP refactor a KKT system four times the size; the solve took
-0.17 ms of the tick where this one takes 0.05 (`bench/bench_controller.py`).
+Before, the states were decision variables, and the dynamics' equality rows (75, their values
+new every tick) made OSQP refactor a KKT system four times the size every tick.
 """
 
 from __future__ import annotations
@@ -139,7 +139,7 @@ class ModelPredictiveController:
                 self.cost_constant[self.islack(j), self.islack(j)] = 2.0 * t.ltr_slack_weight
             slacks = np.arange(nu, n)
             rows, cols = np.concatenate([rows, slacks]), np.concatenate([cols, slacks])
-        self.p_pattern, self.p_rows, self.p_cols = _csc_order(rows, cols, (n, n))
+        p_pattern, self.p_rows, self.p_cols = _csc_order(rows, cols, (n, n))
         # Constraints: force boxes, increments (eq. 26), the soft LTR rows and the slacks.
         self.rows_box = slice(0, nu)
         self.rows_inc = slice(nu, 2 * nu)
@@ -164,7 +164,7 @@ class ModelPredictiveController:
                 self.constraints[self.rows_slack.start + j, nu + j] = 1.0
                 mask[2 * nu + j, nu + j] = mask[2 * nu + p + j, nu + j] = True
                 mask[self.rows_slack.start + j, nu + j] = True
-        self.a_pattern, self.a_rows, self.a_cols = _csc_order(*np.nonzero(mask), (m, n))
+        a_pattern, self.a_rows, self.a_cols = _csc_order(*np.nonzero(mask), (m, n))
         self.q = np.zeros(n)
         self.lower = np.zeros(m)
         self.upper = np.zeros(m)
@@ -173,10 +173,10 @@ class ModelPredictiveController:
         self.sensitivity = np.zeros((p, NX, nu + 1))
         # OSQP is set up with the constant cost terms and the constant constraint entries (a
         # positive definite P: the driver split weighs every input).
-        self.p_setup = sp.csc_matrix((self.px_constant.copy(), self.p_pattern.indices,
-                                      self.p_pattern.indptr), shape=(n, n))
-        self.a_setup = sp.csc_matrix((self.ax.copy(), self.a_pattern.indices,
-                                      self.a_pattern.indptr), shape=(m, n))
+        self.p_setup = sp.csc_matrix((self.px_constant.copy(), p_pattern.indices,
+                                      p_pattern.indptr), shape=(n, n))
+        self.a_setup = sp.csc_matrix((self.ax.copy(), a_pattern.indices, a_pattern.indptr),
+                                     shape=(m, n))
         self.solver = SparseQpSolver(self.p_setup, self.a_setup, **osqp_settings(t.solver))
 
     def _preset(self) -> None:
@@ -281,9 +281,9 @@ class ModelPredictiveController:
     def dense(self) -> tuple[np.ndarray, np.ndarray]:
         """The loaded tick's P (full, symmetric) and A, dense (tests, benchmarks)."""
         px, ax = self.loaded[0], self.loaded[1]
-        p_up = sp.csc_matrix((px, self.p_pattern.indices, self.p_pattern.indptr),
+        p_up = sp.csc_matrix((px, self.p_setup.indices, self.p_setup.indptr),
                              shape=(self.n, self.n)).toarray()
-        a = sp.csc_matrix((ax, self.a_pattern.indices, self.a_pattern.indptr),
+        a = sp.csc_matrix((ax, self.a_setup.indices, self.a_setup.indptr),
                           shape=(self.m, self.n)).toarray()
         return p_up + p_up.T - np.diag(np.diag(p_up)), a
 
