@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from operator import mul
 from typing import Any
 
 import numpy as np
@@ -170,7 +171,6 @@ class ModelPredictiveController:
         self.upper = np.zeros(m)
         self._preset()
         self.loaded: tuple[np.ndarray, ...] = ()
-        self.sensitivity = np.zeros((p, NX, nu + 1))
         # OSQP is set up with the constant cost terms and the constant constraint entries (a
         # positive definite P: the driver split weighs every input).
         self.p_setup = sp.csc_matrix((self.px_constant.copy(), p_pattern.indices,
@@ -182,13 +182,23 @@ class ModelPredictiveController:
     def _preset(self) -> None:
         """Buffers and the entries that do not change from tick to tick."""
         p, nc, nu, t = self.p, self.nc, self.nu, self.tuning
-        # The Euler steps' own terms, x_{j+1} = Ad x_j + Bd u_j + e: one column per input and
-        # one for the free response; Bd in the columns of the input each step holds.
-        rows = np.arange(NX)[:, None]
-        self.rhs = np.zeros((p, NX, nu + 1))
-        steps = np.arange(p)[:, None, None]
-        held = np.minimum(steps, nc - 1)                         # u_j held after n_c - 1
-        self.bd_index = (steps, rows, NU * held + np.arange(NU))  # block (j, u_j): Bd
+        # W_0 .. W_(p-1), C_0 .. C_(p-1) and a zero slot (matrices()), and where each entry of
+        # the responses (p x NX x (n_u + 1)) is read from in them.
+        self.powers = np.zeros((2 * p + 1, NX, NU + 2))
+        zero = 2 * p
+        index = np.empty((p, NX, nu + 1), dtype=np.intp)
+        flat = np.arange(self.powers.size).reshape(self.powers.shape)
+        for j in range(p):
+            for c in range(nc):
+                since = j - c    # steps since u_c entered (the last input: since it is held)
+                slot = zero if since < 0 else since + (p if c == nc - 1 else 0)
+                index[j, :, NU * c:NU * c + NU] = flat[slot, :, :NU]
+            index[j, :, nu] = flat[p + j, :, NU]
+        self.response_index = index
+        self.sensitivity = np.zeros((p, NX, nu + 1))
+        # vx and r of every step (eq. 24), in the responses
+        self.output_index = np.arange(self.sensitivity.size).reshape(
+            self.sensitivity.shape)[:, (0, 2), :].reshape(2 * p, nu + 1)
         # Eq. (26)'s increment: the torque rate the controller sends at (one rate limit for
         # the plan and the commands), as force over one MPC step, kN. Box rows stay reachable
         # from u_prev within the increments: (j + 1) du at u_j.
@@ -204,15 +214,16 @@ class ModelPredictiveController:
             self.upper[self.rows_ltr_lo] = math.inf
             self.lower[self.rows_slack] = 0.0
             self.upper[self.rows_slack] = math.inf
-        # The tracked outputs (eq. 24), vx and r of every step, each scaled by its weight's root.
-        self.output_scale = np.tile([math.sqrt(t.weight_speed), math.sqrt(t.weight_yaw_rate)],
-                                    p)
+        # The tracked outputs (eq. 24), vx and r of every step, each scaled by sqrt(2 w).
+        self.output_scale = np.tile([math.sqrt(2.0 * t.weight_speed),
+                                     math.sqrt(2.0 * t.weight_yaw_rate)], p)[:, None]
         self.references = np.zeros(2 * p)
         # P's values: the constant terms, to which the tracking part of the u block (the first
         # entries in CSC order) is added; A's values, of which only the LTR rows change.
         self.px_constant = self.cost_constant[self.p_rows, self.p_cols]
         self.n_triangle = nu * (nu + 1) // 2
-        self.tri_rows, self.tri_cols = self.p_rows[:self.n_triangle], self.p_cols[:self.n_triangle]
+        self.tri_index = np.ravel_multi_index(
+            (self.p_rows[:self.n_triangle], self.p_cols[:self.n_triangle]), (nu, nu))
         self.ax = self.constraints[self.a_rows, self.a_cols]
         self.q_u = self.q[:nu].reshape(nc, NU)
         self.q_driver_scale = -2.0 * t.weight_driver_split
@@ -231,32 +242,43 @@ class ModelPredictiveController:
         dt, p, nu = self.dt, self.p, self.nu
         lin = problem.linearisation
         a, b = np.array(lin.a), np.array(lin.b)
-        x0 = np.array(problem.state)
-        e = dt * (np.array(lin.xdot) - a @ x0 - b @ np.array(problem.u_operating))
+        x0, u0 = problem.state, problem.u_operating
         ad = dt * a
         ad += self.eye                              # Ad = I + A dT
-        rhs = self.rhs
-        rhs[self.bd_index] = (dt * KN) * b          # Bd, u in kN
-        rhs[:, :, nu] = e                           # the free response: e every step,
-        rhs[0, :, nu] += ad @ x0                    # the first step also carries Ad x0
-        # x_(j+1) = Ad x_j + (Bd u_j + e): each step's responses from the step before. (Not
-        # one LAPACK triangular solve: OpenBLAS spreads that over its worker threads, whose
-        # wake-ups on a busy core took its p99 from 0.03 to 8 ms.)
+        # Every response is a power of Ad times [Bd | e | Ad x0]: W_k = Ad^k [Bd e Ad x0],
+        # k = 0..p-1, and their running sums C_k = W_0 + .. + W_k.
+        w = self.powers
+        w[0, :, :NU] = (dt * KN) * b                # Bd, u in kN
+        w[0, :, NU] = [dt * (f0 - sum(map(mul, a_row, x0)) - sum(map(mul, b_row, u0)))
+                       for f0, a_row, b_row in zip(lin.xdot, lin.a, lin.b, strict=True)]   # e
+        w[0, :, NU + 1] = ad @ np.array(x0)
+        power, done = ad, 1                         # by doubling: Ad^m W_0.. -> W_m..
+        while done < p:
+            more = min(done, p - done)
+            np.matmul(power, w[:more], out=w[done:done + more])
+            done += more
+            if done < p:
+                power = power @ power
+        np.cumsum(w[:p], axis=0, out=w[p:2 * p])
+        # x_(j+1) = G_j u + F_j: u_c (c < n_c - 1) enters at step c, W_(j-c); the last input,
+        # held from step n_c - 1, C_(j-n_c+1) of Bd; the free response C_j of e plus W_j's
+        # Ad^(j+1) x0 (responses not yet begun read the zero slot after the sums).
         g = self.sensitivity
-        np.copyto(g, rhs)
-        for j in range(1, p):
-            g[j] += ad @ g[j - 1]
-        # Tracking (eq. 24-25): outputs y = S u + f against the references, weighted.
+        np.take(w, self.response_index, out=g)
+        g[:, :, nu] += w[:p, :, NU + 1]
+        # Tracking (eq. 24-25): outputs y = S u + f against the references, each scaled by
+        # sqrt(2 w): P's tracking part is S'S, q's S'(f - y_ref).
+        outputs = np.take(g, self.output_index) * self.output_scale
         refs = self.references
         refs[0::2] = problem.speed_refs
         refs[1::2] = problem.yaw_rate_ref
-        outputs = g[:, (0, 2), :].reshape(2 * p, nu + 1) * self.output_scale[:, None]
-        s, f = outputs[:, :nu], outputs[:, nu] - self.output_scale * refs
+        s = outputs[:, :nu]
+        residual = outputs[:, nu] - self.output_scale[:, 0] * refs
         px = self.px_constant.copy()
-        px[:self.n_triangle] += 2.0 * (s.T @ s)[self.tri_rows, self.tri_cols]
+        px[:self.n_triangle] += np.take(s.T @ s, self.tri_index)
         u_prev = np.array(problem.u_previous) / KN
         q_u = self.q_u
-        q_u[:] = (2.0 * (s.T @ f)).reshape(self.nc, NU)
+        q_u[:] = (s.T @ residual).reshape(self.nc, NU)
         q_u += self.q_driver_scale / KN * np.array(problem.u_driver)
         q_u[0] -= self.q_move_scale * u_prev
         lo, up, du = self.lower, self.upper, self.du
