@@ -165,7 +165,8 @@ class ModelPredictiveController:
                 self.constraints[self.rows_slack.start + j, nu + j] = 1.0
                 mask[2 * nu + j, nu + j] = mask[2 * nu + p + j, nu + j] = True
                 mask[self.rows_slack.start + j, nu + j] = True
-        a_pattern, self.a_rows, self.a_cols = _csc_order(*np.nonzero(mask), (m, n))
+        mask_rows, mask_cols = np.nonzero(mask)
+        a_pattern, self.a_rows, self.a_cols = _csc_order(mask_rows, mask_cols, (m, n))
         self.q = np.zeros(n)
         self.lower = np.zeros(m)
         self.upper = np.zeros(m)
