@@ -45,14 +45,10 @@ MUTANTS = (
                  ("b_mz[i] = px * b_fy[i] - py * b_fx[i]",
                   "b_mz[i] = px * b_fy[i] + py * b_fx[i]"))),
     NamedMutant("eq. (25) speed and yaw-rate weights swapped", "daemon/core/mpc.py",
-                (("diag[self.ix(j)] = 2.0 * t.weight_speed\n"
-                  "            diag[self.ix(j) + 2] = 2.0 * t.weight_yaw_rate",
-                  "diag[self.ix(j)] = 2.0 * t.weight_yaw_rate\n"
-                  "            diag[self.ix(j) + 2] = 2.0 * t.weight_speed"),
-                 ("self.q_vx_scale = -2.0 * t.weight_speed\n"
-                  "        self.q_r_scale = -2.0 * t.weight_yaw_rate",
-                  "self.q_vx_scale = -2.0 * t.weight_yaw_rate\n"
-                  "        self.q_r_scale = -2.0 * t.weight_speed"))),
+                (("self.output_scale = np.tile([math.sqrt(2.0 * t.weight_speed),\n"
+                  "                                     math.sqrt(2.0 * t.weight_yaw_rate)], p)",
+                  "self.output_scale = np.tile([math.sqrt(2.0 * t.weight_yaw_rate),\n"
+                  "                                     math.sqrt(2.0 * t.weight_speed)], p)"),)),
     NamedMutant("eq. (15) rollout cut to one step", "daemon/core/ltr_prediction.py",
                 (("for k in range(1, n_predict + 1)", "for k in range(1, 2)"),)),
     NamedMutant("friction ellipse removed from the force bounds", "daemon/core/allocation.py",
