@@ -166,5 +166,8 @@ def test_live_summary_on_the_virtual_bus(contract, capsys) -> None:
     assert second["WHEEL_SPEEDS"]["crc_errors"] == pytest.approx(
         second["WHEEL_SPEEDS"]["count"] / 10, abs=1)
     assert first["DRIVER"]["rate_hz"] == pytest.approx(50, rel=0.15)
-    assert second["DRIVER"]["status"] == "timeout" and second["DRIVER"]["timeouts"] == 1
+    # Separate asserts: a failure must show which of the two (and the figures) went wrong.
+    driver = second["DRIVER"]
+    assert driver["status"] == "timeout", driver
+    assert driver["timeouts"] == 1, driver
     assert snaps[-1]["messages"]["DRIVER"]["count"] == pytest.approx(50, abs=2)
