@@ -123,17 +123,15 @@ class ModelPredictiveController:
         n = nu + (p if self.soft else 0)
         self.n, self.nu = n, nu
         # Cost: the tracking part (new each tick) over the dense u block, plus the constant
-        # move and driver-split terms and the slacks' weight; OSQP takes the upper triangle.
+        # move and driver-split terms and the slacks' weight, upper triangle (as OSQP takes P).
         self.cost_constant = np.zeros((n, n))
         for j in range(nc):
             moves = 2 if j < nc - 1 else 1   # increments j and j+1 touch u_j
             for k in range(NU):
                 i = self.iu(j) + k
                 self.cost_constant[i, i] = 2.0 * (t.weight_move * moves + t.weight_driver_split)
-                if j >= 1:
-                    i_before = self.iu(j - 1) + k
-                    self.cost_constant[i, i_before] = -2.0 * t.weight_move
-                    self.cost_constant[i_before, i] = -2.0 * t.weight_move
+                if j >= 1:   # -2 w between u_j and u_(j-1), upper triangle only (OSQP's)
+                    self.cost_constant[self.iu(j - 1) + k, i] = -2.0 * t.weight_move
         rows, cols = np.triu_indices(nu)
         if self.soft:
             for j in range(1, p + 1):
@@ -186,6 +184,9 @@ class ModelPredictiveController:
         # W_0 .. W_(p-1), C_0 .. C_(p-1) and a zero slot (matrices()), and where each entry of
         # the responses (p x NX x (n_u + 1)) is read from in them.
         self.powers = np.zeros((2 * p + 1, NX, NU + 2))
+        # W_m .. W_(2m-1) from W_0 .. W_(m-1) and Ad^m, m = 1, 2, 4, ..: (m, how many of them)
+        self.doubling = [(m, min(m, p - m)) for m in (2 ** k for k in range(p.bit_length()))
+                         if m < p]
         zero = 2 * p
         index = np.empty((p, NX, nu + 1), dtype=np.intp)
         flat = np.arange(self.powers.size).reshape(self.powers.shape)
@@ -253,13 +254,11 @@ class ModelPredictiveController:
         w[0, :, NU] = [dt * (f0 - sum(map(mul, a_row, x0)) - sum(map(mul, b_row, u0)))
                        for f0, a_row, b_row in zip(lin.xdot, lin.a, lin.b, strict=True)]   # e
         w[0, :, NU + 1] = ad @ np.array(x0)
-        power, done = ad, 1                         # by doubling: Ad^m W_0.. -> W_m..
-        while done < p:
-            more = min(done, p - done)
-            np.matmul(power, w[:more], out=w[done:done + more])
-            done += more
-            if done < p:
+        power = ad                                  # by doubling: Ad^m W_0.. -> W_m..
+        for squared, (start, count) in enumerate(self.doubling):
+            if squared:
                 power = power @ power
+            np.matmul(power, w[:count], out=w[start:start + count])
         np.cumsum(w[:p], axis=0, out=w[p:2 * p])
         # x_(j+1) = G_j u + F_j: u_c (c < n_c - 1) enters at step c, W_(j-c); the last input,
         # held from step n_c - 1, C_(j-n_c+1) of Bd; the free response C_j of e plus W_j's

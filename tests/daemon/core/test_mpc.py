@@ -116,6 +116,11 @@ def test_increment_and_box_bounds_hold_in_the_plan(vehicle, tuning):
             assert problem.u_min[k] - 1e-3 <= u[k] <= problem.u_max[k] + 1e-3
         previous = u
     assert KN == 1000.0
+    # and the boxes bind: the tight problem's plan rides both limits (a box row scaled, or its
+    # bounds left at their preset, would hold it elsewhere)
+    forces = [f for u in solution.plan for f in u]
+    assert max(forces) == pytest.approx(problem.u_max[0], abs=1e-2)
+    assert min(forces) == pytest.approx(problem.u_min[0], abs=1e-2)
 
 
 def test_non_finite_problem_is_flagged_not_raised(vehicle, tuning):
