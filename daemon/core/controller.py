@@ -132,7 +132,7 @@ class StabilityController:
         self.ltr_predictor = LtrPredictor(self.model, tuning.prediction,
                                           vehicle.driveline.steering_ratio, tuning.kernel)
         self.supervisor = Supervisor(vehicle, self.model, tuning.supervisor)
-        self.mpc = ModelPredictiveController(self.model, tuning.mpc)
+        self.mpc = ModelPredictiveController(self.model, tuning.mpc, tuning.kernel)
         self.reset()
 
     @property
@@ -143,13 +143,15 @@ class StabilityController:
     @property
     def kernel_unavailable(self) -> str | None:
         """Why the compiled kernel the tuning asks for is not running, or None."""
-        return self.model.kernel_unavailable or self.ltr_predictor.kernel_unavailable
+        return (self.model.kernel_unavailable or self.ltr_predictor.kernel_unavailable
+                or self.mpc.kernel_unavailable)
 
     def reset(self) -> None:
         self.estimator.reset()
         self.steering.reset()
         self.supervisor.reset()
-        self.mpc = ModelPredictiveController(self.model, self.tuning.mpc)   # clears warm start
+        self.mpc = ModelPredictiveController(self.model, self.tuning.mpc,
+                                             self.tuning.kernel)   # clears warm start
         self.last_time: float | None = None
         self.last_forces: Quad | None = None
         self.last_torques: Quad = _ZERO

@@ -12,7 +12,8 @@ daemon does that before it tells systemd READY=1, so the compile never lands in 
 Where it cannot (Numba absent, or no executable memory: systemd's MemoryDenyWriteExecute=,
 SELinux's execmem) :class:`KernelUnavailable` says why, once per process, and the caller runs
 the Python source: the same results, only slower. The machine code is cached on disk (about
-3 s to compile on the `python` machine kind, a sixth of that to load) under a directory named
+13 s to compile on the `python` machine kind, 10 of them the MPC's QP values, whose array
+assignments Numba is slow to compile; 0.5 s to load) under a directory named
 by a hash of every part's source and the Numba and Python versions: Numba's own cache tracks
 only the kernel's file, and a changed tyre formula must not run stale code. The cache root is
 ``$FWID_KERNEL_CACHE``, else systemd's ``$CACHE_DIRECTORY``, else ``$XDG_CACHE_HOME`` or

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from operator import mul
 from typing import Any
 
 import numpy as np
@@ -29,15 +28,13 @@ import osqp
 import scipy.sparse as sp
 
 from fwid.config.vehicle import GRAVITY
+from fwid.daemon.core.condensed_qp import KN, NU, NX, condensed_values
+from fwid.daemon.core.kernels import Kernel, select
 from fwid.daemon.core.measurements import Quad
 from fwid.daemon.core.qp_solver import SparseQpSolver
 from fwid.daemon.core.tuning import MpcTuning, SolverTuning
 from fwid.daemon.core.vehicle_model import Linearisation, State, VehicleModel
 from fwid.dbc.enums import SolverStatus
-
-NX, NU = 5, 4
-KN = 1000.0   # the QP works in kN
-
 
 _OSQP_STATUS = {
     osqp.SolverStatus.OSQP_SOLVED: SolverStatus.SOLVED,
@@ -95,7 +92,10 @@ def _csc_order(rows: np.ndarray, cols: np.ndarray,
 
 
 class ModelPredictiveController:
-    def __init__(self, model: VehicleModel, tuning: MpcTuning) -> None:
+    def __init__(self, model: VehicleModel, tuning: MpcTuning,
+                 kernel: Kernel = Kernel.PYTHON) -> None:
+        """``kernel``: how the QP values are computed (``condensed_qp``); where a compiled
+        one cannot be had the source runs and ``kernel_unavailable`` says why."""
         self.tuning = tuning
         self.p, self.nc, self.dt = tuning.horizon, tuning.n_control, tuning.step
         self.soft = tuning.ltr_soft_constraint
@@ -106,6 +106,10 @@ class ModelPredictiveController:
         self.c_rate = 2.0 * model.params.roll_damping / (m * g * t)
         self.c_ay = 2.0 * model.params.geometric_height / (g * t)
         self._build()
+        example = self._kernel_arguments(np.zeros((NX, NX)), np.zeros((NX, NU)), np.zeros(NX),
+                                         np.zeros(NX), np.zeros(NU), np.zeros(NU), np.zeros(NU))
+        self.condensed_values, self.kernel_unavailable = select(kernel, condensed_values,
+                                                                *example)
 
     # -- index helpers -------------------------------------------------------------------------
     def iu(self, j: int) -> int:
@@ -181,26 +185,31 @@ class ModelPredictiveController:
     def _preset(self) -> None:
         """Buffers and the entries that do not change from tick to tick."""
         p, nc, nu, t = self.p, self.nc, self.nu, self.tuning
-        # W_0 .. W_(p-1), C_0 .. C_(p-1) and a zero slot (matrices()), and where each entry of
-        # the responses (p x NX x (n_u + 1)) is read from in them.
-        self.powers = np.zeros((2 * p + 1, NX, NU + 2))
+        # W_0 .. W_(p-1), C_0 .. C_(p-1) and a zero slot, each transposed (condensed_qp), and
+        # where each entry of the responses (p x NX x (n_u + 1)) is read from in them.
+        self.powers = np.zeros(((2 * p + 1) * (NU + 2), NX))
         # W_m .. W_(2m-1) from W_0 .. W_(m-1) and Ad^m, m = 1, 2, 4, ..: (m, how many of them)
-        self.doubling = [(m, min(m, p - m)) for m in (2 ** k for k in range(p.bit_length()))
-                         if m < p]
+        self.doubling = np.array([(m, min(m, p - m)) for m in (2 ** k for k in
+                                                              range(p.bit_length())) if m < p],
+                                 dtype=np.intp).reshape(-1, 2)
+        # Each entry of the responses is a sum of two entries of those (the zero slot 2p where
+        # a term is absent).
         zero = 2 * p
-        index = np.empty((p, NX, nu + 1), dtype=np.intp)
-        flat = np.arange(self.powers.size).reshape(self.powers.shape)
+        index = np.full((p, NX, nu + 1), zero * NX * (NU + 2), dtype=np.intp)
+        free = index.copy()
+        flat = np.arange(self.powers.size).reshape(2 * p + 1, NU + 2, NX).transpose(0, 2, 1)
         for j in range(p):
             for c in range(nc):
                 since = j - c    # steps since u_c entered (the last input: since it is held)
                 slot = zero if since < 0 else since + (p if c == nc - 1 else 0)
                 index[j, :, NU * c:NU * c + NU] = flat[slot, :, :NU]
             index[j, :, nu] = flat[p + j, :, NU]
-        self.response_index = index
+            free[j, :, nu] = flat[j, :, NU + 1]
+        self.response_index, self.free_index = index.ravel(), free.ravel()
         self.sensitivity = np.zeros((p, NX, nu + 1))
         # vx and r of every step (eq. 24), in the responses
         self.output_index = np.arange(self.sensitivity.size).reshape(
-            self.sensitivity.shape)[:, (0, 2), :].reshape(2 * p, nu + 1)
+            self.sensitivity.shape)[:, (0, 2), :].ravel()
         # Eq. (26)'s increment: the torque rate the controller sends at (one rate limit for
         # the plan and the commands), as force over one MPC step, kN. Box rows stay reachable
         # from u_prev within the increments: (j + 1) du at u_j.
@@ -227,10 +236,8 @@ class ModelPredictiveController:
         self.tri_index = np.ravel_multi_index(
             (self.p_rows[:self.n_triangle], self.p_cols[:self.n_triangle]), (nu, nu))
         self.ax = self.constraints[self.a_rows, self.a_cols]
-        self.q_u = self.q[:nu].reshape(nc, NU)
         self.q_driver_scale = -2.0 * t.weight_driver_split
         self.q_move_scale = 2.0 * t.weight_move
-        self.eye = np.eye(NX)
 
     # -- per tick ------------------------------------------------------------------------------
     def predicted_states(self, u: np.ndarray) -> np.ndarray:
@@ -238,58 +245,37 @@ class ModelPredictiveController:
         g = self.sensitivity
         return g[:, :, :self.nu] @ u[:self.nu] + g[:, :, self.nu]
 
+    def _kernel_arguments(self, a: np.ndarray, b: np.ndarray, xdot: np.ndarray,
+                          x0: np.ndarray, u0: np.ndarray, u_prev: np.ndarray,
+                          u_driver: np.ndarray) -> tuple[Any, ...]:
+        """``condensed_values``'s arguments: this tick's (u0 in N, u_prev and u_driver in kN)
+        and the set-up's buffers and indices."""
+        return (a, b, xdot, x0, u0, u_prev, u_driver, self.references, self.dt, self.doubling,
+                self.response_index, self.free_index, self.output_index, self.output_scale,
+                self.tri_index, self.px_constant, self.q_driver_scale, self.q_move_scale,
+                self.powers)
+
     def matrices(self, problem: MpcProblem) -> tuple[np.ndarray, ...]:
         """This tick's P values (CSC order of its upper triangle), A values (CSC order), q, l
         and u for ``problem`` (views of this object's buffers)."""
-        dt, p, nu = self.dt, self.p, self.nu
         lin = problem.linearisation
-        a, b = np.array(lin.a), np.array(lin.b)
-        x0, u0 = problem.state, problem.u_operating
-        ad = dt * a
-        ad += self.eye                              # Ad = I + A dT
-        # Every response is a power of Ad times [Bd | e | Ad x0]: W_k = Ad^k [Bd e Ad x0],
-        # k = 0..p-1, and their running sums C_k = W_0 + .. + W_k.
-        w = self.powers
-        w[0, :, :NU] = (dt * KN) * b                # Bd, u in kN
-        w[0, :, NU] = [dt * (f0 - sum(map(mul, a_row, x0)) - sum(map(mul, b_row, u0)))
-                       for f0, a_row, b_row in zip(lin.xdot, lin.a, lin.b, strict=True)]   # e
-        w[0, :, NU + 1] = ad @ np.array(x0)
-        power = ad                                  # by doubling: Ad^m W_0.. -> W_m..
-        for squared, (start, count) in enumerate(self.doubling):
-            if squared:
-                power = power @ power
-            np.matmul(power, w[:count], out=w[start:start + count])
-        np.cumsum(w[:p], axis=0, out=w[p:2 * p])
-        # x_(j+1) = G_j u + F_j: u_c (c < n_c - 1) enters at step c, W_(j-c); the last input,
-        # held from step n_c - 1, C_(j-n_c+1) of Bd; the free response C_j of e plus W_j's
-        # Ad^(j+1) x0 (responses not yet begun read the zero slot after the sums).
-        g = self.sensitivity
-        np.take(w, self.response_index, out=g)
-        g[:, :, nu] += w[:p, :, NU + 1]
-        # Tracking (eq. 24-25): outputs y = S u + f against the references, each scaled by
-        # sqrt(2 w): P's tracking part is S'S, q's S'(f - y_ref).
-        outputs = np.take(g, self.output_index) * self.output_scale
         refs = self.references
         refs[0::2] = problem.speed_refs
         refs[1::2] = problem.yaw_rate_ref
-        s = outputs[:, :nu]
-        residual = outputs[:, nu] - self.output_scale[:, 0] * refs
-        px = self.px_constant.copy()
-        px[:self.n_triangle] += np.take(s.T @ s, self.tri_index)
         u_prev = np.array(problem.u_previous) / KN
-        q_u = self.q_u
-        q_u[:] = (s.T @ residual).reshape(self.nc, NU)
-        q_u += self.q_driver_scale / KN * np.array(problem.u_driver)
-        q_u[0] -= self.q_move_scale * u_prev
+        sensitivity, px, self.q[:self.nu] = self.condensed_values(*self._kernel_arguments(
+            np.array(lin.a), np.array(lin.b), np.array(lin.xdot), np.array(problem.state),
+            np.array(problem.u_operating), u_prev, np.array(problem.u_driver) / KN))
+        self.sensitivity = g = sensitivity.reshape(self.sensitivity.shape)
         lo, up, du = self.lower, self.upper, self.du
         np.minimum(np.array(problem.u_min) / KN, u_prev + self.reach, out=self.lo_box)
         np.maximum(np.array(problem.u_max) / KN, u_prev - self.reach, out=self.up_box)
         inc = self.rows_inc.start
         lo[inc:inc + NU] = u_prev - du
         up[inc:inc + NU] = u_prev + du
-        ax = self.ax
+        ax, nu = self.ax, self.nu
         if self.soft:
-            vx0, r0 = x0[0], x0[2]
+            vx0, r0 = problem.state[0], problem.state[2]
             # LTR_j = L x_j + constant, a_y ~ vx r linearised: vx0 r + r0 vx - vx0 r0
             ltr = np.array((self.c_ay * r0, 0.0, self.c_ay * vx0, self.c_phi, self.c_rate)) @ g
             constant = -self.c_ay * vx0 * r0 + ltr[:, nu]

@@ -1,5 +1,6 @@
-"""The compiled LTR rollout against its own Python source (the reference path), bit for bit:
-on random states across the envelope, and tick by tick in a controlled fishhook."""
+"""The compiled kernels (the LTR rollout, the linearisation, the condensed QP's values) against
+their own Python source (the reference path), bit for bit: on random states across the
+envelope, and tick by tick in a controlled fishhook."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from fwid.daemon.core import kernels
 from fwid.daemon.core.controller import StabilityController
 from fwid.daemon.core.kernels import Kernel
 from fwid.daemon.core.ltr_prediction import LtrPredictor, rollout
+from fwid.daemon.core.mpc import ModelPredictiveController, MpcProblem
 from fwid.daemon.core.vehicle_model import VehicleModel, linearisation
 
 
@@ -51,6 +53,17 @@ def test_the_compiled_rollout_is_the_python_rollout_bit_for_bit(vehicle, tuning)
     assert lifted > 10   # the cases reach two-wheel lift (a wheel at the lifted-load floor)
 
 
+def random_operating_point(rng: np.random.Generator, max_force: float):
+    """(state, wheel forces, wheel loads) over the envelope: slow to fast, straight to
+    lifting (a wheel's load negative), forces past the tyres' peak."""
+    x = (float(rng.uniform(1.0, 45.0)), float(rng.uniform(-3.0, 3.0)),
+         float(rng.uniform(-1.2, 1.2)), float(rng.uniform(-0.15, 0.15)),
+         float(rng.uniform(-0.8, 0.8)))
+    u = tuple(float(f) for f in rng.uniform(-max_force, max_force, 4))
+    fz = tuple(float(f) for f in rng.uniform(-500.0, 12000.0, 4))
+    return x, u, fz
+
+
 def test_the_compiled_linearisation_is_the_python_one_bit_for_bit(vehicle):
     """Eq. (23)'s Jacobians and everything else ``linearise`` returns, over states, loads
     (a lifted wheel among them), forces past the tyres' peak and road frictions."""
@@ -59,13 +72,42 @@ def test_the_compiled_linearisation_is_the_python_one_bit_for_bit(vehicle):
     assert compiled._linearisation is not linearisation
     rng = np.random.default_rng(7)
     for _ in range(400):
-        x = (float(rng.uniform(1.0, 45.0)), float(rng.uniform(-3.0, 3.0)),
-             float(rng.uniform(-1.2, 1.2)), float(rng.uniform(-0.15, 0.15)),
-             float(rng.uniform(-0.8, 0.8)))
-        u = tuple(float(f) for f in rng.uniform(-9000.0, 9000.0, 4))
-        fz = tuple(float(f) for f in rng.uniform(-500.0, 12000.0, 4))
+        x, u, fz = random_operating_point(rng, 9000.0)
         args = (x, u, float(rng.uniform(-0.5, 0.5)), fz, float(rng.uniform(0.15, 1.2)))
         assert compiled.linearise(*args) == reference.linearise(*args), args
+
+
+@pytest.mark.parametrize("horizon, n_control, soft", [(15, 5, False), (15, 5, True),
+                                                     (1, 1, False), (8, 8, False),
+                                                     (33, 4, True)])
+def test_the_compiled_qp_values_are_the_python_ones_bit_for_bit(vehicle, tuning, horizon,
+                                                                 n_control, soft):
+    """P, q, the bounds, the LTR rows and the predicted states of the condensed QP, over
+    linearisations across the envelope and horizons from one step to past a power of two."""
+    mt = dataclasses.replace(tuning.mpc, horizon=horizon, n_control=n_control,
+                             ltr_soft_constraint=soft)
+    model = VehicleModel(vehicle)
+    reference = ModelPredictiveController(model, mt)
+    compiled = ModelPredictiveController(model, mt, Kernel.COMPILED)
+    assert compiled.kernel_unavailable is None, compiled.kernel_unavailable
+    assert reference.condensed_values is not compiled.condensed_values
+    rng = np.random.default_rng(horizon)
+    for _ in range(60):
+        x, u0, fz = random_operating_point(rng, 6000.0)
+        lin = model.linearise(x, u0, float(rng.uniform(-0.5, 0.5)), fz, 1.0)
+        limit = float(rng.uniform(300.0, 6000.0))
+        problem = MpcProblem(
+            state=x, linearisation=lin, u_operating=u0,
+            u_previous=tuple(float(f) for f in rng.uniform(-6000.0, 6000.0, 4)),
+            u_driver=tuple(float(f) for f in rng.uniform(-3000.0, 3000.0, 4)),
+            speed_refs=tuple(float(v) for v in x[0] + rng.uniform(-3.0, 1.0, horizon)),
+            yaw_rate_ref=float(rng.uniform(-1.0, 1.0)), u_min=(-limit,) * 4,
+            u_max=(limit,) * 4, ltr_max=0.75)
+        for mpc in (reference, compiled):
+            mpc.load(problem)
+        for got, expected in zip(compiled.loaded, reference.loaded, strict=True):
+            np.testing.assert_array_equal(got, expected)
+        np.testing.assert_array_equal(compiled.sensitivity, reference.sensitivity)
 
 
 def test_a_controller_on_the_compiled_kernel_sends_what_the_python_one_sends(plant_run,
