@@ -127,7 +127,7 @@ class StabilityController:
         self.tuning = tuning
         self.timer = timer
         self.model = VehicleModel(vehicle, tuning.kernel)
-        self.estimator = StateEstimator(vehicle, self.model, tuning.estimation)
+        self.estimator = StateEstimator(vehicle, self.model, tuning.estimation, tuning.kernel)
         self.steering = SteeringExtrapolator(tuning.prediction)
         self.ltr_predictor = LtrPredictor(self.model, tuning.prediction,
                                           vehicle.driveline.steering_ratio, tuning.kernel)
@@ -144,7 +144,7 @@ class StabilityController:
     def kernel_unavailable(self) -> str | None:
         """Why the compiled kernel the tuning asks for is not running, or None."""
         return (self.model.kernel_unavailable or self.ltr_predictor.kernel_unavailable
-                or self.mpc.kernel_unavailable)
+                or self.mpc.kernel_unavailable or self.estimator.velocity.kernel_unavailable)
 
     def reset(self) -> None:
         self.estimator.reset()
@@ -219,7 +219,7 @@ class StabilityController:
             state=est.state, linearisation=lin, u_operating=est.fx,
             u_previous=self.last_forces if self.last_forces is not None else driver_forces,
             u_driver=driver_forces,
-            speed_refs=tuple(refs.speed_ref(vx, j * step) for j in range(1, self.mpc.p + 1)),
+            speed_refs=refs.speed_refs(vx, self.mpc.step_times),
             yaw_rate_ref=refs.yaw_rate_ref, u_min=u_min, u_max=u_max, ltr_max=refs.ltr_max))
         t3 = self._clock()
         solution = self.mpc.solve()

@@ -98,6 +98,7 @@ class ModelPredictiveController:
         one cannot be had the source runs and ``kernel_unavailable`` says why."""
         self.tuning = tuning
         self.p, self.nc, self.dt = tuning.horizon, tuning.n_control, tuning.step
+        self.step_times = tuple(j * self.dt for j in range(1, self.p + 1))   # x_1 .. x_p, s
         self.soft = tuning.ltr_soft_constraint
         self.radius = model.wheel_radius
         m, g, t = model.params.mass, GRAVITY, model.params.track

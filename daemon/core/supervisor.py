@@ -101,8 +101,12 @@ class References:
     def speed_ref(self, vx: float, time_ahead: float) -> float:
         """The driver's eq. (10) ramp under the eq. (14) / (18) cap, the cap reached at no more
         than ``speed_decel`` from the present speed (the driver's own braking is not bounded)."""
-        cap = max(self.speed_cap, vx - self.speed_decel * time_ahead)
-        return min(vx + self.speed_rate * time_ahead, cap)
+        return self.speed_refs(vx, (time_ahead,))[0]
+
+    def speed_refs(self, vx: float, times_ahead: tuple[float, ...]) -> tuple[float, ...]:
+        """``speed_ref`` at each of ``times_ahead`` (the MPC's steps: one call a tick)."""
+        rate, cap, decel = self.speed_rate, self.speed_cap, self.speed_decel
+        return tuple([min(vx + rate * t, max(cap, vx - decel * t)) for t in times_ahead])
 
 
 class ModeSelector:

@@ -12,6 +12,7 @@ from fwid.daemon.core.estimation.roll import RollEstimator
 from fwid.daemon.core.estimation.velocity import LongitudinalVelocityEstimator
 from fwid.daemon.core.estimation.vertical_loads import VerticalLoadEstimator
 from fwid.daemon.core.estimation.wheel_forces import LongitudinalForceEstimator
+from fwid.daemon.core.kernels import Kernel
 from fwid.daemon.core.measurements import Measurements, Quad
 from fwid.daemon.core.tuning import EstimationTuning
 from fwid.daemon.core.vehicle_model import State, VehicleModel
@@ -44,13 +45,13 @@ class VehicleEstimate:
 
 class StateEstimator:
     def __init__(self, vehicle: VehicleConfig, model: VehicleModel,
-                 tuning: EstimationTuning) -> None:
+                 tuning: EstimationTuning, kernel: Kernel = Kernel.PYTHON) -> None:
         self.vehicle = vehicle
         self.model = model
         self.forces = LongitudinalForceEstimator(vehicle, tuning.wheel_accel_filter_time)
         self.loads = VerticalLoadEstimator(vehicle, model, tuning.suspension_rate_filter_time)
         self.roll = RollEstimator(vehicle, model, tuning.roll_fusion_time, tuning.roll_leak_time)
-        self.velocity = LongitudinalVelocityEstimator(vehicle, model.tyre, tuning)
+        self.velocity = LongitudinalVelocityEstimator(vehicle, model.tyre, tuning, kernel)
         self.lateral = SideslipFrictionEkf(tuning, vehicle.road_friction,
                                            abs(vehicle.tyre.pdy1))
         self.yaw_accel = FilteredDerivative(tuning.yaw_accel_filter_time)   # of the gyro

@@ -17,14 +17,33 @@ import math
 
 from fwid.config.vehicle import VehicleConfig
 from fwid.daemon.core.estimation.vertical_loads import on_the_road
+from fwid.daemon.core.kernels import Kernel, select
 from fwid.daemon.core.measurements import Quad
 from fwid.daemon.core.tuning import EstimationTuning
-from fwid.daemon.core.tyre_model import MagicFormulaTyre
+from fwid.daemon.core.tyre_model import MagicFormulaTyre, TyreParams, slip_from_force
+
+
+def wheel_reference_speeds(tyre: TyreParams, radius: float, pos_x: Quad, pos_y: Quad,
+                           wheel_speeds: Quad, fx: Quad, fz: Quad, mu: float, delta: float,
+                           vy: float, yaw_rate: float) -> Quad:
+    """Each wheel's estimate of vx at the CoG (slip compensated; a kernel,
+    ``fwid.daemon.core.kernels``)."""
+    cd, sd = math.cos(delta), math.sin(delta)
+    out = [0.0, 0.0, 0.0, 0.0]
+    for i in range(4):
+        kappa = slip_from_force(tyre, fx[i], fz[i], mu, False)[0]   # floors a lifted wheel
+        v_wheel = wheel_speeds[i] * radius / (1.0 + kappa)   # along the wheel plane
+        vy_i = vy + pos_x[i] * yaw_rate
+        vx_i = (v_wheel - vy_i * sd) / cd if i < 2 else v_wheel
+        out[i] = vx_i + pos_y[i] * yaw_rate
+    return (out[0], out[1], out[2], out[3])
 
 
 class LongitudinalVelocityEstimator:
     def __init__(self, vehicle: VehicleConfig, tyre: MagicFormulaTyre,
-                 tuning: EstimationTuning) -> None:
+                 tuning: EstimationTuning, kernel: Kernel = Kernel.PYTHON) -> None:
+        """``kernel``: how the wheels' reference speeds are computed; where a compiled one
+        cannot be had the source runs and ``kernel_unavailable`` says why."""
         self.tyre = tyre
         self.tuning = tuning
         self.radius = vehicle.tyre.effective_radius
@@ -38,19 +57,16 @@ class LongitudinalVelocityEstimator:
         self.variance = 0.0
         self.coast_time = 0.0
         self.wheels_used = 0
+        zero = (0.0, 0.0, 0.0, 0.0)
+        self._reference_speeds, self.kernel_unavailable = select(
+            kernel, wheel_reference_speeds, tyre.params, self.radius, self.pos_x, self.pos_y,
+            zero, zero, self.static_loads, 1.0, 0.0, 0.0, 0.0)
 
     def wheel_reference_speeds(self, wheel_speeds: Quad, fx: Quad, fz: Quad, mu: float,
-                               delta: float, vy: float, yaw_rate: float) -> list[float]:
+                               delta: float, vy: float, yaw_rate: float) -> Quad:
         """Each wheel's estimate of vx at the CoG (slip compensated)."""
-        cd, sd = math.cos(delta), math.sin(delta)
-        out = []
-        for i in range(4):
-            kappa = self.tyre.slip_from_force(fx[i], fz[i], mu)   # floors a lifted wheel
-            v_wheel = wheel_speeds[i] * self.radius / (1.0 + kappa)   # along the wheel plane
-            vy_i = vy + self.pos_x[i] * yaw_rate
-            vx_i = (v_wheel - vy_i * sd) / cd if i < 2 else v_wheel
-            out.append(vx_i + self.pos_y[i] * yaw_rate)
-        return out
+        return self._reference_speeds(self.tyre.params, self.radius, self.pos_x, self.pos_y,
+                                      wheel_speeds, fx, fz, mu, delta, vy, yaw_rate)
 
     def update(self, wheel_speeds: Quad, wheel_accels: Quad, fx: Quad, fz: Quad, mu: float,
                delta: float, vy: float, yaw_rate: float, ax: float, dt: float) -> float:

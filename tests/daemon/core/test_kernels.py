@@ -1,4 +1,5 @@
-"""The compiled kernels (the LTR rollout, the linearisation, the condensed QP's values) against
+"""The compiled kernels (the LTR rollout, the linearisation, the condensed QP's values, the
+wheels' reference speeds) against
 their own Python source (the reference path), bit for bit: on random states across the
 envelope, and tick by tick in a controlled fishhook."""
 
@@ -12,6 +13,7 @@ import pytest
 
 from fwid.daemon.core import kernels
 from fwid.daemon.core.controller import StabilityController
+from fwid.daemon.core.estimation.velocity import LongitudinalVelocityEstimator
 from fwid.daemon.core.kernels import Kernel
 from fwid.daemon.core.ltr_prediction import LtrPredictor, rollout
 from fwid.daemon.core.mpc import ModelPredictiveController, MpcProblem
@@ -75,6 +77,24 @@ def test_the_compiled_linearisation_is_the_python_one_bit_for_bit(vehicle):
         x, u, fz = random_operating_point(rng, 9000.0)
         args = (x, u, float(rng.uniform(-0.5, 0.5)), fz, float(rng.uniform(0.15, 1.2)))
         assert compiled.linearise(*args) == reference.linearise(*args), args
+
+
+def test_the_compiled_wheel_reference_speeds_are_the_python_ones_bit_for_bit(vehicle, tuning):
+    """The velocity estimator's slip-compensated wheel speeds, over lifted wheels, forces past
+    the tyres' peak, steering and yaw."""
+    model = VehicleModel(vehicle)
+    reference = LongitudinalVelocityEstimator(vehicle, model.tyre, tuning.estimation)
+    compiled = LongitudinalVelocityEstimator(vehicle, model.tyre, tuning.estimation,
+                                             Kernel.COMPILED)
+    assert compiled.kernel_unavailable is None, compiled.kernel_unavailable
+    rng = np.random.default_rng(5)
+    for _ in range(400):
+        x, fx, fz = random_operating_point(rng, 9000.0)
+        speeds = tuple(float(w) for w in rng.uniform(0.0, 150.0, 4))
+        args = (speeds, fx, fz, float(rng.uniform(0.15, 1.2)), float(rng.uniform(-0.5, 0.5)),
+                x[1], x[2])
+        assert compiled.wheel_reference_speeds(*args) == reference.wheel_reference_speeds(
+            *args), args
 
 
 @pytest.mark.parametrize("horizon, n_control, soft", [(15, 5, False), (15, 5, True),
