@@ -2,7 +2,9 @@
 
 1. Records a 65 km/h fishhook closed loop with the plant emulator (the controller in the loop),
    keeping the measurement snapshots.
-2. Replays them through a fresh StabilityController with a perf_counter timer: full tick time
+2. Replays them through a fresh StabilityController with a perf_counter timer, each tick as
+   the daemon runs it (the garbage collector off inside the tick, its young generation
+   collected between ticks; before, a collection could land in a timed tick): full tick time
    and its breakdown (estimation, LTR prediction + supervisor, linearisation + QP values, OSQP
    update + solve), p50 / p99 / max; once per kernel (``kernel``: the Python source, the
    reference, and the same compiled by Numba), alternated ``--rounds`` times in this one run,
@@ -80,18 +82,15 @@ def percentiles(values: list[float]) -> str:
 
 
 def replay(recording: list[Measurements], tuning: ControllerTuning):
+    """The recording through a fresh controller, each tick timed as the daemon runs it: the
+    garbage collector frozen and off inside the tick, its young generation collected between
+    ticks (``daemon/realtime.py``), and the tick's QP copied after the clock stops."""
     controller = StabilityController(load_vehicle(), tuning, timer=time.perf_counter)
     qps = []
-    load = controller.mpc.load
-
-    def capture(problem):
-        load(problem)
-        qps.append(tuple(a.copy() for a in controller.mpc.loaded))
-
-    controller.mpc.load = capture
     ticks, stages, mpc_ticks = [], [], []
     gc.collect()
     gc.freeze()
+    gc.disable()
     for m in recording:
         t0 = time.perf_counter()
         _, status = controller.step(m)
@@ -99,6 +98,9 @@ def replay(recording: list[Measurements], tuning: ControllerTuning):
         stages.append(status.timings)
         if status.timings[3] > 0.0:
             mpc_ticks.append(len(stages) - 1)
+            qps.append(tuple(a.copy() for a in controller.mpc.loaded))
+        gc.collect(0)
+    gc.enable()
     gc.unfreeze()
     return controller, ticks, stages, mpc_ticks, qps
 
