@@ -9,7 +9,8 @@ to first order around the operating point (x0, u0)), gives every predicted state
 response plus its response to the inputs, x_j = F_j + G_j u, stepped once a tick. Cost
 (eq. 25): sum_j w_v (vx_j - vx_ref_j)^2 + w_r (r_j - r_ref)^2 (outputs of eq. 24) + w_du
 |u_j - u_{j-1}|^2 + w_s |u_j - u_driver|^2 + rho s_j^2, written in u: P's values (its dense
-upper triangle) and q change per tick. Constraints (eq. 26): force boxes and force increments
+upper triangle) and q change per tick, computed by ``condensed_qp`` (a kernel: compiled by
+Numba where the tuning asks). Constraints (eq. 26): force boxes and force increments
 (fixed rows), and optionally |LTR_j| <= LTR_max + s_j with LTR linearised from eq. (15) plus
 the geometric part (a_y taken as vx r), whose rows follow the dynamics.
 
