@@ -106,6 +106,15 @@ def test_the_first_predicted_step_is_the_euler_step_of_the_linearisation(vehicle
     assert solution.predicted_vx[0] == pytest.approx(expected[0], abs=1e-6)
 
 
+@pytest.mark.parametrize("horizon", [1, 15, 16])
+def test_the_step_times_are_those_of_the_predicted_states(vehicle, tuning, horizon):
+    """The speed references are sampled where the QP predicts: x_1 .. x_p, one MPC step
+    apart from x_0 at t = 0 (``euler_states``)."""
+    mt = dataclasses.replace(tuning.mpc, horizon=horizon, n_control=1)
+    mpc = ModelPredictiveController(VehicleModel(vehicle), mt)
+    np.testing.assert_allclose(mpc.step_times, [(j + 1) * mt.step for j in range(horizon)])
+
+
 def test_increment_and_box_bounds_hold_in_the_plan(vehicle, tuning):
     _, problem, solution = solve_tight(vehicle, tuning, False, True)
     du = tuning.mpc.torque_rate_max * tuning.mpc.step / vehicle.tyre.effective_radius
