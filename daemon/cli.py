@@ -87,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
         exit_on_config_error(error)
     if args.mode is not None:
         tuning = replace(tuning, mode=OperatingMode(args.mode))
-    controller = StabilityController(vehicle, tuning)   # compiles the LTR kernel, if asked
+    controller = StabilityController(vehicle, tuning)   # compiles the kernels, if asked
     log_kernel(controller)
     control = ControlTick(settings, vehicle, controller, security=security)
     service = DaemonService(control, channel=settings.bus.channel,

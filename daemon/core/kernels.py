@@ -1,5 +1,6 @@
-"""The core's model-heavy functions (the LTR rollout, the linearisation) compiled by Numba
-from the same Python source the reference path runs.
+"""The core's model-heavy functions (the LTR rollout, the linearisation, the MPC's QP values,
+the wheels' reference speeds) compiled by Numba from the same Python source the reference path
+runs.
 
 Functions marked :func:`kernel_part` (the tyre formulas, the model's derivatives, the steering
 profile) are plain Python functions: called from Python they are the reference path, the one
