@@ -2,7 +2,7 @@
 
 The plant emulator runs the NHTSA fishhook with the controller in the loop until the steer
 starts; from then on a pattern replaces the controller's torques or the controller goes on,
-every command through the daemon's safety limiter (200 N m per tick), as the daemon sends it.
+every command through the daemon's safety limiter (daemon.yaml safety:), as the daemon sends it.
 Prints the true max |LTR|, two-wheel lift and max |sideslip| for each, both directions. A
 pattern that beats the controller here shows what a better control law could reach with the
 same motors (issue 13: true max |LTR| <= 0.75 up to 75 km/h); it is not a control law (it

@@ -170,7 +170,7 @@ def test_ctrl_diag_flags_a_period_in_which_the_limiter_clipped():
     control, core = make()
     run(control, 0.0, 0.7)
     assert diag_after(control, 0.7)["TORQUE_LIMITED"] == 0.0
-    core.failure = "huge"                        # beyond the 1000 N m and 200 N m/tick limits
+    core.failure = "huge"                        # beyond the 1000 N m and 100 N m/tick limits
     assert diag_after(control, 0.71)["TORQUE_LIMITED"] == 1.0
     core.failure = None
     run(control, 0.72, 1.5)                      # back at the driver's split, ramped down

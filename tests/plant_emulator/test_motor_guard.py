@@ -35,7 +35,7 @@ def test_absolute_limit_and_rate_budget_per_wheel():
 
 
 def test_the_daemons_steps_pass_unclipped_through_delivery_jitter():
-    """200 N m per 10 ms tick (the daemon's own limit) arriving 2 ms and 18 ms apart."""
+    """200 N m per 10 ms tick (twice the daemon's own limit) arriving 2 ms and 18 ms apart."""
     g = guard()
     g.limit(ZERO, 0.0, ZERO)
     now = 0.0
