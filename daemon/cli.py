@@ -58,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     from fwid.daemon.core.controller import StabilityController
     from fwid.daemon.core.tuning import OperatingMode, load_tuning
     from fwid.daemon.service import DaemonService
-    from fwid.daemon.settings import check_bus, load_daemon_settings
+    from fwid.daemon.settings import check_bus, load_daemon_settings, torque_rate_problem
     from fwid.daemon.tick import ControlTick
 
     try:
@@ -82,6 +82,9 @@ def main(argv: list[str] | None = None) -> int:
                 f"{args.config}: safety.max_torque: {settings.safety.max_torque} N m is above "
                 f"the motor's peak torque ({args.vehicle}: motor.peak_torque "
                 f"{vehicle.motor.peak_torque} N m)")
+        problem = torque_rate_problem(tuning.mpc.torque_rate_max, settings)
+        if problem:
+            raise ConfigError(f"{args.controller_config}: {problem} ({args.config})")
         security = load_node_security("STAB_CTRL", args.key_dir, args.state_dir)
     except ConfigError as error:
         exit_on_config_error(error)

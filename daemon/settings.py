@@ -95,6 +95,19 @@ def check_bus(interface: str, channel: str) -> str | None:
     return None
 
 
+def torque_rate_problem(plan_rate: float, settings: DaemonSettings) -> str | None:
+    """Why a controller tuning planning at ``plan_rate`` (controller.yaml
+    mpc.torque_rate_max, N m/s) cannot run behind these settings' limiter, or None: one rate
+    for the plan and the commands, and a slower limiter would clip the increments the MPC
+    plans (a faster one is a looser safety net)."""
+    limit = settings.safety.max_torque_rate
+    if plan_rate > limit:
+        return (f"mpc.torque_rate_max: {plan_rate} N m/s is above the safety limiter's "
+                f"safety.max_torque_rate {limit} N m/s: the limiter would clip the increments "
+                "the MPC plans")
+    return None
+
+
 @dataclass(frozen=True)
 class DaemonSettings:
     loop: LoopSettings

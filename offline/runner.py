@@ -13,7 +13,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
+from fwid.config.loader import ConfigError
 from fwid.daemon.core.tuning import load_tuning
+from fwid.daemon.settings import torque_rate_problem
 from fwid.offline.lockstep import Configs, RunResult, RunSpec, amplitude_label, run_lockstep
 from fwid.offline.metrics import RunMetrics, compute_metrics
 from fwid.offline.trace import BusTrace
@@ -35,9 +37,14 @@ def configs() -> Configs:
 def use_controller_config(path: Path) -> None:
     """Run this process's cases (and those of worker processes forked after it) with the
     controller tuning of ``path`` (a calibration copy of config/controller.yaml), checked
-    against the same schema; raises ConfigError, with the file and key, if it does not fit."""
+    against the same schema and, as the daemon checks it at start, against the safety
+    limiter's rate; raises ConfigError, with the file and key, if it does not fit."""
     global _CONFIGS
-    _CONFIGS = replace(configs(), tuning=load_tuning(path))
+    tuning = load_tuning(path)
+    problem = torque_rate_problem(tuning.mpc.torque_rate_max, configs().daemon)
+    if problem:
+        raise ConfigError(f"{path}: {problem} (config/daemon.yaml)")
+    _CONFIGS = replace(configs(), tuning=tuning)
 
 
 def mismatch_label(mismatch: Mismatch) -> str:

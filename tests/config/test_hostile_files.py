@@ -6,6 +6,7 @@ exactly the one mistake."""
 
 from __future__ import annotations
 
+import os
 import re
 import subprocess
 import sys
@@ -230,6 +231,26 @@ def test_max_torque_above_the_motor_peak_is_refused(tmp_path):
                             capture_output=True, text=True, timeout=60, cwd=ROOT)
     assert result.returncode == EX_CONFIG, result.stderr
     assert "safety.max_torque: 1500.0 N m is above the motor's peak torque" in result.stderr
+
+
+def test_a_limiter_slower_than_the_plan_is_refused(tmp_path):
+    """Both files valid on their own; together the limiter would clip what the MPC plans (the
+    plan's increments counted from commands that were never sent). A limiter faster than the
+    plan is a looser safety net and starts."""
+    slow = write(tmp_path, "daemon.yaml", set_value(DAEMON_YAML, "max_torque_rate", "5000.0"))
+    result = subprocess.run([sys.executable, "-m", "fwid.daemon.cli", "--config", str(slow)],
+                            capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert result.returncode == EX_CONFIG, result.stderr
+    assert len(result.stderr.splitlines()) == 1, result.stderr
+    assert ("mpc.torque_rate_max: 10000.0 N m/s is above the safety limiter's"
+            in result.stderr and "safety.max_torque_rate 5000.0 N m/s" in result.stderr)
+    fast = write(tmp_path, "fast.yaml", set_value(DAEMON_YAML, "max_torque_rate", "20000.0"))
+    result = subprocess.run([sys.executable, "-m", "fwid.daemon.cli", "--config", str(fast)],
+                            capture_output=True, text=True, timeout=60, cwd=ROOT,
+                            env={k: v for k, v in os.environ.items()
+                                 if k != "CREDENTIALS_DIRECTORY"})
+    # past the cross-checks, stopped by the next step (no keys given)
+    assert result.returncode == EX_CONFIG and "no keys" in result.stderr, result.stderr
 
 
 @pytest.mark.parametrize(("text", "value"), [

@@ -97,6 +97,23 @@ def test_cli_run_rejects_a_controller_file_off_its_schema(tmp_path, monkeypatch,
     assert len(err) == 1 and "ltr_entry" in err[0]
 
 
+def test_cli_run_rejects_a_tuning_that_plans_faster_than_the_limiter(tmp_path, monkeypatch,
+                                                                      capsys):
+    """A copy the daemon would refuse at start (its MPC planning increments the safety limiter
+    clips) is refused offline too, before any run."""
+    from fwid.config.vehicle import CONFIG_DIR
+    from fwid.offline import runner
+
+    monkeypatch.setattr(runner, "_CONFIGS", None)
+    text = (CONFIG_DIR / "controller.yaml").read_text()
+    assert "  torque_rate_max: 10000.0 " in text
+    fast = tmp_path / "controller.yaml"
+    fast.write_text(text.replace("  torque_rate_max: 10000.0 ", "  torque_rate_max: 20000.0 "))
+    assert main(["run", "fishhook", "--controller", str(fast)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "mpc.torque_rate_max: 20000.0 N m/s is above" in err[0], err
+
+
 def test_run_case_without_out_writes_nothing(tmp_path):
     result = run_case(Case("straight_braking", 40.0, modes=("active",)))
     assert result.plots == [] and set(result.metrics) == {"active"}
