@@ -203,9 +203,10 @@ mpc:
   # changed): dry fishhook holds' RMS torque step 34.8 -> 29.3 N m per tick (median), content
   # above 2 Hz 93.5 -> 81.0 N m, sine with dwell 34.9 -> 29.9 (worst 109 -> 80), and no
   # figure of merit lost: dry fishhook true max |LTR| 0.736 -> 0.729 at 75 km/h, FMVSS 126 5A
-  # 1.87 -> 1.94 m. Full torque swings took 2-3 ticks and overshot what the slower yaw and
-  # roll could use. At 7500 the 75 km/h fishhook reaches 0.737, at 5000 0.768 (over LTR_max)
-  # and ISO 3888-2 at 45 km/h on mu 0.5 strikes cones.
+  # 1.87 -> 1.94 m. (At 200 N m per tick a motor crossed from limit to limit in 10 ticks,
+  # faster than the yaw and roll it aims at follow; that the swings overshot is our reading
+  # of the traces, not a measured decomposition.) At 7500 the 75 km/h fishhook reaches 0.737,
+  # at 5000 0.768 (over LTR_max) and ISO 3888-2 at 45 km/h on mu 0.5 strikes cones.
   torque_rate_max: 10000.0     # N m/s per wheel: 100 N m per 10 ms tick, 556 N per MPC step
   adhesion_margin: 0.95        # -, the friction ellipse bound is this share of the peak
   # Beyond the paper: in ROLLOVER_PREVENTION the front wheels' bound is margin x their

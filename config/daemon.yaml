@@ -24,8 +24,8 @@ inputs:
   recovery_hold: 0.5        # s every input must stay valid before leaving FAILSAFE/DEGRADED
 safety:
   max_torque: 1000.0        # N m per wheel: the motor's peak (vehicle.yaml)
-  max_torque_rate: 10000.0  # N m/s per wheel: 100 N m per 10 ms tick (= controller.yaml
-                            # mpc.torque_rate_max, the rate the MPC plans with)
+  max_torque_rate: 10000.0  # N m/s per wheel: 100 N m per 10 ms tick; controller.yaml
+                            # mpc.torque_rate_max (the MPC's plan) may not exceed it
   safe_command: driver_split  # what FAILSAFE ramps to: driver_split or zero_torque
   shutdown_ramp_time: 0.2   # s of ramping to the safe command on SIGTERM before exit
 bus:
