@@ -154,6 +154,16 @@ supervisor:
   # ISO 3888-2 at 52.5 km/h strikes a cone; 2 m/s^2 costs the 70 km/h fishhook 0.016 of LTR.
   rollover_speed_decel: 3.0    # m/s^2, chosen
   rollover_speed_decel_share: 0.3   # -, chosen
+  # Beyond the paper: that speed pull (eq. 18's target and the bounded deceleration) also
+  # fades out with the present prediction, from full at ltr_exit + rollover_speed_release to
+  # none at ltr_exit; the yaw-rate reference keeps the peak threat's share. Before, the mode
+  # braked in full until the tick the prediction crossed ltr_exit (or its min_dwell ended):
+  # real-time ISO 3888-2 at 52.5 km/h, whose prediction hovered at 0.50 for 0.37 s where
+  # lockstep's crossed it, lost 8.5 against 6.9 km/h. Regression grid (fwid-offline grid): 0
+  # verdicts changed, dry fishhook true max |LTR| the same to 82.5 km/h, FMVSS 126 5A 1.94 m
+  # as before; speed loss ISO 3888-2 dry 50 / 52.5 / 55 km/h 5.2 / 6.9 / 8.7 -> 4.8 / 6.6 /
+  # 8.2, FMVSS 126 6A 9.1 -> 7.8. At 0.2 52.5 km/h loses 5.9, at 0.3 it strikes a cone.
+  rollover_speed_release: 0.1  # -, chosen
 
 prediction:
   # Eq. (15): n_predict Euler steps of the nonlinear model; 25 x 20 ms = 0.5 s look-ahead,

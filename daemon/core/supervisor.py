@@ -86,6 +86,13 @@ def intervention_share(threat: float, ltr_enter: float, ltr_full: float) -> floa
     return min(1.0, max(0.0, (threat - ltr_enter) / (ltr_full - ltr_enter)))
 
 
+def release_share(ltr: float, ltr_exit: float, band: float) -> float:
+    """0 at ltr_exit, 1 from ltr_exit + band (a step at ltr_exit when band is 0)."""
+    if band <= 0.0:
+        return 1.0 if ltr >= ltr_exit else 0.0
+    return min(1.0, max(0.0, (ltr - ltr_exit) / band))
+
+
 @dataclass(frozen=True)
 class References:
     mode: ControlMode
@@ -235,15 +242,19 @@ class Supervisor:
             # braked the car by 15-25 km/h of reference for no LTR; with the yaw rate near zero
             # no speed is too high (target 0: the cap stays at vx, it no longer jumps to none).
             ay_allowed = permitted_lateral_accel(ltr_allowed, roll_s, ay, mu, model)
-            target = share * (min(ay_allowed / abs(yaw_rate) - vx, 0.0)
-                              if abs(yaw_rate) > _MIN_YAW_RATE else 0.0)
+            # Beyond the paper: the speed pull fades out as the present prediction falls to
+            # ltr_exit, so leaving the mode ends no braking in a step.
+            pull = share * release_share(abs(ltr_predicted), t.ltr_exit - margin,
+                                         t.rollover_speed_release)
+            target = pull * (min(ay_allowed / abs(yaw_rate) - vx, 0.0)
+                             if abs(yaw_rate) > _MIN_YAW_RATE else 0.0)
             self.speed_lag += dt / (t.tau + dt) * (target - self.speed_lag)          # eq. (18)
             speed_cap = vx + self.speed_lag
             # Beyond the paper: the horizon approaches the cap at no more than
             # rollover_speed_decel, in proportion to the share below rollover_speed_decel_share
             # (handed the cap at once, an entry with a share of 0.1 braked every motor at its
             # limit, and in the holds the speed fought the yaw rate for the inner motors).
-            speed_decel = t.rollover_speed_decel * min(1.0, share / t.rollover_speed_decel_share)
+            speed_decel = t.rollover_speed_decel * min(1.0, pull / t.rollover_speed_decel_share)
             # Beyond the paper: eq. (19) flips sign with the steering, faster than the car's
             # yaw rate, so through a reversal the MPC helped the car swing into the new turn and
             # built the roll rate of the overshoot. Rate-limited from the previous reference

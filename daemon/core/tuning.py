@@ -72,6 +72,7 @@ class SupervisorTuning:
     ltr_full_intervention: float = field(metadata=bounds(0.1, 2.0))
     rollover_speed_decel: float = field(metadata=bounds(0.1, 100.0))
     rollover_speed_decel_share: float = field(metadata=bounds(0.01, 1.0))
+    rollover_speed_release: float = field(metadata=bounds(0.0, 1.0))
 
     @property
     def beta_act(self) -> float:

@@ -26,8 +26,11 @@ ISO_SPEED_LOSS_TOLERANCE = 1.5        # km/h: issue 13's agreement criterion
 # highest passing speed, where the prediction peaks 0.04 over the rollover entry threshold:
 # there real-time runs once lost 2-3 km/h more than lockstep (an extra entry into rollover
 # prevention), until the plant sampled each frame at its due time (plant_emulator/node.py) and
-# the daemon timed the inputs on their sender's grid (daemon/sender_clock.py); the benchmark
-# (bench/bench_realtime_agreement.py) now gives 15 of 15 within 0.3 km/h.
+# the daemon timed the inputs on their sender's grid (daemon/sender_clock.py). Later a real-time
+# run lost 8.5 against 6.9 km/h there: its prediction hovered at ltr_exit for 0.37 s where
+# lockstep's crossed it, braking in full all the while, until the speed pull faded out toward
+# ltr_exit (controller.yaml supervisor.rollover_speed_release). The benchmark
+# (bench/bench_realtime_agreement.py) gives the spread: README, issue 13's real-time bullet.
 @pytest.mark.parametrize(("manoeuvre", "speed_kph", "speed_loss_tolerance"),
                          [("fishhook", 65.0, FISHHOOK_SPEED_LOSS_TOLERANCE),
                           ("iso3888_2", 45.0, ISO_SPEED_LOSS_TOLERANCE),

@@ -20,6 +20,7 @@ from fwid.daemon.core.supervisor import (
     desired_yaw_rate,
     intervention_share,
     permitted_lateral_accel,
+    release_share,
     slip_weight,
     stable_yaw_rate,
     usable_lateral_accel,
@@ -588,3 +589,53 @@ def test_the_share_follows_the_peak_threat_since_entry_and_restarts_with_the_mod
     share = intervention_share(low, t.ltr_enter, t.ltr_full_intervention)
     assert abs(again[57].yaw_rate_ref - yaw_d) < 1.5 * share * yaw_d
     assert abs(held[2].yaw_rate_ref - yaw_d) > 0.2 * yaw_d
+
+
+def test_the_release_share_falls_linearly_to_zero_at_the_exit_threshold():
+    assert release_share(0.50, 0.50, 0.1) == 0.0
+    assert release_share(0.525, 0.50, 0.1) == pytest.approx(0.25)
+    assert release_share(0.60, 0.50, 0.1) == pytest.approx(1.0)
+    assert release_share(0.9, 0.50, 0.1) == 1.0
+    assert release_share(0.3, 0.50, 0.1) == 0.0
+    assert release_share(0.51, 0.50, 0.0) == 1.0 and release_share(0.49, 0.50, 0.0) == 0.0
+
+
+def test_the_speed_pull_fades_out_as_the_prediction_falls_to_the_exit_threshold(vehicle,
+                                                                                tuning):
+    """Entered on a full threat (share 1), the mode is held while the prediction falls: a
+    quarter of the way into the release band eq. (18)'s target and the bounded deceleration
+    are a quarter of the full ones; at ltr_exit (held by the dwell) no speed is asked for and
+    the cap lags back toward vx. The yaw-rate reference keeps the share of the peak threat."""
+    t = dataclasses.replace(tuning.supervisor, min_dwell=1.0)
+    assert t.rollover_speed_release > 0.0
+    model = VehicleModel(vehicle)
+    vx, ay, yaw_rate, dt = 17.0, 7.0, 0.45, 0.01
+    roll = model.steady_roll(ay)
+
+    def run(predictions):
+        sup = Supervisor(vehicle, model, t)
+        return [sup.update(i * dt, dt, vx, roll, 0.0, yaw_rate, ay, 0.08, 0.0, 1.0, 0.0, 0.0, p,
+                           True) for i, p in enumerate(predictions)]
+
+    quarter = t.ltr_exit + 0.25 * t.rollover_speed_release
+    held = run([0.95] * 11)
+    fading = run([0.95] * 10 + [quarter])
+    assert all(r.mode is ControlMode.ROLLOVER_PREVENTION for r in held + fading)
+    ay_allowed = permitted_lateral_accel(t.ltr_max, roll, ay, 1.0, model)
+    target = ay_allowed / yaw_rate - vx
+    assert target < -1.0                                  # the full target brakes
+    lag = held[9].speed_cap - vx
+    assert fading[10].speed_cap - vx == pytest.approx(
+        lag + dt / (t.tau + dt) * (0.25 * target - lag), rel=1e-12)
+    assert held[10].speed_cap - vx == pytest.approx(
+        lag + dt / (t.tau + dt) * (target - lag), rel=1e-12)
+    assert fading[10].speed_decel == pytest.approx(
+        t.rollover_speed_decel * min(1.0, 0.25 / t.rollover_speed_decel_share), rel=1e-12)
+    assert fading[10].yaw_rate_ref == held[10].yaw_rate_ref
+    released = run([0.95] * 10 + [t.ltr_exit] * 20)
+    assert all(r.mode is ControlMode.ROLLOVER_PREVENTION for r in released)
+    assert released[-1].speed_decel == 0.0
+    last = released[-1]                                   # no braking beyond the driver's
+    assert last.speed_ref(vx, 0.3) == pytest.approx(min(vx, vx + last.speed_rate * 0.3))
+    gaps = [vx - r.speed_cap for r in released[10:]]
+    assert gaps[0] > 0.0 and all(b < a for a, b in itertools.pairwise(gaps))   # lags back to vx
