@@ -37,8 +37,11 @@ import threading
 import time
 import uuid
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+
+import can
 
 from fwid.config.keys import published_key_ring
 from fwid.daemon.health import SystemState
@@ -66,6 +69,7 @@ MAX_TORQUE = SETTINGS.safety.max_torque
 MAX_STEP = SETTINGS.safety.max_torque_rate * PERIOD       # N m per tick
 TORQUE_LSB = 1.0                                          # N m, the DBC's resolution
 WATCHDOG = 2.0                                            # s, the unit's WatchdogSec
+PLANT_FRAME_WAIT = 0.05   # s an injector waits for a plant IMU frame (two periods and more)
 INPUT_TIMEOUT = SETTINGS.inputs.timeout_cycles * 0.010    # s, 10 cycles of the 10 ms inputs
 # A catch-up burst: more commands between two CTRL_DIAG frames than ticks between them. The
 # daemon sends CTRL_DIAG every diag_period (0.1 s) of its own clock and one command per tick;
@@ -366,7 +370,8 @@ def imu_pdu(counter: int, valid_crc: bool) -> bytes:
 
 class Injector:
     """IMU frames as a faulty IMU ECU sends them: authentic (the vehicle's key; the freshness
-    value one past the plant's latest, so each is taken in place of the plant's next frame and
+    value one past the plant's latest, the first sent right after a plant frame, so each is
+    taken in place of the plant's next frame and
     the plant's own freshness never falls behind) but with a bad CRC or a wrong alive counter.
     Without the key an injected frame is refused as bad_mac and the E2E checks behind the MAC
     (the faults the catalogue exercises) would never be reached."""
@@ -378,16 +383,48 @@ class Injector:
         self.authenticator = Authenticator(KEYS[VEHICLE_TO_CTRL])
 
     def send(self, pdus: list[bytes], gap: float) -> None:
-        with open_bus(self.channel) as bus:
+        with open_bus(self.channel, receive_ids=(self.spec.frame_id,)) as bus:
+            latest = self._plant_freshness(bus, PLANT_FRAME_WAIT)
             for pdu in pdus:
-                freshness = self.monitor.imu_freshness + 1
-                payload = self.authenticator.secure(self.spec.data_id, pdu, freshness)
+                latest = max(latest, self._plant_freshness(bus, 0.0))
+                payload = self.authenticator.secure(self.spec.data_id, pdu, latest + 1)
                 with self.monitor.lock:
                     self.monitor.injected.add(payload)
                 send_frame(bus, self.spec.frame_id, payload, retry_budget=0.01)
                 time.sleep(gap)
         with self.monitor.lock:
             self.monitor.injected.clear()
+
+    def _plant_freshness(self, bus: can.BusABC, wait: float) -> int:
+        """The plant's latest IMU freshness value: the highest of the frames queued on the
+        injector's own socket (the first awaited up to ``wait``), and the monitor's. Read from
+        the kernel's queue, not from the monitor thread, which lags when the guest is busy."""
+        latest = self.monitor.imu_freshness
+        frame = bus.recv(timeout=wait)
+        while frame is not None:
+            data = bytes(frame.data)
+            with self.monitor.lock:
+                plants = data not in self.monitor.injected
+            if plants and len(data) > 8:
+                latest = max(latest, split_secured(data)[1])
+            frame = bus.recv(timeout=0.0)
+        return latest
+
+    def send_until_seen(self, make_pdu: Callable[[], bytes], tries: int = 5,
+                        wait: float = 0.1) -> int:
+        """One frame of ``make_pdu()``, and a new one while the monitor has not seen one
+        refused: a single frame loses its race with the plant's next IMU frame when the
+        monitor, and with it the freshness value the frame took, lagged (the daemon then
+        refuses it as stale, before any E2E check). The try that was seen, 0 for none."""
+        for attempt in range(1, tries + 1):
+            seen = self.monitor.bad_imu_frames
+            self.send([make_pdu()], 0.0)
+            deadline = time.time() + wait
+            while time.time() < deadline:
+                if self.monitor.bad_imu_frames > seen:
+                    return attempt
+                time.sleep(0.002)
+        return 0
 
 
 class Soak:
@@ -580,11 +617,13 @@ class Soak:
         self.injector.send([pdu] * frames, gap)
 
     def _fault_bad_crc_few(self, start: float) -> FaultResult:
-        self.injector.send([imu_pdu(0, valid_crc=False)] * 2, PERIOD)
+        tries = [self.injector.send_until_seen(lambda: imu_pdu(0, valid_crc=False))
+                 for _ in range(2)]
         end = time.time()
-        return self._check("bad_crc_few", start, end, "2 bad CRCs: FAULT_E2E, stays ACTIVE",
-                           state=SystemState.ACTIVE, flags=("FAULT_E2E",), detect_within=0.1,
-                           recover_within=2.0, stays_active=True, injected_on_imu=True)
+        result = self._check("bad_crc_few", start, end, "2 bad CRCs: FAULT_E2E, stays ACTIVE",
+                             state=SystemState.ACTIVE, flags=("FAULT_E2E",), detect_within=0.1,
+                             recover_within=2.0, stays_active=True, injected_on_imu=True)
+        return _note_retries(result, max(tries))
 
     def _fault_bad_crc_flood(self, start: float) -> FaultResult:
         self._inject_imu(imu_pdu(0, valid_crc=False), 1500)
@@ -605,13 +644,14 @@ class Soak:
                            injected_on_imu=True)
 
     def _fault_counter_jump(self, start: float) -> FaultResult:
-        jumped = (self.monitor.imu_counter + 8) % COUNTER_MODULO    # never the next one
-        self._inject_imu(imu_pdu(jumped, valid_crc=True), 1)
+        tries = self.injector.send_until_seen(   # 8 past the last good counter: never the next
+            lambda: imu_pdu((self.monitor.imu_counter + 8) % COUNTER_MODULO, valid_crc=True))
         end = time.time()
-        return self._check("counter_jump", start, end,
-                           "one frame with a jumped counter: FAULT_E2E, stays ACTIVE",
-                           state=SystemState.ACTIVE, flags=("FAULT_E2E",), detect_within=0.1,
-                           recover_within=2.0, stays_active=True, injected_on_imu=True)
+        result = self._check("counter_jump", start, end,
+                             "one frame with a jumped counter: FAULT_E2E, stays ACTIVE",
+                             state=SystemState.ACTIVE, flags=("FAULT_E2E",), detect_within=0.1,
+                             recover_within=2.0, stays_active=True, injected_on_imu=True)
+        return _note_retries(result, tries)
 
     def _fault_flood(self, start: float) -> FaultResult:
         self.tools.run(f"timeout 3 cangen {self.channel} -g 0 -I r -L 8 -D r")
@@ -793,6 +833,13 @@ class Soak:
             "rss_growth_bound_mb": RSS_GROWTH_BOUND,
             "workdir": str(self.workdir),
         }
+
+
+def _note_retries(result: FaultResult, tries: int) -> FaultResult:
+    """``result`` with a note when a frame of the fault needed more than one try."""
+    if tries > 1:
+        result.note += f"; seen on try {tries} (the frames before lost their race)"
+    return result
 
 
 def _clean(state: int, flags: frozenset[str]) -> bool:
