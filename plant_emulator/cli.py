@@ -91,7 +91,8 @@ def main(argv: list[str] | None = None) -> int:
             endpoint = node.endpoint
             figures = {**plant.summary(),
                        "command_verdicts": {v.value: n for v, n in endpoint.verdicts.items()},
-                       "motor_guard": vars(endpoint.guard.counts)}
+                       "motor_guard": vars(endpoint.guard.counts),
+                       "resyncs": node.resyncs}   # times it fell behind real time
             args.summary.write_text(json.dumps(figures, indent=1))
 
 

@@ -47,8 +47,12 @@ def test_real_time_matches_lockstep(rig, tmp_path, manoeuvre, speed_kph, speed_l
           f"{expected.max_true_ltr:.3f} lockstep; speed loss {measured.speed_loss_kph:.1f} vs "
           f"{expected.speed_loss_kph:.1f} km/h; cones {measured.cones_struck} vs "
           f"{expected.cones_struck}; verdict {measured.verdict} vs {expected.verdict}")
-    assert measured.verdict == expected.verdict
-    assert measured.max_true_ltr == pytest.approx(expected.max_true_ltr, abs=LTR_TOLERANCE)
+    # A failure names the rig's own health: a starved host shows as the plant falling behind
+    # real time (and the daemon's inputs going stale: FAILSAFE), not as a controller fault.
+    rig = (f"the plant fell behind real time {summary['resyncs']} times "
+           f"(plant_emulator/node.py MAX_LAG); FAILSAFE for {measured.failsafe_time:.2f} s")
+    assert measured.verdict == expected.verdict, rig
+    assert measured.max_true_ltr == pytest.approx(expected.max_true_ltr, abs=LTR_TOLERANCE), rig
     assert measured.speed_loss_kph == pytest.approx(expected.speed_loss_kph,
-                                                    abs=speed_loss_tolerance)
-    assert measured.failsafe_time == 0.0
+                                                    abs=speed_loss_tolerance), rig
+    assert measured.failsafe_time == 0.0, rig
