@@ -27,6 +27,7 @@ import logging
 import math
 import os
 import random
+import select
 import shlex
 import signal
 import socket
@@ -267,7 +268,11 @@ class Monitor(threading.Thread):
 class Watchdog:
     """The notify socket, read as systemd does: the kernel's arrival time of the last
     WATCHDOG=1 (SO_TIMESTAMPNS), so a soak process slow to look does not see a gap that the
-    daemon did not make."""
+    daemon did not make, and read all the time, by a thread of its own: the socket queues
+    only net.unix.max_dgram_qlen datagrams (10), and while the soak's main thread waited out a
+    fault's check (up to 7 s) the daemon's pings met a full queue, were refused (EAGAIN) and
+    never arrived: a watchdog restart the daemon did not earn (a 3-minute soak of the IMU
+    faults, "no ping for 5.3 s" after a fault that did not recover in time)."""
 
     def __init__(self) -> None:
         self.address = f"@fwid-soak-{os.getpid()}-{uuid.uuid4().hex[:6]}"
@@ -279,8 +284,19 @@ class Watchdog:
         self.grace_until = 0.0          # no expiry before (the unit's start timeout runs)
         self.ready = 0
         self.longest_gap = 0.0
+        self.lock = threading.Lock()
+        threading.Thread(target=self._drain, daemon=True).start()
+
+    def _drain(self) -> None:
+        while True:
+            select.select([self.sock], [], [], 0.1)
+            self.poll()
 
     def poll(self) -> None:
+        with self.lock:
+            self._read_queued()
+
+    def _read_queued(self) -> None:
         while True:
             try:
                 data, ancillary, _, _ = self.sock.recvmsg(4096, socket.CMSG_SPACE(16))
