@@ -160,7 +160,7 @@ supervisor:
   # braked in full until the tick the prediction crossed ltr_exit (or its min_dwell ended):
   # real-time ISO 3888-2 at 52.5 km/h, whose prediction hovered at 0.50 for 0.37 s where
   # lockstep's crossed it, lost 8.5 against 6.9 km/h. Regression grid (fwid-offline grid): 0
-  # verdicts changed, dry fishhook true max |LTR| the same to 82.5 km/h, FMVSS 126 5A 1.94 m
+  # verdicts changed, dry fishhook true max |LTR| within 0.002 to 82.5 km/h, FMVSS 126 5A 1.94 m
   # as before; speed loss ISO 3888-2 dry 50 / 52.5 / 55 km/h 5.2 / 6.9 / 8.7 -> 4.8 / 6.6 /
   # 8.2, FMVSS 126 6A 9.1 -> 7.8. At 0.2 52.5 km/h loses 5.9, at 0.3 it strikes a cone.
   rollover_speed_release: 0.1  # -, chosen
