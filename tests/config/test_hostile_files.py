@@ -160,6 +160,12 @@ def _run(program: str, option: str, path: Path) -> tuple[subprocess.CompletedPro
     return result, time.monotonic() - start
 
 
+def _daemon(*argv: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+    """fwid-daemon with ``argv``, as a user starts it, its output captured."""
+    return subprocess.run([sys.executable, "-m", "fwid.daemon.cli", *argv],
+                          capture_output=True, text=True, timeout=60, cwd=ROOT, env=env)
+
+
 @pytest.fixture(scope="module")
 def startup_time(tmp_path_factory) -> Callable[[str], float]:
     """Seconds a program takes to refuse a trivially wrong file (start-up and imports: about
@@ -218,8 +224,7 @@ def test_fwid_plant_exits_78_with_one_line(tmp_path, startup_time, case, mutate)
     (["--channel", "can0 can1"], "contains white space"),
 ])
 def test_daemon_command_line_bus_is_checked_too(argv, expected):
-    result = subprocess.run([sys.executable, "-m", "fwid.daemon.cli", *argv],
-                            capture_output=True, text=True, timeout=60, cwd=ROOT)
+    result = _daemon(*argv)
     assert result.returncode == EX_CONFIG, result.stderr
     assert len(result.stderr.splitlines()) == 1 and expected in result.stderr, result.stderr
 
@@ -227,8 +232,7 @@ def test_daemon_command_line_bus_is_checked_too(argv, expected):
 def test_max_torque_above_the_motor_peak_is_refused(tmp_path):
     """Both files valid on their own; together the limiter would allow more than the motor."""
     path = write(tmp_path, "daemon.yaml", set_value(DAEMON_YAML, "max_torque", "1500.0"))
-    result = subprocess.run([sys.executable, "-m", "fwid.daemon.cli", "--config", str(path)],
-                            capture_output=True, text=True, timeout=60, cwd=ROOT)
+    result = _daemon("--config", str(path))
     assert result.returncode == EX_CONFIG, result.stderr
     assert "safety.max_torque: 1500.0 N m is above the motor's peak torque" in result.stderr
 
@@ -238,17 +242,14 @@ def test_a_limiter_slower_than_the_plan_is_refused(tmp_path):
     plan's increments counted from commands that were never sent). A limiter faster than the
     plan is a looser safety net and starts."""
     slow = write(tmp_path, "daemon.yaml", set_value(DAEMON_YAML, "max_torque_rate", "5000.0"))
-    result = subprocess.run([sys.executable, "-m", "fwid.daemon.cli", "--config", str(slow)],
-                            capture_output=True, text=True, timeout=60, cwd=ROOT)
+    result = _daemon("--config", str(slow))
     assert result.returncode == EX_CONFIG, result.stderr
     assert len(result.stderr.splitlines()) == 1, result.stderr
     assert ("mpc.torque_rate_max: 10000.0 N m/s is above the safety limiter's"
             in result.stderr and "safety.max_torque_rate 5000.0 N m/s" in result.stderr)
     fast = write(tmp_path, "fast.yaml", set_value(DAEMON_YAML, "max_torque_rate", "20000.0"))
-    result = subprocess.run([sys.executable, "-m", "fwid.daemon.cli", "--config", str(fast)],
-                            capture_output=True, text=True, timeout=60, cwd=ROOT,
-                            env={k: v for k, v in os.environ.items()
-                                 if k != "CREDENTIALS_DIRECTORY"})
+    result = _daemon("--config", str(fast),
+                     env={k: v for k, v in os.environ.items() if k != "CREDENTIALS_DIRECTORY"})
     # past the cross-checks, stopped by the next step (no keys given)
     assert result.returncode == EX_CONFIG and "no keys" in result.stderr, result.stderr
 
