@@ -167,8 +167,9 @@ class Monitor(threading.Thread):
             return
         decoded = self.decoder.decode(frame_id, data, timestamp=t)   # t: the resync needs time
         if frame_id == ID["IMU"]:
-            if bytes(data) not in self.injected and len(data) > 8:
-                self.imu_freshness = max(self.imu_freshness, split_secured(bytes(data))[1])
+            freshness = self.plant_freshness(bytes(data))
+            if freshness is not None:
+                self.imu_freshness = max(self.imu_freshness, freshness)
             # the plant's IMU frames always pass; a failing one is an injected fault's
             if decoded.verdict.is_error:
                 if not self.bad_imu or t - self.last_bad_imu > 0.5:
@@ -251,6 +252,13 @@ class Monitor(threading.Thread):
             self.since_diag += sent
             if len(times) >= 2:
                 wire.min_gap = min(wire.min_gap, t - times[-2])
+
+    def plant_freshness(self, data: bytes) -> int | None:
+        """The freshness value of a secured IMU payload the plant sent (None for one the
+        injector sent, or one without the secured part); call with ``lock`` held."""
+        if data in self.injected or len(data) <= 8:
+            return None
+        return split_secured(data)[1]
 
     def first_bad_imu(self, since: float) -> float | None:
         with self.lock:
@@ -418,11 +426,10 @@ class Injector:
         latest = self.monitor.imu_freshness
         frame = bus.recv(timeout=wait)
         while frame is not None:
-            data = bytes(frame.data)
             with self.monitor.lock:
-                plants = data not in self.monitor.injected
-            if plants and len(data) > 8:
-                latest = max(latest, split_secured(data)[1])
+                freshness = self.monitor.plant_freshness(bytes(frame.data))
+            if freshness is not None:
+                latest = max(latest, freshness)
             frame = bus.recv(timeout=0.0)
         return latest
 
