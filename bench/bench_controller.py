@@ -29,9 +29,9 @@ import time
 
 import numpy as np
 
+from fwid.config.kernels import Kernel
 from fwid.config.vehicle import load_vehicle
 from fwid.daemon.core.controller import StabilityController
-from fwid.daemon.core.kernels import Kernel
 from fwid.daemon.core.measurements import WHEELS, Measurements
 from fwid.daemon.core.mpc import ModelPredictiveController
 from fwid.daemon.core.tuning import ControllerTuning, load_tuning

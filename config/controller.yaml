@@ -8,7 +8,7 @@ mode: active
 
 # The LTR rollout (eq. 15) and the model's linearisation (eq. 23), the tick's model-heavy
 # parts: "python" runs their source as it is (the reference), "compiled" the same source
-# compiled by Numba (daemon/core/kernels.py), the same commands bit for bit
+# compiled by Numba (config/kernels.py), the same commands bit for bit
 # (tests/daemon/core/test_kernels.py). Where it cannot be compiled (no executable memory, as
 # under the systemd unit's MemoryDenyWriteExecute=) the source runs and the daemon says so.
 kernel: compiled

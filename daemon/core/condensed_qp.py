@@ -1,5 +1,5 @@
 """The condensed MPC QP's values for one tick (eq. 23-25), the part of ``mpc`` that runs as a
-kernel (``fwid.daemon.core.kernels``): called from Python it is the reference; compiled by Numba
+kernel (``fwid.config.kernels``): called from Python it is the reference; compiled by Numba
 from this same source it skips the interpreter's cost per array operation (about 40 of them,
 a fifth of the compiled tick). Both paths do their matrix products in BLAS (numpy's and, in
 Numba, SciPy's OpenBLAS) with the same calls, so they agree bit for bit. The index arrays and

@@ -20,6 +20,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
+from fwid.config.kernels import Kernel
 from fwid.config.vehicle import VehicleConfig
 from fwid.daemon.core.allocation import (
     NO_WHEEL,
@@ -30,7 +31,6 @@ from fwid.daemon.core.allocation import (
 )
 from fwid.daemon.core.estimation.estimator import StateEstimator, VehicleEstimate
 from fwid.daemon.core.estimation.wheel_forces import rolling_resistance_moment
-from fwid.daemon.core.kernels import Kernel
 from fwid.daemon.core.ltr_prediction import LtrPredictor, SteeringExtrapolator, steering_profile
 from fwid.daemon.core.measurements import Measurements, Quad
 from fwid.daemon.core.mpc import ModelPredictiveController, MpcProblem, SolverStatus

@@ -23,7 +23,7 @@ eq. (15) leaves out, estimated from the predicted a_y (``VehicleModel.load_trans
 
 The rollout (:func:`rollout`) is plain Python over plain floats; :class:`LtrPredictor` runs
 it as it is (``kernel: python``, the reference) or compiled by Numba from the same source
-(``compiled``, ``fwid.daemon.core.kernels``).
+(``compiled``, ``fwid.config.kernels``).
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ import itertools
 from collections import deque
 from dataclasses import dataclass
 
-from fwid.daemon.core.kernels import Kernel, kernel_part, select
+from fwid.config.kernels import Kernel, kernel_part, select
 from fwid.daemon.core.measurements import Quad
 from fwid.daemon.core.tuning import PredictionTuning
 from fwid.daemon.core.tyre_model import TyreParams

@@ -28,9 +28,9 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
+from fwid.config.kernels import Kernel, select
 from fwid.config.vehicle import GRAVITY
 from fwid.daemon.core.condensed_qp import KN, NU, NX, condensed_values
-from fwid.daemon.core.kernels import Kernel, select
 from fwid.daemon.core.measurements import Quad
 from fwid.daemon.core.qp_solver import SparseQpSolver
 from fwid.daemon.core.tuning import MpcTuning, SolverTuning

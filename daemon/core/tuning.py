@@ -10,9 +10,9 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from fwid.config.kernels import Kernel
 from fwid.config.loader import bounds, load_file
 from fwid.config.vehicle import CONFIG_DIR
-from fwid.daemon.core.kernels import Kernel
 
 
 class OperatingMode(enum.Enum):

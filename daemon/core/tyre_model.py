@@ -14,7 +14,7 @@ derivatives the linearisation (eq. 23) needs, analytically; the force values are
 way (the nonlinear rollout of eq. 15 asks for values only).
 
 The formulas are module functions over a plain tuple of floats (:class:`TyreParams`), so the
-same source also compiles into the LTR rollout's kernel (``fwid.daemon.core.kernels``);
+same source also compiles into the LTR rollout's kernel (``fwid.config.kernels``);
 :class:`MagicFormulaTyre` is their interface for the rest of the core.
 """
 
@@ -24,8 +24,8 @@ from dataclasses import fields
 from math import asin, atan, copysign, cos, exp, sin, tan
 from typing import Literal, NamedTuple, overload
 
+from fwid.config.kernels import kernel_part
 from fwid.config.vehicle import TyreCoefficients
-from fwid.daemon.core.kernels import kernel_part
 
 _PEAK_UTILISATION = 0.999   # |Fx| / Dx above which the slip is held at (almost) the peak slip
 LIFTED_WHEEL_LOAD = 10.0    # N: a lifted wheel is evaluated at this load (no division by zero)

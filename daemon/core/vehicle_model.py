@@ -14,8 +14,8 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+from fwid.config.kernels import Kernel, kernel_part, select
 from fwid.config.vehicle import GRAVITY, VehicleConfig
-from fwid.daemon.core.kernels import Kernel, kernel_part, select
 from fwid.daemon.core.measurements import Quad
 from fwid.daemon.core.tyre_model import (
     MagicFormulaTyre,
@@ -30,7 +30,7 @@ State = tuple[float, float, float, float, float]
 
 class ModelParams(NamedTuple):
     """The constants eq. (1)-(5) and the load transfer read, as plain floats (a compiled
-    kernel takes them as one tuple; ``fwid.daemon.core.kernels``)."""
+    kernel takes them as one tuple; ``fwid.config.kernels``)."""
 
     mass: float
     yaw_inertia: float
@@ -114,7 +114,7 @@ def model_params(vehicle: VehicleConfig) -> ModelParams:
 
 class VehicleModel:
     def __init__(self, vehicle: VehicleConfig, kernel: Kernel = Kernel.PYTHON) -> None:
-        """``kernel``: how ``linearise`` runs (``fwid.daemon.core.kernels``); where a compiled
+        """``kernel``: how ``linearise`` runs (``fwid.config.kernels``); where a compiled
         one cannot be had the source runs and ``kernel_unavailable`` says why."""
         self.tyre = MagicFormulaTyre(vehicle.tyre)
         self.wheel_radius = vehicle.tyre.effective_radius

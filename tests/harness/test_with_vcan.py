@@ -380,7 +380,7 @@ def test_the_guest_cpu_environment_leaves_no_avx512_state_in_use(forced_on, tmp_
         "' '.join(str(i) for i in range(10000)).find('zz'); bytes(10**6).count(b'x')\n"
         "from fwid.config.vehicle import load_vehicle\n"
         "from fwid.daemon.core.controller import StabilityController\n"
-        "from fwid.daemon.core.kernels import Kernel\n"
+        "from fwid.config.kernels import Kernel\n"
         "from fwid.daemon.core.tuning import load_tuning\n"
         "c = StabilityController(load_vehicle(), load_tuning())\n"
         "assert c.kernel is Kernel.COMPILED, c.kernel_unavailable\n"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from fwid.config.kernels import Kernel
 from fwid.config.vehicle import GRAVITY, VehicleConfig
 from fwid.daemon.core.estimation.filters import ComplementaryFilter, FilteredDerivative
 from fwid.daemon.core.estimation.lateral import SideslipFrictionEkf
@@ -12,7 +13,6 @@ from fwid.daemon.core.estimation.roll import RollEstimator
 from fwid.daemon.core.estimation.velocity import LongitudinalVelocityEstimator
 from fwid.daemon.core.estimation.vertical_loads import VerticalLoadEstimator
 from fwid.daemon.core.estimation.wheel_forces import LongitudinalForceEstimator
-from fwid.daemon.core.kernels import Kernel
 from fwid.daemon.core.measurements import Measurements, Quad
 from fwid.daemon.core.tuning import EstimationTuning
 from fwid.daemon.core.vehicle_model import State, VehicleModel

@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import math
 
+from fwid.config.kernels import Kernel, select
 from fwid.config.vehicle import VehicleConfig
 from fwid.daemon.core.estimation.vertical_loads import on_the_road
-from fwid.daemon.core.kernels import Kernel, select
 from fwid.daemon.core.measurements import Quad
 from fwid.daemon.core.tuning import EstimationTuning
 from fwid.daemon.core.tyre_model import MagicFormulaTyre, TyreParams, slip_from_force
@@ -27,7 +27,7 @@ def wheel_reference_speeds(tyre: TyreParams, radius: float, pos_x: Quad, pos_y: 
                            wheel_speeds: Quad, fx: Quad, fz: Quad, mu: float, delta: float,
                            vy: float, yaw_rate: float) -> Quad:
     """Each wheel's estimate of vx at the CoG (slip compensated; a kernel,
-    ``fwid.daemon.core.kernels``)."""
+    ``fwid.config.kernels``)."""
     cd, sd = math.cos(delta), math.sin(delta)
     out = [0.0, 0.0, 0.0, 0.0]
     for i in range(4):

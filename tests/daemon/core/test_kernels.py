@@ -11,10 +11,10 @@ import math
 import numpy as np
 import pytest
 
-from fwid.daemon.core import kernels
+from fwid.config import kernels
+from fwid.config.kernels import Kernel
 from fwid.daemon.core.controller import StabilityController
 from fwid.daemon.core.estimation.velocity import LongitudinalVelocityEstimator
-from fwid.daemon.core.kernels import Kernel
 from fwid.daemon.core.ltr_prediction import LtrPredictor, rollout
 from fwid.daemon.core.mpc import ModelPredictiveController, MpcProblem
 from fwid.daemon.core.vehicle_model import VehicleModel, linearisation
@@ -153,7 +153,15 @@ def test_the_cache_is_keyed_by_the_sources_and_the_numba_version(monkeypatch, tm
     here = kernels.cache_directory(rollout, "0.60.0")
     assert here.parent == tmp_path / "fwid-kernels"
     assert kernels.cache_directory(rollout, "0.61.0") != here
-    monkeypatch.setattr(kernels, "_PARTS", [*kernels._PARTS, random_cases])
+    def part_of(package: str):
+        def part() -> float:
+            return 1.0
+        part.__module__ = f"{package}.extra"
+        return part
+
+    monkeypatch.setattr(kernels, "_PARTS", [*kernels._PARTS, part_of("fwid.plant_emulator")])
+    assert kernels.cache_directory(rollout, "0.60.0") == here   # another package's part
+    monkeypatch.setattr(kernels, "_PARTS", [*kernels._PARTS, part_of("fwid.daemon")])
     assert kernels.cache_directory(rollout, "0.60.0") != here   # one more source, a new key
 
 

@@ -1,6 +1,6 @@
-"""The core's model-heavy functions (the LTR rollout, the linearisation, the MPC's QP values,
-the wheels' reference speeds) compiled by Numba from the same Python source the reference path
-runs.
+"""Model-heavy functions compiled by Numba from the same Python source the reference path runs:
+the control core's (the LTR rollout, the linearisation, the MPC's QP values, the wheels'
+reference speeds) and the plant emulator's (one integration step of the body and its tyres).
 
 Functions marked :func:`kernel_part` (the tyre formulas, the model's derivatives, the steering
 profile) are plain Python functions: called from Python they are the reference path, the one
@@ -15,8 +15,9 @@ SELinux's execmem) :class:`KernelUnavailable` says why, once per process, and th
 the Python source: the same results, only slower. The machine code is cached on disk (about
 13 s to compile on the `python` machine kind, 10 of them the MPC's QP values, whose array
 assignments Numba is slow to compile; 0.5 s to load) under a directory named
-by a hash of every part's source and the Numba and Python versions: Numba's own cache tracks
-only the kernel's file, and a changed tyre formula must not run stale code. The cache root is
+by a hash of the source of every part of the kernel's package (``fwid.daemon``,
+``fwid.plant_emulator``) and the Numba and Python versions: Numba's own cache tracks only the
+kernel's file, and a changed tyre formula must not run stale code. The cache root is
 ``$FWID_KERNEL_CACHE``, else systemd's ``$CACHE_DIRECTORY``, else ``$XDG_CACHE_HOME`` or
 ``~/.cache``; where it cannot be written Numba compiles in memory and warns.
 """
@@ -47,7 +48,7 @@ _PARTS: list[Callable[..., Any]] = []
 _COMPILED: dict[Callable[..., Any], Callable[..., Any]] = {}
 _FAILED: dict[Callable[..., Any], str] = {}
 _LOCK = threading.Lock()
-_registered = False
+_REGISTERED: set[Callable[..., Any]] = set()
 
 
 def kernel_part(fn: F) -> F:
@@ -89,14 +90,13 @@ def select(kernel: Kernel, fn: F, *example: Any) -> tuple[F, str | None]:
 
 
 def _compile(fn: Callable[..., Any]) -> Callable[..., Any]:
-    global _registered
     import numba
     from numba.extending import register_jitable
 
-    if not _registered:
-        for part in _PARTS:
+    for part in _PARTS:   # those of modules imported since the last compile, too
+        if part not in _REGISTERED:
             register_jitable(part)
-        _registered = True
+            _REGISTERED.add(part)
     # read when the dispatcher below sets up its cache
     numba.core.config.CACHE_DIR = str(  # type: ignore[attr-defined]
         cache_directory(fn, numba.__version__))
@@ -104,12 +104,19 @@ def _compile(fn: Callable[..., Any]) -> Callable[..., Any]:
 
 
 def cache_directory(fn: Callable[..., Any], numba_version: str) -> Path:
-    """Where ``fn``'s machine code is cached: a directory per version of its sources."""
+    """Where ``fn``'s machine code is cached: a directory per version of its sources (the
+    parts of its own package: a kernel calls no other's)."""
     digest = hashlib.sha256(f"{numba_version} {sys.version}".encode())
-    for part in (*_PARTS, fn):
+    package = _package(fn)
+    for part in (*(p for p in _PARTS if _package(p) == package), fn):
         digest.update(inspect.getsource(part).encode())
     root = (os.environ.get("FWID_KERNEL_CACHE")
             or os.environ.get("CACHE_DIRECTORY", "").split(":")[0]
             or os.environ.get("XDG_CACHE_HOME")
             or Path.home() / ".cache")
     return Path(root) / "fwid-kernels" / digest.hexdigest()[:16]
+
+
+def _package(fn: Callable[..., Any]) -> str:
+    """'fwid.daemon' for fwid.daemon.core.tyre_model's functions, and so on."""
+    return ".".join(fn.__module__.split(".")[:2])
