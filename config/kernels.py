@@ -15,7 +15,7 @@ SELinux's execmem) :class:`KernelUnavailable` says why, once per process, and th
 the Python source: the same results, only slower. The machine code is cached on disk (about
 13 s to compile on the `python` machine kind, 10 of them the MPC's QP values, whose array
 assignments Numba is slow to compile; 0.5 s to load) under a directory named
-by a hash of the source of every part of the kernel's package (``fwid.daemon``,
+by a hash of the source of every module with a part of the kernel's package (``fwid.daemon``,
 ``fwid.plant_emulator``) and the Numba and Python versions: Numba's own cache tracks only the
 kernel's file, and a changed tyre formula must not run stale code. The cache root is
 ``$FWID_KERNEL_CACHE``, else systemd's ``$CACHE_DIRECTORY``, else ``$XDG_CACHE_HOME`` or
@@ -27,6 +27,7 @@ from __future__ import annotations
 import enum
 import hashlib
 import inspect
+import logging
 import os
 import sys
 import threading
@@ -89,6 +90,23 @@ def select(kernel: Kernel, fn: F, *example: Any) -> tuple[F, str | None]:
         return fn, str(exc)
 
 
+def log_kernel(log: logging.Logger, kernel: Kernel, unavailable: str | None) -> None:
+    """Which kernel runs, and why not the compiled one where it was asked for."""
+    if unavailable is not None:
+        log.warning("kernel: the Python source (same results, slower): the compiled kernel "
+                    "is unavailable here: %s", unavailable)
+    else:
+        log.info("kernel: %s", kernel.value)
+
+
+def entry_point(compiled: F) -> F:
+    """The machine code of a kernel compiled for one signature, called without the dispatcher's
+    type resolution (about 2.5 us a call for a tuple of 60 floats, 0.6 us without). The caller
+    must pass arguments of exactly the types of :func:`compile_kernel`'s example."""
+    (signature,) = compiled.signatures   # type: ignore[attr-defined]
+    return compiled.overloads[signature].entry_point   # type: ignore[attr-defined]
+
+
 def _compile(fn: Callable[..., Any]) -> Callable[..., Any]:
     import numba
     from numba.extending import register_jitable
@@ -108,8 +126,9 @@ def cache_directory(fn: Callable[..., Any], numba_version: str) -> Path:
     parts of its own package: a kernel calls no other's)."""
     digest = hashlib.sha256(f"{numba_version} {sys.version}".encode())
     package = _package(fn)
-    for part in (*(p for p in _PARTS if _package(p) == package), fn):
-        digest.update(inspect.getsource(part).encode())
+    modules = {inspect.getmodule(p) for p in (*_PARTS, fn) if _package(p) == package}
+    for source in sorted(inspect.getsource(m) for m in modules if m is not None):
+        digest.update(source.encode())   # whole modules: their constants too
     root = (os.environ.get("FWID_KERNEL_CACHE")
             or os.environ.get("CACHE_DIRECTORY", "").split(":")[0]
             or os.environ.get("XDG_CACHE_HOME")

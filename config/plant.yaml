@@ -8,6 +8,11 @@
 # on the tyre's vertical stiffness, ~11 Hz, omega*h ~ 0.07 (plant_emulator/suspension.py).
 integration_step: 0.001
 driver_step: 0.01              # s, the driver model acts at 100 Hz (human-like, and cheap)
+# The body's integration step (tyres, wheels, suspension): "python" runs its source as it is
+# (the reference), "compiled" the same source compiled by Numba (config/kernels.py), the same
+# motion bit for bit (tests/plant_emulator/test_body_kernel.py). Where it cannot be compiled
+# the source runs and the plant says so.
+kernel: compiled
 # No valid MOTOR_TORQUE_CMD for this long: the inverters fall back to the driver's request
 # split equally, ramping at fallback_ramp_rate (comma body firmware: 100 ms; REFERENCES.md).
 command_timeout: 0.100

@@ -8,15 +8,12 @@ import signal
 import sys
 from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING
 
+from fwid.config.kernels import log_kernel
 from fwid.config.keys import add_security_options, load_node_security
 from fwid.config.loader import ConfigError, exit_on_config_error
 from fwid.config.startup import add_log_level_option, setup_logging
 from fwid.config.vehicle import CONFIG_DIR, load_vehicle
-
-if TYPE_CHECKING:
-    from fwid.daemon.core.controller import StabilityController
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -40,15 +37,6 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     add_log_level_option(parser)
     return parser.parse_args(argv)
 
-
-def log_kernel(controller: StabilityController) -> None:
-    """Which kernel runs, and why not the compiled one where it was asked for."""
-    log = logging.getLogger("fwid.daemon")
-    if controller.kernel_unavailable is not None:
-        log.warning("kernel: the Python source (same results, slower): the compiled kernel "
-                    "is unavailable here: %s", controller.kernel_unavailable)
-    else:
-        log.info("kernel: %s", controller.kernel.value)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -91,7 +79,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.mode is not None:
         tuning = replace(tuning, mode=OperatingMode(args.mode))
     controller = StabilityController(vehicle, tuning)   # compiles the kernels, if asked
-    log_kernel(controller)
+    log_kernel(logging.getLogger("fwid.daemon"), controller.kernel,
+               controller.kernel_unavailable)
     control = ControlTick(settings, vehicle, controller, security=security)
     service = DaemonService(control, channel=settings.bus.channel,
                             interface=settings.bus.interface)

@@ -11,6 +11,7 @@ import signal
 import sys
 from pathlib import Path
 
+from fwid.config.kernels import log_kernel
 from fwid.config.keys import add_security_options, load_node_security
 from fwid.config.loader import ConfigError, exit_on_config_error
 from fwid.config.startup import add_log_level_option, setup_logging
@@ -64,6 +65,10 @@ def main(argv: list[str] | None = None) -> int:
         security = load_node_security("VEHICLE", args.key_dir, args.state_dir)
     except ConfigError as error:
         exit_on_config_error(error)
+    # Compiles the body's step (seconds on a cold cache) before the bus opens: frames queued
+    # meanwhile would all arrive at the loop's first step (a burst of forged ones, a lockout).
+    plant = Plant(vehicle, settings, manoeuvre, seed=args.seed)
+    log_kernel(logging.getLogger("fwid.plant"), plant.body.kernel, plant.body.kernel_unavailable)
     try:
         bus = open_bus(args.channel, args.interface, receive_ids=(COMMAND_ID,))
     except OSError as exc:
@@ -75,7 +80,6 @@ def main(argv: list[str] | None = None) -> int:
         except OSError as exc:
             logging.getLogger("fwid.plant").warning(
                 "SCHED_FIFO priority %d not permitted: %s", args.realtime_priority, exc.strerror)
-    plant = Plant(vehicle, settings, manoeuvre, seed=args.seed)
     node = PlantNode(PlantEndpoint(plant, security=security), bus, duration=args.duration)
     # Start-up objects (numpy, cantools, the DBC) go to the permanent generation: a full
     # collection over them stalls the loop ~100 ms in user-mode Linux (seen as frame gaps).

@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from fwid.config.kernels import Kernel
 from fwid.config.loader import bounds, load_file
 from fwid.config.vehicle import CONFIG_DIR
 
@@ -106,6 +107,7 @@ class PlantSettings:
     geometry: Geometry
     sensors: Sensors
     mismatch: Mismatch = field(default_factory=Mismatch)
+    kernel: Kernel = Kernel.PYTHON   # how the body's step runs (body.py)
     motor_guard: MotorGuardSettings = field(default_factory=MotorGuardSettings)
 
     def validate(self) -> str | None:

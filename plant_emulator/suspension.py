@@ -49,22 +49,40 @@ Equations of motion (Segel 1956 roll about the roll axis, now with the corner fo
 Semi-implicit (symplectic) Euler, velocities first, one force evaluation per step. The
 stiffest mode is wheel hop, sqrt((k_t + k + 2 k_bar)/m_u) ~ 67 rad/s (10.7 Hz): at h = 1 ms
 omega h ~ 0.07 and the damping c h / m_u ~ 0.07, far inside the method's stability limit (2).
+
+The state lives in two arrays (``sprung``: the body's eight, ``corners``: five rows of four)
+that :func:`update_loads` and :func:`step` advance in place: module functions over the
+parameters (:class:`SuspensionParams`), so that the body's compiled step calls the same source
+(``body.py``).
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
+import numpy as np
+
+from fwid.config.kernels import kernel_part
 from fwid.config.vehicle import GRAVITY, VehicleConfig
 from fwid.plant_emulator.settings import PlantSettings
+from fwid.plant_emulator.state import Row, Scalar
+
+Quad = tuple[float, float, float, float]   # one value per corner, FL FR RL RR
+Pair = tuple[float, float]                 # front, rear
+
+# The body's states (``sprung``) ...
+ROLL, ROLL_RATE, ROLL_ACCEL, HEAVE, HEAVE_RATE, HEAVE_ACCEL, PITCH, PITCH_RATE = range(8)
+# ... and the corners' rows (``corners``), each FL FR RL RR.
+WHEEL_Z, WHEEL_VZ, TRAVEL, LOAD, LIFT = range(5)
 
 
-def load_transfer_ratio(loads: tuple[float, ...] | list[float]) -> float:
+def load_transfer_ratio(loads: tuple[float, ...] | list[float] | np.ndarray) -> float:
     """LTR = (right - left)/(total): +1 when the left wheels carry nothing (sign of roll)."""
     total = loads[0] + loads[1] + loads[2] + loads[3]
     if total <= 0.0:
         return 0.0
-    return (loads[1] + loads[3] - loads[0] - loads[2]) / total
+    return float((loads[1] + loads[3] - loads[0] - loads[2]) / total)
 
 
 def bar_rate(axle_rate: float, corner_rate: float, track: float) -> float:
@@ -72,148 +90,212 @@ def bar_rate(axle_rate: float, corner_rate: float, track: float) -> float:
     return 0.5 * (2.0 * axle_rate / (track * track) - corner_rate)
 
 
+class SuspensionParams(NamedTuple):
+    mass: float              # m, the whole vehicle
+    sprung_mass: float       # m_s
+    roll_lever: float        # h, sprung CoG above the roll axis
+    sprung_cg_height: float  # h_s
+    roll_inertia: float
+    pitch_inertia: float
+    wheel_centre: float      # h_u
+    corner_y: Quad
+    arm_x: Quad              # x_i - x_s
+    unsprung: Quad
+    spring: Pair             # k
+    damper: Pair             # c
+    bar: Pair                # k_bar
+    bar_damping: Pair        # c_bar
+    tyre_stiffness: float    # k_t
+    tyre_damping: float      # c_t
+    link_lever: Quad         # h_rc / y_i
+    unsprung_lever: Quad     # m_u h_u / y_i
+    anti: float
+    unsprung_total: float
+    half_per_length: float   # 1 / (2 L)
+    static_loads: Quad
+    static_deflection: Quad
+
+
 class Suspension:
-    """Vertical and roll states of the body and the four wheels, and their integrator."""
+    """Vertical and roll states of the body and the four wheels."""
+
+    roll = Scalar("sprung", ROLL)   # rad, right side down +
+    roll_rate = Scalar("sprung", ROLL_RATE)
+    roll_accel = Scalar("sprung", ROLL_ACCEL)
+    heave = Scalar("sprung", HEAVE)   # m, up
+    heave_rate = Scalar("sprung", HEAVE_RATE)
+    heave_accel = Scalar("sprung", HEAVE_ACCEL)
+    pitch = Scalar("sprung", PITCH)   # rad, nose down +
+    pitch_rate = Scalar("sprung", PITCH_RATE)
+    wheel_z = Row("corners", WHEEL_Z)
+    wheel_vz = Row("corners", WHEEL_VZ)
+    travel = Row("corners", TRAVEL)   # spring compression, m
+    loads = Row("corners", LOAD)   # tyre loads, N
+    lift_heights = Row("corners", LIFT)   # m, each tyre's height above the road
 
     def __init__(self, vehicle: VehicleConfig, settings: PlantSettings) -> None:
         b, s, mm = vehicle.body, vehicle.suspension, settings.mismatch
-        self.mass = b.mass * mm.mass_scale
+        mass = b.mass * mm.mass_scale
         unsprung = (s.unsprung_mass_front, s.unsprung_mass_front, s.unsprung_mass_rear,
                     s.unsprung_mass_rear)
-        self.unsprung = unsprung
-        self.sprung_mass = self.mass - sum(unsprung)
-        self.roll_lever = b.cg_above_roll_axis + mm.cg_height_offset  # h
-        self.sprung_cg_height = b.cg_height + mm.cg_height_offset  # h_s
-        self.roll_inertia = b.roll_inertia * mm.mass_scale
-        self.pitch_inertia = s.pitch_inertia * mm.mass_scale
-        self.wheel_centre = vehicle.tyre.effective_radius  # h_u
+        sprung_mass = mass - sum(unsprung)
+        wheel_centre = vehicle.tyre.effective_radius
         lf, lr, tf, tr = b.cg_to_front_axle, b.cg_to_rear_axle, b.track_front, b.track_rear
-        self.wheelbase = lf + lr
-        self.corner_x = (lf, lf, -lr, -lr)
-        self.corner_y = (0.5 * tf, -0.5 * tf, 0.5 * tr, -0.5 * tr)
+        wheelbase = lf + lr
+        corner_x = (lf, lf, -lr, -lr)
+        corner_y = (0.5 * tf, -0.5 * tf, 0.5 * tr, -0.5 * tr)
         # The sprung CoG where the whole car's stays at l_f behind the front axle.
-        self.sprung_x = (lr * (unsprung[2] + unsprung[3]) - lf * (unsprung[0] + unsprung[1])) / (
-            self.sprung_mass
+        sprung_x = (lr * (unsprung[2] + unsprung[3]) - lf * (unsprung[0] + unsprung[1])) / (
+            sprung_mass
         )
-        self.arm_x = tuple(x - self.sprung_x for x in self.corner_x)
         share = s.roll_stiffness_share_front
-        self.spring = (s.spring_rate_front, s.spring_rate_rear)
-        self.damper = (s.heave_damping_front, s.heave_damping_rear)
-        self.bar = (bar_rate(share * s.roll_stiffness, s.spring_rate_front, tf),
-                    bar_rate((1.0 - share) * s.roll_stiffness, s.spring_rate_rear, tr))
-        # Chosen: the axles share C like K (Table 1 gives only the total).
-        self.bar_damping = (bar_rate(share * s.roll_damping, s.heave_damping_front, tf),
-                            bar_rate((1.0 - share) * s.roll_damping, s.heave_damping_rear, tr))
-        self.tyre_stiffness = s.tyre_vertical_stiffness
-        self.tyre_damping = s.tyre_vertical_damping
         rc = (b.roll_centre_height_front, b.roll_centre_height_rear)
-        self.link_lever = tuple(rc[i // 2] / self.corner_y[i] for i in range(4))  # h_rc / y_i
-        self.unsprung_lever = tuple(
-            unsprung[i] * self.wheel_centre / self.corner_y[i] for i in range(4)
+        weight = mass * GRAVITY
+        front, rear = 0.5 * weight * lr / wheelbase, 0.5 * weight * lf / wheelbase
+        static_loads = (front, front, rear, rear)
+        self.params = SuspensionParams(
+            mass=mass,
+            sprung_mass=sprung_mass,
+            roll_lever=b.cg_above_roll_axis + mm.cg_height_offset,
+            sprung_cg_height=b.cg_height + mm.cg_height_offset,
+            roll_inertia=b.roll_inertia * mm.mass_scale,
+            pitch_inertia=s.pitch_inertia * mm.mass_scale,
+            wheel_centre=wheel_centre,
+            corner_y=corner_y,
+            arm_x=_quad(x - sprung_x for x in corner_x),
+            unsprung=unsprung,
+            spring=(s.spring_rate_front, s.spring_rate_rear),
+            damper=(s.heave_damping_front, s.heave_damping_rear),
+            bar=(bar_rate(share * s.roll_stiffness, s.spring_rate_front, tf),
+                 bar_rate((1.0 - share) * s.roll_stiffness, s.spring_rate_rear, tr)),
+            # Chosen: the axles share C like K (Table 1 gives only the total).
+            bar_damping=(bar_rate(share * s.roll_damping, s.heave_damping_front, tf),
+                         bar_rate((1.0 - share) * s.roll_damping, s.heave_damping_rear, tr)),
+            tyre_stiffness=s.tyre_vertical_stiffness,
+            tyre_damping=s.tyre_vertical_damping,
+            link_lever=_quad(rc[i // 2] / corner_y[i] for i in range(4)),
+            unsprung_lever=_quad(unsprung[i] * wheel_centre / corner_y[i] for i in range(4)),
+            anti=s.anti_squat_dive,
+            unsprung_total=sum(unsprung),
+            half_per_length=0.5 / wheelbase,
+            static_loads=static_loads,
+            static_deflection=_quad(f / s.tyre_vertical_stiffness for f in static_loads),
         )
-        self.anti = s.anti_squat_dive
-        self.unsprung_total = sum(unsprung)
-        self.half_per_length = 0.5 / self.wheelbase
-        weight = self.mass * GRAVITY
-        front, rear = 0.5 * weight * lr / self.wheelbase, 0.5 * weight * lf / self.wheelbase
-        self.static_loads = (front, front, rear, rear)
-        self.static_deflection = tuple(f / self.tyre_stiffness for f in self.static_loads)
+        self.mass, self.sprung_mass = mass, sprung_mass
+        self.roll_lever = self.params.roll_lever
+        self.static_loads = static_loads
+        self.sprung = np.zeros(8)
+        self.corners = np.zeros((5, 4))
         self.reset()
 
     def reset(self) -> None:
         """Static equilibrium on a flat road."""
-        self.roll = self.roll_rate = self.roll_accel = 0.0
-        self.heave = self.heave_rate = self.heave_accel = 0.0
-        self.pitch = self.pitch_rate = 0.0
-        self.wheel_z = [0.0] * 4
-        self.wheel_vz = [0.0] * 4
-        self.travel = [0.0] * 4  # spring compression, m
-        self.loads = list(self.static_loads)
-        self.lift_heights = [0.0] * 4  # m, each tyre's height above the road
+        self.sprung[:] = 0.0
+        self.corners[:] = 0.0
+        self.corners[LOAD] = self.static_loads
 
-    def update_loads(self) -> list[float]:
-        """Tyre loads from the wheels' heights and rates (never negative), and each tyre's
-        height above the road (``lift_heights``, m, 0 while it touches)."""
-        kt, ct, z, vz = self.tyre_stiffness, self.tyre_damping, self.wheel_z, self.wheel_vz
-        loads, lift = self.loads, self.lift_heights
-        for i, d0 in enumerate(self.static_deflection):
-            deflection = d0 - z[i]
-            if deflection > 0.0:
-                loads[i] = max(0.0, kt * deflection - ct * vz[i])
-                lift[i] = 0.0
-            else:
-                loads[i] = 0.0
-                lift[i] = -deflection
-        return loads
+    def update_loads(self) -> np.ndarray:
+        """:func:`update_loads` on this suspension's state; the loads."""
+        update_loads(self.params, self.corners)
+        return self.loads
 
-    def step(
-        self, h: float, fy_body: list[float], sum_fx: float, drag: float
-    ) -> tuple[float, float]:
-        """Advance ``h`` s; ``fy_body``: the tyres' lateral forces in body axes (N), ``sum_fx``
-        the tyres' longitudinal sum, ``drag`` the aerodynamic drag (N). Returns the roll-axis
-        lateral and the longitudinal acceleration (m/s^2). Unrolled over the corners: this
-        runs 1000 times per simulated second."""
-        phi, dphi = self.roll, self.roll_rate
-        sin_p, cos_p = math.sin(phi), math.cos(phi)
-        z, vz, th, vth = self.heave, self.heave_rate, self.pitch, self.pitch_rate
-        wz, wv = self.wheel_z, self.wheel_vz
-        y0, y1, y2, y3 = self.corner_y
-        a0, a1, a2, a3 = self.arm_x
-        droll = cos_p * dphi
-        # Spring travel (compression +) and its rate, FL FR RL RR.
-        s0 = wz[0] - z - y0 * sin_p + a0 * th
-        s1 = wz[1] - z - y1 * sin_p + a1 * th
-        s2 = wz[2] - z - y2 * sin_p + a2 * th
-        s3 = wz[3] - z - y3 * sin_p + a3 * th
-        v0 = wv[0] - vz - y0 * droll + a0 * vth
-        v1 = wv[1] - vz - y1 * droll + a1 * vth
-        v2 = wv[2] - vz - y2 * droll + a2 * vth
-        v3 = wv[3] - vz - y3 * droll + a3 * vth
-        self.travel = [s0, s1, s2, s3]
-        kf, kr = self.spring
-        cf, cr = self.damper
-        bar_f = self.bar[0] * (s0 - s1) + self.bar_damping[0] * (v0 - v1)
-        bar_r = self.bar[1] * (s2 - s3) + self.bar_damping[1] * (v2 - v3)
-        f0 = kf * s0 + cf * v0 + bar_f
-        f1 = kf * s1 + cf * v1 - bar_f
-        f2 = kr * s2 + cr * v2 + bar_r
-        f3 = kr * s3 + cr * v3 - bar_r
-        fy0, fy1, fy2, fy3 = fy_body
-        m, ms, lever = self.mass, self.sprung_mass, self.roll_lever
-        coupling = ms * lever * cos_p
-        roll_accel = (coupling * (fy0 + fy1 + fy2 + fy3) / m + ms * GRAVITY * lever * sin_p
-                      + y0 * f0 + y1 * f1 + y2 * f2 + y3 * f3) / (
-            self.roll_inertia - coupling * coupling / m
-        )
-        lat = (fy0 + fy1 + fy2 + fy3 + coupling * roll_accel) / m
-        long_accel = (sum_fx - drag) / m
-        body_fx = ms * long_accel + drag  # the links' longitudinal force on the body
-        long_wheel = (self.anti * self.sprung_cg_height * body_fx
-                      + self.unsprung_total * long_accel * self.wheel_centre) * self.half_per_length
-        # Link (roll-centre) forces, up on the wheel and down on the body; unsprung inertia.
-        m0, m1, m2, m3 = self.unsprung
-        l0, l1, l2, l3 = self.link_lever
-        j0, j1, j2, j3 = (fy0 - m0 * lat) * l0, (fy1 - m1 * lat) * l1, (fy2 - m2 * lat) * l2, \
-            (fy3 - m3 * lat) * l3
-        u0, u1, u2, u3 = self.unsprung_lever
-        loads, (g0, g1, g2, g3) = self.loads, self.static_loads
-        wv[0] += h * (loads[0] - g0 - f0 + j0 + u0 * lat + long_wheel) / m0
-        wv[1] += h * (loads[1] - g1 - f1 + j1 + u1 * lat + long_wheel) / m1
-        wv[2] += h * (loads[2] - g2 - f2 + j2 + u2 * lat - long_wheel) / m2
-        wv[3] += h * (loads[3] - g3 - f3 + j3 + u3 * lat - long_wheel) / m3
-        wz[0] += h * wv[0]
-        wz[1] += h * wv[1]
-        wz[2] += h * wv[2]
-        wz[3] += h * wv[3]
-        pitch_moment = -(1.0 - self.anti) * self.sprung_cg_height * body_fx - (
-            a0 * (f0 - j0) + a1 * (f1 - j1) + a2 * (f2 - j2) + a3 * (f3 - j3)
-        )
-        self.roll_accel = roll_accel
-        self.heave_accel = (f0 + f1 + f2 + f3 - j0 - j1 - j2 - j3) / ms
-        self.roll_rate = dphi + h * roll_accel
-        self.heave_rate = vz + h * self.heave_accel
-        self.pitch_rate = vth + h * pitch_moment / self.pitch_inertia
-        self.roll = phi + h * self.roll_rate
-        self.heave = z + h * self.heave_rate
-        self.pitch = th + h * self.pitch_rate
-        return lat, long_accel
+    def step(self, h: float, fy_body: list[float], sum_fx: float,
+             drag: float) -> tuple[float, float]:
+        """:func:`step` on this suspension's state (the body's kernel calls the function)."""
+        return step(self.params, self.sprung, self.corners, h, *fy_body, sum_fx, drag)
+
+
+def _quad(values: object) -> Quad:
+    a, b, c, d = (float(v) for v in values)   # type: ignore[attr-defined]
+    return a, b, c, d
+
+
+@kernel_part
+def update_loads(p: SuspensionParams, corners: np.ndarray) -> None:
+    """Tyre loads from the wheels' heights and rates (never negative), and each tyre's height
+    above the road (``corners[LIFT]``, m, 0 while it touches)."""
+    kt, ct = p.tyre_stiffness, p.tyre_damping
+    z, vz, loads, lift = corners[WHEEL_Z], corners[WHEEL_VZ], corners[LOAD], corners[LIFT]
+    for i in range(4):
+        deflection = p.static_deflection[i] - z[i]
+        if deflection > 0.0:
+            loads[i] = max(0.0, kt * deflection - ct * vz[i])
+            lift[i] = 0.0
+        else:
+            loads[i] = 0.0
+            lift[i] = -deflection
+
+
+@kernel_part
+def step(p: SuspensionParams, sprung: np.ndarray, corners: np.ndarray, h: float,
+         fy0: float, fy1: float, fy2: float, fy3: float, sum_fx: float,
+         drag: float) -> tuple[float, float]:
+    """Advance ``h`` s; ``fy0..fy3``: the tyres' lateral forces in body axes (N), ``sum_fx``
+    the tyres' longitudinal sum, ``drag`` the aerodynamic drag (N). Returns the roll-axis
+    lateral and the longitudinal acceleration (m/s^2). Unrolled over the corners: this
+    runs 1000 times per simulated second."""
+    phi, dphi = sprung[ROLL], sprung[ROLL_RATE]
+    sin_p, cos_p = math.sin(phi), math.cos(phi)
+    z, vz, th, vth = sprung[HEAVE], sprung[HEAVE_RATE], sprung[PITCH], sprung[PITCH_RATE]
+    wz, wv, travel = corners[WHEEL_Z], corners[WHEEL_VZ], corners[TRAVEL]
+    y0, y1, y2, y3 = p.corner_y
+    a0, a1, a2, a3 = p.arm_x
+    droll = cos_p * dphi
+    # Spring travel (compression +) and its rate, FL FR RL RR.
+    s0 = wz[0] - z - y0 * sin_p + a0 * th
+    s1 = wz[1] - z - y1 * sin_p + a1 * th
+    s2 = wz[2] - z - y2 * sin_p + a2 * th
+    s3 = wz[3] - z - y3 * sin_p + a3 * th
+    v0 = wv[0] - vz - y0 * droll + a0 * vth
+    v1 = wv[1] - vz - y1 * droll + a1 * vth
+    v2 = wv[2] - vz - y2 * droll + a2 * vth
+    v3 = wv[3] - vz - y3 * droll + a3 * vth
+    travel[0], travel[1], travel[2], travel[3] = s0, s1, s2, s3
+    kf, kr = p.spring
+    cf, cr = p.damper
+    bar_f = p.bar[0] * (s0 - s1) + p.bar_damping[0] * (v0 - v1)
+    bar_r = p.bar[1] * (s2 - s3) + p.bar_damping[1] * (v2 - v3)
+    f0 = kf * s0 + cf * v0 + bar_f
+    f1 = kf * s1 + cf * v1 - bar_f
+    f2 = kr * s2 + cr * v2 + bar_r
+    f3 = kr * s3 + cr * v3 - bar_r
+    m, ms, lever = p.mass, p.sprung_mass, p.roll_lever
+    coupling = ms * lever * cos_p
+    roll_accel = (coupling * (fy0 + fy1 + fy2 + fy3) / m + ms * GRAVITY * lever * sin_p
+                  + y0 * f0 + y1 * f1 + y2 * f2 + y3 * f3) / (
+        p.roll_inertia - coupling * coupling / m
+    )
+    lat = (fy0 + fy1 + fy2 + fy3 + coupling * roll_accel) / m
+    long_accel = (sum_fx - drag) / m
+    body_fx = ms * long_accel + drag  # the links' longitudinal force on the body
+    long_wheel = (p.anti * p.sprung_cg_height * body_fx
+                  + p.unsprung_total * long_accel * p.wheel_centre) * p.half_per_length
+    # Link (roll-centre) forces, up on the wheel and down on the body; unsprung inertia.
+    m0, m1, m2, m3 = p.unsprung
+    l0, l1, l2, l3 = p.link_lever
+    j0, j1, j2, j3 = (fy0 - m0 * lat) * l0, (fy1 - m1 * lat) * l1, (fy2 - m2 * lat) * l2, \
+        (fy3 - m3 * lat) * l3
+    u0, u1, u2, u3 = p.unsprung_lever
+    loads = corners[LOAD]
+    g0, g1, g2, g3 = p.static_loads
+    wv[0] += h * (loads[0] - g0 - f0 + j0 + u0 * lat + long_wheel) / m0
+    wv[1] += h * (loads[1] - g1 - f1 + j1 + u1 * lat + long_wheel) / m1
+    wv[2] += h * (loads[2] - g2 - f2 + j2 + u2 * lat - long_wheel) / m2
+    wv[3] += h * (loads[3] - g3 - f3 + j3 + u3 * lat - long_wheel) / m3
+    wz[0] += h * wv[0]
+    wz[1] += h * wv[1]
+    wz[2] += h * wv[2]
+    wz[3] += h * wv[3]
+    pitch_moment = -(1.0 - p.anti) * p.sprung_cg_height * body_fx - (
+        a0 * (f0 - j0) + a1 * (f1 - j1) + a2 * (f2 - j2) + a3 * (f3 - j3)
+    )
+    heave_accel = (f0 + f1 + f2 + f3 - j0 - j1 - j2 - j3) / ms
+    sprung[ROLL_ACCEL] = roll_accel
+    sprung[HEAVE_ACCEL] = heave_accel
+    sprung[ROLL_RATE] = dphi + h * roll_accel
+    sprung[HEAVE_RATE] = vz + h * heave_accel
+    sprung[PITCH_RATE] = vth + h * pitch_moment / p.pitch_inertia
+    sprung[ROLL] = phi + h * sprung[ROLL_RATE]
+    sprung[HEAVE] = z + h * sprung[HEAVE_RATE]
+    sprung[PITCH] = th + h * sprung[PITCH_RATE]
+    return lat, long_accel

@@ -116,7 +116,7 @@ def test_springs_bars_and_dampers_make_up_table_1_roll_stiffness_and_damping(veh
     _set(s, state)
     s.step(1e-9, [0.0] * 4, 0.0, 0.0)
     m, ms, h = s.mass, s.sprung_mass, s.roll_lever
-    inertia = s.roll_inertia - (ms * h * math.cos(roll)) ** 2 / m
+    inertia = s.params.roll_inertia - (ms * h * math.cos(roll)) ** 2 / m
     moment = s.roll_accel * inertia - ms * GRAVITY * h * math.sin(roll)
     k, c = vehicle.suspension.roll_stiffness, vehicle.suspension.roll_damping
     assert moment == pytest.approx(-(k * math.sin(roll) + c * rate * math.cos(roll)), rel=1e-6)
@@ -154,7 +154,7 @@ def test_ride_and_roll_modes_match_the_linear_model(vehicle, settings):
                                     vehicle.suspension.heave_damping_front),
                                    (vehicle.suspension.spring_rate_rear,
                                     vehicle.suspension.heave_damping_rear))):
-        corner_mass = s.static_loads[2 * axle] / GRAVITY - s.unsprung[2 * axle]
+        corner_mass = s.static_loads[2 * axle] / GRAVITY - s.params.unsprung[2 * axle]
         kt = vehicle.suspension.tyre_vertical_stiffness
         rate, share = k * kt / (k + kt), kt / (k + kt)
         hand.append((math.sqrt(rate / corner_mass) / (2 * math.pi),

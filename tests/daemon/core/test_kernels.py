@@ -6,6 +6,7 @@ envelope, and tick by tick in a controlled fishhook."""
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 
 import numpy as np
@@ -153,16 +154,19 @@ def test_the_cache_is_keyed_by_the_sources_and_the_numba_version(monkeypatch, tm
     here = kernels.cache_directory(rollout, "0.60.0")
     assert here.parent == tmp_path / "fwid-kernels"
     assert kernels.cache_directory(rollout, "0.61.0") != here
-    def part_of(package: str):
-        def part() -> float:
-            return 1.0
-        part.__module__ = f"{package}.extra"
-        return part
+    source = inspect.getsource
 
-    monkeypatch.setattr(kernels, "_PARTS", [*kernels._PARTS, part_of("fwid.plant_emulator")])
-    assert kernels.cache_directory(rollout, "0.60.0") == here   # another package's part
-    monkeypatch.setattr(kernels, "_PARTS", [*kernels._PARTS, part_of("fwid.daemon")])
-    assert kernels.cache_directory(rollout, "0.60.0") != here   # one more source, a new key
+    def edited(module_name: str):
+        def getsource(obj) -> str:
+            text = source(obj)
+            return text + "# edited\n" if getattr(obj, "__name__", "") == module_name else text
+        return getsource
+
+    import fwid.plant_emulator.tyre  # noqa: F401  (its parts registered beside the daemon's)
+    monkeypatch.setattr(kernels.inspect, "getsource", edited("fwid.plant_emulator.tyre"))
+    assert kernels.cache_directory(rollout, "0.60.0") == here   # another package's module
+    monkeypatch.setattr(kernels.inspect, "getsource", edited("fwid.daemon.core.tyre_model"))
+    assert kernels.cache_directory(rollout, "0.60.0") != here   # a part's module changed
 
 
 @pytest.mark.parametrize("variable", ["CACHE_DIRECTORY", "XDG_CACHE_HOME"])
