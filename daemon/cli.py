@@ -46,7 +46,12 @@ def main(argv: list[str] | None = None) -> int:
     from fwid.daemon.core.controller import StabilityController
     from fwid.daemon.core.tuning import OperatingMode, load_tuning
     from fwid.daemon.service import DaemonService
-    from fwid.daemon.settings import check_bus, load_daemon_settings, torque_rate_problem
+    from fwid.daemon.settings import (
+        check_bus,
+        load_daemon_settings,
+        torque_limit_problem,
+        torque_rate_problem,
+    )
     from fwid.daemon.tick import ControlTick
 
     try:
@@ -65,11 +70,9 @@ def main(argv: list[str] | None = None) -> int:
         problem = check_bus(bus.interface, bus.channel)
         if problem:
             raise ConfigError(f"--interface/--channel: {problem}")
-        if settings.safety.max_torque > vehicle.motor.peak_torque:
-            raise ConfigError(
-                f"{args.config}: safety.max_torque: {settings.safety.max_torque} N m is above "
-                f"the motor's peak torque ({args.vehicle}: motor.peak_torque "
-                f"{vehicle.motor.peak_torque} N m)")
+        problem = torque_limit_problem(settings, vehicle.motor.peak_torque)
+        if problem:
+            raise ConfigError(f"{args.config}: {problem} ({args.vehicle})")
         problem = torque_rate_problem(tuning.mpc.torque_rate_max, settings)
         if problem:
             raise ConfigError(f"{args.controller_config}: {problem} ({args.config})")

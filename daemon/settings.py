@@ -95,6 +95,16 @@ def check_bus(interface: str, channel: str) -> str | None:
     return None
 
 
+def torque_limit_problem(settings: DaemonSettings, peak_torque: float) -> str | None:
+    """Why these settings' torque limit does not fit motors of ``peak_torque`` (vehicle.yaml
+    motor.peak_torque, N m), or None: a limiter above what the motors can give is no limit."""
+    limit = settings.safety.max_torque
+    if limit > peak_torque:
+        return (f"safety.max_torque: {limit} N m is above the motor's peak torque "
+                f"(motor.peak_torque {peak_torque} N m)")
+    return None
+
+
 def torque_rate_problem(plan_rate: float, settings: DaemonSettings) -> str | None:
     """Why a controller tuning planning at ``plan_rate`` (controller.yaml
     mpc.torque_rate_max, N m/s) cannot run behind these settings' limiter, or None: one rate
