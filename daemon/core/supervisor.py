@@ -81,16 +81,17 @@ def permitted_lateral_accel(ltr_desired: float, steady_roll: float, ay: float, m
     return min(abs(value), abs(ay), usable_lateral_accel(mu))
 
 
+def ramp(value: float, start: float, width: float) -> float:
+    """0 up to ``start``, 1 from ``start + width``, linear between (a step at ``start`` when
+    ``width`` is 0)."""
+    if width <= 0.0:
+        return 1.0 if value >= start else 0.0
+    return min(1.0, max(0.0, (value - start) / width))
+
+
 def intervention_share(threat: float, ltr_enter: float, ltr_full: float) -> float:
     """Share of the rollover references in force: 0 at the entry threshold, 1 from ltr_full."""
-    return min(1.0, max(0.0, (threat - ltr_enter) / (ltr_full - ltr_enter)))
-
-
-def release_share(ltr: float, ltr_exit: float, band: float) -> float:
-    """0 at ltr_exit, 1 from ltr_exit + band (a step at ltr_exit when band is 0)."""
-    if band <= 0.0:
-        return 1.0 if ltr >= ltr_exit else 0.0
-    return min(1.0, max(0.0, (ltr - ltr_exit) / band))
+    return ramp(threat, ltr_enter, ltr_full - ltr_enter)
 
 
 @dataclass(frozen=True)
@@ -244,8 +245,8 @@ class Supervisor:
             ay_allowed = permitted_lateral_accel(ltr_allowed, roll_s, ay, mu, model)
             # Beyond the paper: the speed pull fades out as the present prediction falls to
             # ltr_exit, so leaving the mode ends no braking in a step.
-            pull = share * release_share(abs(ltr_predicted), t.ltr_exit - margin,
-                                         t.rollover_speed_release)
+            pull = share * ramp(abs(ltr_predicted), t.ltr_exit - margin,
+                                t.rollover_speed_release)
             target = pull * (min(ay_allowed / abs(yaw_rate) - vx, 0.0)
                              if abs(yaw_rate) > _MIN_YAW_RATE else 0.0)
             self.speed_lag += dt / (t.tau + dt) * (target - self.speed_lag)          # eq. (18)

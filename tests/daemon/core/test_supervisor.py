@@ -20,7 +20,7 @@ from fwid.daemon.core.supervisor import (
     desired_yaw_rate,
     intervention_share,
     permitted_lateral_accel,
-    release_share,
+    ramp,
     slip_weight,
     stable_yaw_rate,
     usable_lateral_accel,
@@ -591,13 +591,14 @@ def test_the_share_follows_the_peak_threat_since_entry_and_restarts_with_the_mod
     assert abs(held[2].yaw_rate_ref - yaw_d) > 0.2 * yaw_d
 
 
-def test_the_release_share_falls_linearly_to_zero_at_the_exit_threshold():
-    assert release_share(0.50, 0.50, 0.1) == 0.0
-    assert release_share(0.525, 0.50, 0.1) == pytest.approx(0.25)
-    assert release_share(0.60, 0.50, 0.1) == pytest.approx(1.0)
-    assert release_share(0.9, 0.50, 0.1) == 1.0
-    assert release_share(0.3, 0.50, 0.1) == 0.0
-    assert release_share(0.51, 0.50, 0.0) == 1.0 and release_share(0.49, 0.50, 0.0) == 0.0
+def test_the_ramp_rises_linearly_from_its_start_and_is_a_step_of_width_zero():
+    """The speed pull's release: 0 at ltr_exit (0.50), 1 from ltr_exit + the band (0.1)."""
+    assert ramp(0.50, 0.50, 0.1) == 0.0
+    assert ramp(0.525, 0.50, 0.1) == pytest.approx(0.25)
+    assert ramp(0.60, 0.50, 0.1) == pytest.approx(1.0)
+    assert ramp(0.9, 0.50, 0.1) == 1.0
+    assert ramp(0.3, 0.50, 0.1) == 0.0
+    assert ramp(0.51, 0.50, 0.0) == 1.0 and ramp(0.49, 0.50, 0.0) == 0.0
 
 
 def test_the_speed_pull_fades_out_as_the_prediction_falls_to_the_exit_threshold(vehicle,
