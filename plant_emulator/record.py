@@ -86,6 +86,8 @@ class RunRecord:
         if timeout:
             self.timeout_time += step
         lifted = [load <= LIFT_LOAD for load in loads]
+        if not self._open and not any(lifted):
+            return   # nothing lifted, no lift to end (the common step, 1000 a second)
         for name, up in zip(("FL", "FR", "RL", "RR"), lifted, strict=True):
             self._track(name, up, time, step, 0.0, self.wheel_lifts)
         left = min(lift_heights[0], lift_heights[2])  # both wheels of a side at least this high
