@@ -8,8 +8,9 @@ the tests compare against. :func:`compile_kernel` registers them with Numba (``r
 compiled inline where compiled code calls them) and compiles the kernel itself. Numba is
 imported only then, so a process that never asks for a compiled kernel never loads it.
 
-Compiling happens once per process, when a controller that wants the kernel is built (the
-daemon does that before it tells systemd READY=1, so the compile never lands in a tick).
+Compiling happens once per process, when a controller or a plant body that wants the kernel
+is built (the daemon does that before it tells systemd READY=1, the plant before it opens the
+bus, so the compile never lands in a tick or a step).
 Where it cannot (Numba absent, or no executable memory: systemd's MemoryDenyWriteExecute=,
 SELinux's execmem) :class:`KernelUnavailable` says why, once per process, and the caller runs
 the Python source: the same results, only slower. The machine code is cached on disk (about
@@ -39,7 +40,8 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 
 class Kernel(enum.Enum):
-    """How the core's model-heavy functions run (``kernel`` in config/controller.yaml)."""
+    """How the model-heavy functions run (``kernel`` in config/controller.yaml and in
+    config/plant.yaml)."""
 
     PYTHON = "python"       # the plain Python source: the reference
     COMPILED = "compiled"   # the same source compiled by Numba
