@@ -92,9 +92,6 @@ class Body:
         self.mass = self.suspension.mass
         self.sprung_mass = self.suspension.sprung_mass
         self.roll_lever = self.suspension.roll_lever  # h
-        self.radius = vehicle.tyre.effective_radius
-        self.drag_coefficient = 0.5 * vehicle.driveline.air_density * vehicle.driveline.drag_area
-        self.mu = vehicle.road_friction * mm.friction_scale
         low = settings.low_speed_tyre
         tf, tr = 0.5 * b.track_front, 0.5 * b.track_rear
         lf, lr = b.cg_to_front_axle, b.cg_to_rear_axle
@@ -102,11 +99,11 @@ class Body:
             tyre=tyre_params(vehicle.tyre, mm.tyre_cornering_stiffness_scale,
                              mm.tyre_longitudinal_stiffness_scale),
             suspension=self.suspension.params,
-            mu=self.mu,
-            radius=self.radius,
+            mu=vehicle.road_friction * mm.friction_scale,
+            radius=vehicle.tyre.effective_radius,
             wheel_inertia=vehicle.motor.wheel_spin_inertia,
             rolling_resistance=vehicle.tyre.rolling_resistance,
-            drag_coefficient=self.drag_coefficient,
+            drag_coefficient=0.5 * vehicle.driveline.air_density * vehicle.driveline.drag_area,
             yaw_inertia=b.yaw_inertia * mm.mass_scale,
             sigma_x=vehicle.tyre.relaxation_length_x,
             sigma_y=vehicle.tyre.relaxation_length_y,
@@ -136,6 +133,19 @@ class Body:
         self.wheels[:] = 0.0
         self.wheels[OMEGA] = speed / self.radius
         self.suspension.reset()
+
+    @property
+    def mu(self) -> float:
+        """Road friction under the tyres (the vehicle's, times the mismatch's scale)."""
+        return self.params.mu
+
+    @property
+    def radius(self) -> float:
+        return self.params.radius
+
+    @property
+    def drag_coefficient(self) -> float:
+        return self.params.drag_coefficient
 
     @property
     def loads(self) -> np.ndarray:
@@ -187,13 +197,7 @@ def step(p: BodyParams, motion: np.ndarray, wheels: np.ndarray, sprung: np.ndarr
     wheel_x, wheel_y = p.wheel_x, p.wheel_y
     for i in range(4):
         fz = loads[i]
-        vxw = vx - r * wheel_y[i]
-        vyw = vy + r * wheel_x[i]
-        if i < 2:
-            vcx = vxw * cos_d + vyw * sin_d
-            vcy = -vxw * sin_d + vyw * cos_d
-        else:
-            vcx, vcy = vxw, vyw
+        vcx, vcy = _contact_velocity(p, i, vx, vy, r, cos_d, sin_d)
         if i % 2 == 0:   # FL, RL
             fx, fy = mirrored_forces(tyre, kappa[i], tan_alpha[i], fz, mu)
         else:
@@ -242,17 +246,23 @@ def _relax_slips(p: BodyParams, motion: np.ndarray, wheels: np.ndarray, h: float
     radius = p.radius
     omega, kappa, tan_alpha = wheels[OMEGA], wheels[KAPPA], wheels[TAN_ALPHA]
     for i in range(4):
-        vxw = vx - r * p.wheel_y[i]
-        vyw = vy + r * p.wheel_x[i]
-        if i < 2:
-            vcx = vxw * cos_d + vyw * sin_d
-            vcy = -vxw * sin_d + vyw * cos_d
-        else:
-            vcx, vcy = vxw, vyw
+        vcx, vcy = _contact_velocity(p, i, vx, vy, r, cos_d, sin_d)
         speed = abs(vcx)
         slip_speed = omega[i] * radius - vcx
         kappa[i] = (kappa[i] + gx * slip_speed) / (1.0 + gx * speed)
         tan_alpha[i] = (tan_alpha[i] + gy * vcy) / (1.0 + gy * speed)
+
+
+@kernel_part
+def _contact_velocity(p: BodyParams, i: int, vx: float, vy: float, r: float, cos_d: float,
+                      sin_d: float) -> tuple[float, float]:
+    """Wheel ``i``'s contact-point velocity in its own frame (the front wheels steered by the
+    angle of ``cos_d``, ``sin_d``), m/s."""
+    vxw = vx - r * p.wheel_y[i]
+    vyw = vy + r * p.wheel_x[i]
+    if i < 2:
+        return vxw * cos_d + vyw * sin_d, -vxw * sin_d + vyw * cos_d
+    return vxw, vyw
 
 
 @kernel_part

@@ -181,12 +181,25 @@ class Suspension:
             static_loads=static_loads,
             static_deflection=_quad(f / s.tyre_vertical_stiffness for f in static_loads),
         )
-        self.mass, self.sprung_mass = mass, sprung_mass
-        self.roll_lever = self.params.roll_lever
-        self.static_loads = static_loads
         self.sprung = np.zeros(8)
         self.corners = np.zeros((5, 4))
         self.reset()
+
+    @property
+    def mass(self) -> float:
+        return self.params.mass
+
+    @property
+    def sprung_mass(self) -> float:
+        return self.params.sprung_mass
+
+    @property
+    def roll_lever(self) -> float:
+        return self.params.roll_lever
+
+    @property
+    def static_loads(self) -> Quad:
+        return self.params.static_loads
 
     def reset(self) -> None:
         """Static equilibrium on a flat road."""
