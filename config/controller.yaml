@@ -218,6 +218,16 @@ mpc:
   # of the traces, not a measured decomposition.) At 7500 the 75 km/h fishhook reaches 0.737,
   # at 5000 0.768 (over LTR_max) and ISO 3888-2 at 45 km/h on mu 0.5 strikes cones.
   torque_rate_max: 10000.0     # N m/s per wheel: 100 N m per 10 ms tick, 556 N per MPC step
+  # Beyond the paper: the rate above is the full rate, in force while the driver steers
+  # (reached at full_rate_steering_rate_deg of handwheel rate, linear from hold_torque_rate
+  # with the handwheel still), for full_rate_after_entry after each entry into
+  # ROLLOVER_PREVENTION (a motor crosses from limit to limit in 0.2 s), and rising with eq.
+  # (12)'s slip weight k_beta; in a steady corner the torques move at hold_torque_rate
+  # (daemon/core/torque_rate.py). Regression grid against one rate (fwid-offline grid):
+  # see the README, "The torque rate scheduled".
+  hold_torque_rate: 1000.0     # N m/s per wheel: 10 N m per tick
+  full_rate_steering_rate_deg: 200.0   # deg/s of handwheel
+  full_rate_after_entry: 0.2   # s
   adhesion_margin: 0.95        # -, the friction ellipse bound is this share of the peak
   # Beyond the paper: in ROLLOVER_PREVENTION the front wheels' bound is margin x their
   # longitudinal peak, not the friction ellipse at their present lateral force. Driven or

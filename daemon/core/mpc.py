@@ -62,6 +62,7 @@ class MpcProblem:
     u_min: Quad                    # N
     u_max: Quad                    # N
     ltr_max: float
+    torque_rate: float             # N m/s per wheel: eq. (26)'s increment this tick
 
 
 @dataclass(frozen=True)
@@ -212,16 +213,11 @@ class ModelPredictiveController:
         # vx and r of every step (eq. 24), in the responses
         self.output_index = np.arange(self.sensitivity.size).reshape(
             self.sensitivity.shape)[:, (0, 2), :].ravel()
-        # Eq. (26)'s increment: the torque rate the controller sends at (one rate limit for
-        # the plan and the commands), as force over one MPC step, kN. Box rows stay reachable
-        # from u_prev within the increments: (j + 1) du at u_j.
-        self.du = t.torque_rate_max * self.dt / self.radius / KN
-        self.reach = np.array([[(j + 1) * self.du] for j in range(nc)])
+        # Eq. (26)'s increments (set each tick from the problem's torque rate) and the box
+        # rows, which stay reachable from u_prev within them: (j + 1) du at u_j.
+        self.increment_count = np.arange(1.0, nc + 1.0)[:, None]
         self.lo_box = self.lower[self.rows_box].reshape(nc, NU)
         self.up_box = self.upper[self.rows_box].reshape(nc, NU)
-        inc = self.rows_inc.start
-        self.lower[inc + NU:self.rows_inc.stop] = -self.du
-        self.upper[inc + NU:self.rows_inc.stop] = self.du
         if self.soft:
             self.lower[self.rows_ltr_hi] = -math.inf
             self.upper[self.rows_ltr_lo] = math.inf
@@ -269,12 +265,18 @@ class ModelPredictiveController:
             np.array(lin.a), np.array(lin.b), np.array(lin.xdot), np.array(problem.state),
             np.array(problem.u_operating), u_prev, np.array(problem.u_driver) / KN))
         self.sensitivity = g = sensitivity.reshape(self.sensitivity.shape)
-        lo, up, du = self.lower, self.upper, self.du
-        np.minimum(np.array(problem.u_min) / KN, u_prev + self.reach, out=self.lo_box)
-        np.maximum(np.array(problem.u_max) / KN, u_prev - self.reach, out=self.up_box)
+        lo, up = self.lower, self.upper
+        # Eq. (26): the torque rate the controller sends at this tick (one rate for the plan
+        # and the commands), as force over one MPC step, kN.
+        du = problem.torque_rate * self.dt / self.radius / KN
+        reach = self.increment_count * du
+        np.minimum(np.array(problem.u_min) / KN, u_prev + reach, out=self.lo_box)
+        np.maximum(np.array(problem.u_max) / KN, u_prev - reach, out=self.up_box)
         inc = self.rows_inc.start
         lo[inc:inc + NU] = u_prev - du
         up[inc:inc + NU] = u_prev + du
+        lo[inc + NU:self.rows_inc.stop] = -du
+        up[inc + NU:self.rows_inc.stop] = du
         ax, nu = self.ax, self.nu
         if self.soft:
             vx0, r0 = problem.state[0], problem.state[2]

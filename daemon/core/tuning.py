@@ -134,6 +134,9 @@ class MpcTuning:
     weight_move: float = field(metadata=bounds(0.0, 1e6))
     weight_driver_split: float = field(metadata=bounds(0.0, 1e6))
     torque_rate_max: float = field(metadata=bounds(100.0, 1e6))
+    hold_torque_rate: float = field(metadata=bounds(100.0, 1e6))
+    full_rate_steering_rate_deg: float = field(metadata=bounds(1.0, 1e5))
+    full_rate_after_entry: float = field(metadata=bounds(0.0, 10.0))
     adhesion_margin: float = field(metadata=bounds(0.1, 1.0))
     rollover_front_trade: bool
     rollover_rear_trade: bool
@@ -145,6 +148,8 @@ class MpcTuning:
     def validate(self) -> str | None:
         if self.n_control > self.horizon:
             return "n_control: must not exceed horizon"
+        if self.hold_torque_rate > self.torque_rate_max:
+            return "hold_torque_rate: must not exceed torque_rate_max"
         return None
 
 

@@ -145,8 +145,8 @@ def test_a_clean_step_carries_no_fault(vehicle, tuning, recording):
 def test_solver_failure_shifts_the_previous_plan_then_falls_back_to_passive(
         vehicle, tuning, recording):
     # The torque rate limit out of the way (tested below): what is sent is the plan's entry.
-    tuning = dataclasses.replace(tuning, mpc=dataclasses.replace(tuning.mpc,
-                                                                 torque_rate_max=1e6))
+    tuning = dataclasses.replace(tuning, mpc=dataclasses.replace(
+        tuning.mpc, torque_rate_max=1e6, hold_torque_rate=1e6))
     c = StabilityController(vehicle, tuning)
     for m in recording[:10]:
         commands, status = c.step(m)
@@ -175,25 +175,34 @@ def test_solver_failure_shifts_the_previous_plan_then_falls_back_to_passive(
     assert seen_shift
 
 
-def test_commands_move_at_most_the_shared_torque_rate_and_the_plan_starts_from_them(
-        vehicle, tuning, recording):
-    """The controller sends no faster than mpc.torque_rate_max, the rate the daemon's safety
-    limiter allows, so the limiter never cuts a command the MPC counts its increments from."""
+def test_commands_move_at_most_the_ticks_scheduled_torque_rate(vehicle, tuning, recording):
+    """Each tick the controller sends no faster than the rate its schedule gave the MPC
+    (daemon/core/torque_rate.py), never above mpc.torque_rate_max, the rate the daemon's safety
+    limiter allows, so the limiter never cuts a command the MPC counts its increments from.
+    Both bind somewhere in the fishhook: the full rate, and the hold rate (within the share
+    the handwheel rate sensor's noise adds)."""
     from fwid.daemon.settings import load_daemon_settings
 
-    rate = tuning.mpc.torque_rate_max
-    assert rate == load_daemon_settings().safety.max_torque_rate
+    assert tuning.mpc.torque_rate_max == load_daemon_settings().safety.max_torque_rate
     c = StabilityController(vehicle, tuning)
-    previous, last_time, bound = None, None, False
+    rates: list[float] = []
+    schedule = c.torque_rate.rate
+    c.torque_rate.rate = lambda *args: rates.append(schedule(*args)) or rates[-1]
+    previous, last_time, bound_at = None, None, set()
     for m in recording:
+        rates.clear()
         commands, _ = c.step(m)
         if previous is not None and commands.state is CommandState.ACTIVE:
+            (rate,) = rates
+            assert tuning.mpc.hold_torque_rate <= rate <= tuning.mpc.torque_rate_max
             step = rate * (m.time - last_time)
             moves = [abs(a - b) for a, b in zip(commands.torques, previous, strict=True)]
             assert max(moves) <= step + 1e-9
-            bound = bound or max(moves) >= step - 1e-9
+            if max(moves) >= step - 1e-9:
+                bound_at.add(rate)
         previous, last_time = commands.torques, m.time
-    assert bound   # the limit was reached somewhere in the run
+    assert min(bound_at) < 1.05 * tuning.mpc.hold_torque_rate
+    assert max(bound_at) == tuning.mpc.torque_rate_max
 
 
 def test_runs_at_500_hz_closed_loop(plant_run, vehicle, tuning):
@@ -375,8 +384,8 @@ def test_valid_suspension_displacements_reach_the_loads(vehicle, tuning, recordi
 def test_each_wheel_is_rate_limited_toward_its_own_request(vehicle, tuning):
     c = StabilityController(vehicle, tuning)
     c.last_torques = (0.0, 100.0, 200.0, 300.0)
-    step = tuning.mpc.torque_rate_max * 0.01
-    limited = c._rate_limited((1000.0, -1000.0, 1000.0, 250.0), 0.01)
+    step = 100.0
+    limited = c._rate_limited((1000.0, -1000.0, 1000.0, 250.0), step)
     assert limited == (step, 100.0 - step, 200.0 + step, 250.0)
 
 

@@ -123,7 +123,7 @@ def test_the_compiled_qp_values_are_the_python_ones_bit_for_bit(vehicle, tuning,
             u_driver=tuple(float(f) for f in rng.uniform(-3000.0, 3000.0, 4)),
             speed_refs=tuple(float(v) for v in x[0] + rng.uniform(-3.0, 1.0, horizon)),
             yaw_rate_ref=float(rng.uniform(-1.0, 1.0)), u_min=(-limit,) * 4,
-            u_max=(limit,) * 4, ltr_max=0.75)
+            u_max=(limit,) * 4, ltr_max=0.75, torque_rate=float(rng.uniform(1e3, 1e4)))
         for mpc in (reference, compiled):
             mpc.load(problem)
         for got, expected in zip(compiled.loaded, reference.loaded, strict=True):

@@ -15,7 +15,9 @@ from fwid.daemon.core.mpc import KN, NU, ModelPredictiveController, MpcProblem, 
 from fwid.daemon.core.vehicle_model import VehicleModel
 
 
-def make_problem(model: VehicleModel, tight: bool, p: int) -> MpcProblem:
+def make_problem(model: VehicleModel, tight: bool, p: int,
+                 torque_rate: float = 10_000.0) -> MpcProblem:
+    """``torque_rate`` in N m/s per wheel (the configured full rate by default)."""
     x0 = (18.0, 0.4, 0.35, 0.05, 0.15)
     u0 = (300.0, 300.0, 300.0, 300.0)
     fz = model.wheel_loads(x0[3], x0[4], 6.0, 0.0)
@@ -24,7 +26,7 @@ def make_problem(model: VehicleModel, tight: bool, p: int) -> MpcProblem:
     return MpcProblem(
         state=x0, linearisation=lin, u_operating=u0, u_previous=(200.0, 400.0, 200.0, 400.0),
         u_driver=u0, speed_refs=tuple(17.0 - 0.05 * j for j in range(p)), yaw_rate_ref=0.25,
-        u_min=(-limit,) * 4, u_max=(limit,) * 4, ltr_max=0.5)
+        u_min=(-limit,) * 4, u_max=(limit,) * 4, ltr_max=0.5, torque_rate=torque_rate)
 
 
 def solve_tight(vehicle, tuning, soft: bool, tight: bool):
@@ -117,7 +119,7 @@ def test_the_step_times_are_those_of_the_predicted_states(vehicle, tuning, horiz
 
 def test_increment_and_box_bounds_hold_in_the_plan(vehicle, tuning):
     _, problem, solution = solve_tight(vehicle, tuning, False, True)
-    du = tuning.mpc.torque_rate_max * tuning.mpc.step / vehicle.tyre.effective_radius
+    du = problem.torque_rate * tuning.mpc.step / vehicle.tyre.effective_radius
     previous = problem.u_previous
     for u in solution.plan:
         for k in range(NU):
@@ -204,14 +206,34 @@ def test_the_qps_ltr_is_the_models_eq15(vehicle, tuning, roll, rate, ay):
         model.load_transfer_ratio(roll, rate, ay), rel=1e-12, abs=1e-15)
 
 
-def test_the_force_increment_bound_is_the_torque_rate_over_one_step(vehicle, tuning):
-    """|u_j - u_(j-1)| <= torque_rate_max * step / r (kN in the QP), from the last command
-    for u_0 and growing by one step's reach per control step."""
-    mpc = ModelPredictiveController(VehicleModel(vehicle), tuning.mpc)
-    t = tuning.mpc
-    du = t.torque_rate_max * t.step / vehicle.tyre.effective_radius / KN
-    assert mpc.du == pytest.approx(du, rel=1e-12)
-    assert [row[0] for row in mpc.reach] == pytest.approx([(j + 1) * du for j in range(mpc.nc)])
+@pytest.mark.parametrize("torque_rate", [1_000.0, 10_000.0])
+def test_the_force_increment_bound_is_the_ticks_torque_rate_over_one_step(vehicle, tuning,
+                                                                         torque_rate):
+    """|u_j - u_(j-1)| <= torque_rate * step / r (kN in the QP), the rate of the problem loaded
+    (the schedule's of that tick), from the last command for u_0; each box row stays reachable
+    from the last command within (j + 1) increments. Loaded after a problem at another rate,
+    so bounds kept from the tick before fail it."""
+    model = VehicleModel(vehicle)
+    mpc = ModelPredictiveController(model, tuning.mpc)
+    mpc.load(make_problem(model, False, mpc.p, torque_rate=25_000.0))
+    tight = make_problem(model, True, mpc.p, torque_rate=torque_rate)
+    mpc.load(tight)
+    lo, up = mpc.loaded[3], mpc.loaded[4]
+    du = torque_rate * tuning.mpc.step / vehicle.tyre.effective_radius / KN
+    u_prev = np.array(tight.u_previous) / KN
+    inc = mpc.rows_inc.start
+    np.testing.assert_allclose(lo[inc:inc + NU], u_prev - du, rtol=1e-12)
+    np.testing.assert_allclose(up[inc:inc + NU], u_prev + du, rtol=1e-12)
+    np.testing.assert_allclose(lo[inc + NU:mpc.rows_inc.stop], -du, rtol=1e-12)
+    np.testing.assert_allclose(up[inc + NU:mpc.rows_inc.stop], du, rtol=1e-12)
+    box_lo = lo[mpc.rows_box].reshape(mpc.nc, NU)
+    box_up = up[mpc.rows_box].reshape(mpc.nc, NU)
+    for j in range(mpc.nc):
+        reach = (j + 1) * du
+        np.testing.assert_allclose(box_lo[j], np.minimum(np.array(tight.u_min) / KN,
+                                                         u_prev + reach), rtol=1e-12)
+        np.testing.assert_allclose(box_up[j], np.maximum(np.array(tight.u_max) / KN,
+                                                         u_prev - reach), rtol=1e-12)
 
 
 @pytest.mark.parametrize(("soft", "tight"), [(False, False), (True, True)])
@@ -260,7 +282,8 @@ def test_the_increment_rows_are_each_input_less_its_predecessor(vehicle, tuning)
             before = z[mpc.iu(j - 1) + k] if j else 0.0
             assert az[row] == pytest.approx(z[mpc.iu(j) + k] - before, rel=1e-12)
             centre = u_prev[k] if j == 0 else 0.0
-            assert (lo[row], up[row]) == pytest.approx((centre - mpc.du, centre + mpc.du))
+            du = problem.torque_rate * mpc.dt / mpc.radius / KN
+            assert (lo[row], up[row]) == pytest.approx((centre - du, centre + du))
 
 
 def test_the_soft_ltr_rows_are_the_linearised_eq15_minus_the_slack(vehicle, tuning):

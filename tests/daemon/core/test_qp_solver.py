@@ -32,7 +32,7 @@ def problems(model: VehicleModel, p: int, count: int):
             u_previous=u0, u_driver=(0.0,) * 4,
             speed_refs=tuple(x0[0] - 0.05 * j for j in range(p)),
             yaw_rate_ref=rng.uniform(-0.5, 0.5), u_min=(-limit,) * 4, u_max=(limit,) * 4,
-            ltr_max=0.75)
+            ltr_max=0.75, torque_rate=rng.uniform(1e3, 1e4))
 
 
 @pytest.mark.parametrize("soft", [False, True])   # the soft LTR rows carry infinite bounds
