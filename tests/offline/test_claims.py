@@ -73,3 +73,22 @@ def test_iso3888_2_controlled_completes_at_a_higher_entry_speed(lockstep):
 def test_fishhook_65_wheel_lift_prevented_with_single_mismatch(lockstep, name, direction):
     runs = _pair(lockstep, "fishhook", FISHHOOK_KPH, direction, SINGLE_MISMATCHES[name])
     assert runs["controlled"].two_wheel_lift_time == 0.0, name
+
+
+HOLD_STEP_LIMIT = 15.0   # N m per tick, issue 13's RMS tick-to-tick change in every hold
+
+
+@pytest.mark.parametrize("direction", ["left", "right"])
+@pytest.mark.parametrize(("manoeuvre", "speed", "factor"), [
+    ("fishhook", FISHHOOK_KPH, None), ("fishhook", 75.0, None),
+    ("sine_with_dwell", 80.0, 2.5), ("sine_with_dwell", 80.0, 5.0)])
+def test_the_torques_move_gently_in_every_handwheel_hold(lockstep, manoeuvre, speed, factor,
+                                                         direction):
+    """Issue 13: RMS tick-to-tick change of the sent torques at most 15 N m per tick in the
+    busiest single hold (offline.metrics.torque_smoothness). At one fixed torque rate the
+    65 km/h fishhook's was 30, the sine with dwell's 2.5A 79 and 5A 37-40 N m per tick."""
+    metrics = lockstep(RunSpec(manoeuvre, "active", speed, direction, amplitude_factor=factor))[2]
+    print(f"\n{manoeuvre} {speed:g} km/h {factor or ''} {direction}: busiest hold "
+          f"{metrics.hold_torque_step_rms_worst:.1f}, pooled {metrics.hold_torque_step_rms:.1f}"
+          f" N m per tick, above 2 Hz {metrics.hold_torque_rms_above_2hz:.1f} N m")
+    assert 0.0 < metrics.hold_torque_step_rms_worst <= HOLD_STEP_LIMIT
