@@ -77,10 +77,16 @@ class MpcSolution:
 def osqp_settings(s: SolverTuning) -> dict[str, Any]:
     """The OSQP settings the MPC solves with. The adaptive-rho interval is fixed: OSQP's
     default derives it from the measured set-up time, which would make the iterates (and the
-    outputs) depend on the wall clock."""
+    outputs) depend on the wall clock. No Ruiz scaling: OSQP computes it once, at set-up, from
+    the matrices it is given there, and the MPC sets up with its sparsity patterns (all ones)
+    and updates every value each tick, so the scaling fitted nothing the solver then saw. With
+    the torque rate scheduled (10 N m per tick in the holds) it cost iterations: controlled
+    fishhook at 65 / 75 km/h (bench_controller.py's closed loop), p99 200 / 200 (max_iter),
+    6 / 2 plan-shift fallbacks and 10 / 29 inaccurate solves; without it p99 150 / 170, none /
+    none and 0 / 2."""
     return dict(verbose=False, warm_starting=True, polishing=False, max_iter=s.max_iter,
                 eps_abs=s.eps_abs, eps_rel=s.eps_rel, rho=s.rho,
-                check_termination=s.check_termination, adaptive_rho_interval=25)
+                check_termination=s.check_termination, adaptive_rho_interval=25, scaling=0)
 
 
 def _csc_order(rows: np.ndarray, cols: np.ndarray,

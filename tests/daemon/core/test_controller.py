@@ -214,6 +214,21 @@ def test_runs_at_500_hz_closed_loop(plant_run, vehicle, tuning):
     assert any(s.mode is ControlMode.ROLLOVER_PREVENTION for s in statuses)
 
 
+@pytest.mark.parametrize("speed_kph", [65.0, 75.0])
+def test_every_tick_of_the_fishhook_solves_its_qp_without_a_plan_shift(plant_run, vehicle,
+                                                                      tuning, speed_kph):
+    """With the torque rate scheduled the holds' QPs are tightly boxed (10 N m per tick); OSQP
+    with its Ruiz scaling fitted to the set-up's sparsity patterns ran 6 / 2 of these ticks to
+    max_iter (plan-shift fallbacks) and 10 / 29 to an inaccurate solve (mpc.osqp_settings)."""
+    out = plant_run("fishhook", controller=StabilityController(vehicle, tuning),
+                    speed_kph=speed_kph)
+    statuses = [s for _, _, s in out if s.solver_status is not SolverStatus.NOT_RUN]
+    assert len(statuses) > 700
+    assert not any(s.solver_fallback for s in statuses)
+    inaccurate = sum(s.solver_status is SolverStatus.SOLVED_INACCURATE for s in statuses)
+    assert inaccurate <= 0.005 * len(statuses)
+
+
 def test_active_control_prevents_the_two_wheel_lift_of_the_passive_fishhook(
         plant_run, vehicle, tuning):
     passive = plant_run("fishhook")
