@@ -35,7 +35,7 @@ from fwid.daemon.core.ltr_prediction import LtrPredictor, SteeringExtrapolator, 
 from fwid.daemon.core.measurements import Measurements, Quad
 from fwid.daemon.core.mpc import ModelPredictiveController, MpcProblem, SolverStatus
 from fwid.daemon.core.supervisor import ControlMode, References, Supervisor
-from fwid.daemon.core.torque_rate import TorqueRateSchedule
+from fwid.daemon.core.torque_rate import torque_rate
 from fwid.daemon.core.tuning import ControllerTuning, OperatingMode
 from fwid.daemon.core.vehicle_model import VehicleModel
 from fwid.dbc.enums import CommandState
@@ -134,7 +134,6 @@ class StabilityController:
                                           vehicle.driveline.steering_ratio, tuning.kernel)
         self.supervisor = Supervisor(vehicle, self.model, tuning.supervisor)
         self.mpc = ModelPredictiveController(self.model, tuning.mpc, tuning.kernel)
-        self.torque_rate = TorqueRateSchedule(tuning.mpc)
         self.reset()
 
     @property
@@ -159,7 +158,6 @@ class StabilityController:
         self.last_torques: Quad = _ZERO
         self.plan: tuple[Quad, ...] = ()
         self.plan_time = 0.0
-        self.torque_rate.reset()
 
     def _clock(self) -> float:
         return self.timer() if self.timer is not None else 0.0
@@ -218,15 +216,15 @@ class StabilityController:
                                     tuning.mpc.adhesion_margin, self.model.tyre, self.vehicle,
                                     self._lateral_traded(refs.mode, est.rear_slip_angle))
         step = tuning.mpc.step
-        torque_rate = self.torque_rate.rate(m.time, m.steering_wheel_rate, refs.mode,
-                                            refs.slip_weight)
+        rate = torque_rate(tuning.mpc, m.time, m.steering_wheel_rate, refs.mode,
+                           refs.mode_since, refs.slip_weight)
         self.mpc.load(MpcProblem(
             state=est.state, linearisation=lin, u_operating=est.fx,
             u_previous=self.last_forces if self.last_forces is not None else driver_forces,
             u_driver=driver_forces,
             speed_refs=refs.speed_refs(vx, self.mpc.step_times),
             yaw_rate_ref=refs.yaw_rate_ref, u_min=u_min, u_max=u_max, ltr_max=refs.ltr_max,
-            torque_rate=torque_rate))
+            torque_rate=rate))
         t3 = self._clock()
         solution = self.mpc.solve()
         t4 = self._clock()
@@ -249,7 +247,7 @@ class StabilityController:
         wheel_accel = accel / self.vehicle.tyre.effective_radius
         torques = self._rate_limited(
             forces_to_torques(forces, est.fz, m.wheel_speeds, wheel_accel, self.vehicle),
-            torque_rate * dt)
+            rate * dt)
         # The MPC's next increments count from what was sent (eq. 20 of the sent torques).
         self.last_forces = _road_forces(torques, est.fz, m.wheel_speeds, wheel_accel,
                                         self.vehicle)

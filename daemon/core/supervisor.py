@@ -21,7 +21,7 @@ from fwid.dbc.enums import ControlMode
 _MIN_YAW_RATE = 0.02   # rad/s: below it eq. (18)'s a_y / |yaw rate| is not used
 _MAX_REF_GAP = 0.1     # s: a previous yaw-rate reference older than this is not rate-limited from
 _FRICTION_SHARE = 0.85  # eq. (13), (17): references ask at most this share of mu g laterally
-_TIME_TOLERANCE = 1e-9  # s: dwell and delay comparisons forgive the rounding of tick times
+TIME_TOLERANCE = 1e-9  # s: dwell, delay and window comparisons forgive tick times' rounding
 
 
 def usable_lateral_accel(mu: float) -> float:
@@ -103,6 +103,7 @@ class References:
     ltr_desired: float         # eq. (16), nan outside rollover prevention
     ltr_max: float             # LTR_max in force (lower without suspension data)
     slip_weight: float         # k_beta, eq. (12)
+    mode_since: float          # s, when the mode was entered
 
     speed_decel: float = math.inf   # m/s^2, the most the cap asks for over the horizon
 
@@ -137,6 +138,13 @@ class ModeSelector:
         self.since: float | None = None         # entry into the mode
         self.lower_since: float | None = None   # since when a lower mode is wanted
 
+    @property
+    def entered(self) -> float:
+        """When the present mode was entered (s; the first update's time for the first)."""
+        if self.since is None:
+            raise ValueError("no mode entered before the first update")
+        return self.since
+
     def update(self, time: float, ltr_predicted: float, rear_slip: float,
                ltr_margin: float) -> ControlMode:
         t = self.tuning
@@ -157,8 +165,8 @@ class ModeSelector:
         elif self.lower_since is None:
             self.lower_since = time
         leave = (wanted < mode and self.lower_since is not None
-                 and time - self.since >= t.min_dwell - _TIME_TOLERANCE
-                 and time - self.lower_since >= t.release_delay - _TIME_TOLERANCE)
+                 and time - self.since >= t.min_dwell - TIME_TOLERANCE
+                 and time - self.lower_since >= t.release_delay - TIME_TOLERANCE)
         if wanted > mode or leave:
             self.mode = wanted
             self.since = time
@@ -284,4 +292,5 @@ class Supervisor:
         self.yaw_ref, self.yaw_ref_time = yaw_ref, time
         return References(mode=mode, yaw_rate_ref=yaw_ref, speed_rate=speed_rate,
                           speed_cap=speed_cap, ltr_desired=ltr_desired, ltr_max=ltr_max,
-                          slip_weight=k_beta, speed_decel=speed_decel)
+                          slip_weight=k_beta, mode_since=self.modes.entered,
+                          speed_decel=speed_decel)

@@ -28,37 +28,21 @@ from __future__ import annotations
 
 import math
 
+from fwid.daemon.core.supervisor import TIME_TOLERANCE
 from fwid.daemon.core.tuning import MpcTuning
 from fwid.dbc.enums import ControlMode
 
-_TIME_TOLERANCE = 1e-9   # s: the window's end forgives the rounding of tick times
 
-
-class TorqueRateSchedule:
-    def __init__(self, tuning: MpcTuning) -> None:
-        self.tuning = tuning
-        self.reset()
-
-    def reset(self) -> None:
-        self.mode = ControlMode.NORMAL
-        self.rollover_entry = -math.inf   # s, the last entry into ROLLOVER_PREVENTION
-
-    def share(self, time: float, steering_wheel_rate: float, mode: ControlMode,
-              slip_weight: float) -> float:
-        """0 (the hold rate) .. 1 (the full rate) this tick; ``steering_wheel_rate`` in rad/s."""
-        t = self.tuning
-        if mode is ControlMode.ROLLOVER_PREVENTION and self.mode is not mode:
-            self.rollover_entry = time
-        self.mode = mode
-        if time - self.rollover_entry < t.full_rate_after_entry - _TIME_TOLERANCE:
-            return 1.0
+def torque_rate(tuning: MpcTuning, time: float, steering_wheel_rate: float,
+                mode: ControlMode, mode_since: float, slip_weight: float) -> float:
+    """N m/s per wheel this tick; ``steering_wheel_rate`` in rad/s, ``mode_since`` the time
+    the supervisor entered ``mode`` (its ModeSelector's)."""
+    t = tuning
+    if (mode is ControlMode.ROLLOVER_PREVENTION
+            and time - mode_since < t.full_rate_after_entry - TIME_TOLERANCE):
+        share = 1.0
+    else:
         steering = abs(math.degrees(steering_wheel_rate)) / t.full_rate_steering_rate_deg
         sliding = slip_weight if mode is ControlMode.LATERAL_STABILITY else 0.0
-        return min(1.0, max(steering, sliding))
-
-    def rate(self, time: float, steering_wheel_rate: float, mode: ControlMode,
-             slip_weight: float) -> float:
-        """N m/s per wheel."""
-        t = self.tuning
-        share = self.share(time, steering_wheel_rate, mode, slip_weight)
-        return t.hold_torque_rate + share * (t.torque_rate_max - t.hold_torque_rate)
+        share = min(1.0, max(steering, sliding))
+    return t.hold_torque_rate + share * (t.torque_rate_max - t.hold_torque_rate)

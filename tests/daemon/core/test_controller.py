@@ -175,19 +175,22 @@ def test_solver_failure_shifts_the_previous_plan_then_falls_back_to_passive(
     assert seen_shift
 
 
-def test_commands_move_at_most_the_ticks_scheduled_torque_rate(vehicle, tuning, recording):
+def test_commands_move_at_most_the_ticks_scheduled_torque_rate(vehicle, tuning, recording,
+                                                               monkeypatch):
     """Each tick the controller sends no faster than the rate its schedule gave the MPC
     (daemon/core/torque_rate.py), never above mpc.torque_rate_max, the rate the daemon's safety
     limiter allows, so the limiter never cuts a command the MPC counts its increments from.
     Both bind somewhere in the fishhook: the full rate, and the hold rate (within the share
     the handwheel rate sensor's noise adds)."""
+    import fwid.daemon.core.controller as controller_module
     from fwid.daemon.settings import load_daemon_settings
 
     assert tuning.mpc.torque_rate_max == load_daemon_settings().safety.max_torque_rate
     c = StabilityController(vehicle, tuning)
     rates: list[float] = []
-    schedule = c.torque_rate.rate
-    c.torque_rate.rate = lambda *args: rates.append(schedule(*args)) or rates[-1]
+    schedule = controller_module.torque_rate
+    monkeypatch.setattr(controller_module, "torque_rate",
+                        lambda *args: rates.append(schedule(*args)) or rates[-1])
     previous, last_time, bound_at = None, None, set()
     for m in recording:
         rates.clear()

@@ -246,7 +246,8 @@ def test_the_cap_is_reached_at_no_more_than_the_bounded_deceleration():
 
 
 _REFS = References(mode=ControlMode.NORMAL, yaw_rate_ref=0.0, speed_rate=0.0,
-                   speed_cap=math.inf, ltr_desired=math.nan, ltr_max=0.75, slip_weight=0.0)
+                   speed_cap=math.inf, ltr_desired=math.nan, ltr_max=0.75, slip_weight=0.0,
+                   mode_since=0.0)
 
 
 def test_mode_thresholds_are_inclusive_where_fig3_says_reaching_them(tuning):
