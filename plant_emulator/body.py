@@ -39,7 +39,7 @@ from fwid.config.kernels import Kernel, entry_point, kernel_part, select
 from fwid.config.vehicle import VehicleConfig
 from fwid.plant_emulator import suspension
 from fwid.plant_emulator.settings import PlantSettings
-from fwid.plant_emulator.state import Row, Scalar
+from fwid.plant_emulator.state import Param, Row, Scalar
 from fwid.plant_emulator.suspension import Quad, Suspension, SuspensionParams, load_transfer_ratio
 from fwid.plant_emulator.tyre import TyreParams, friction_limits, mirrored_forces, tyre_params
 from fwid.plant_emulator.tyre import combined_forces as right_forces
@@ -85,13 +85,16 @@ class Body:
     tan_alpha = Row("wheels", TAN_ALPHA)
     wheel_fx = Row("wheels", WHEEL_FX)   # wheel-frame tyre forces, N
     wheel_fy = Row("wheels", WHEEL_FY)
+    mu = Param[float]("params.mu")   # road friction: the vehicle's times the mismatch's scale
+    radius = Param[float]("params.radius")
+    drag_coefficient = Param[float]("params.drag_coefficient")
+    mass = Param[float]("params.suspension.mass")
+    sprung_mass = Param[float]("params.suspension.sprung_mass")
+    roll_lever = Param[float]("params.suspension.roll_lever")   # h
 
     def __init__(self, vehicle: VehicleConfig, settings: PlantSettings) -> None:
         b, mm = vehicle.body, settings.mismatch
         self.suspension = Suspension(vehicle, settings)
-        self.mass = self.suspension.mass
-        self.sprung_mass = self.suspension.sprung_mass
-        self.roll_lever = self.suspension.roll_lever  # h
         low = settings.low_speed_tyre
         tf, tr = 0.5 * b.track_front, 0.5 * b.track_rear
         lf, lr = b.cg_to_front_axle, b.cg_to_rear_axle
@@ -133,19 +136,6 @@ class Body:
         self.wheels[:] = 0.0
         self.wheels[OMEGA] = speed / self.radius
         self.suspension.reset()
-
-    @property
-    def mu(self) -> float:
-        """Road friction under the tyres (the vehicle's, times the mismatch's scale)."""
-        return self.params.mu
-
-    @property
-    def radius(self) -> float:
-        return self.params.radius
-
-    @property
-    def drag_coefficient(self) -> float:
-        return self.params.drag_coefficient
 
     @property
     def loads(self) -> np.ndarray:

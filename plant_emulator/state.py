@@ -1,15 +1,19 @@
-"""Named views of the plant's state arrays.
+"""Named views of the plant's state arrays and parameter tuples.
 
 The body, its tyres and its suspension keep their state in small float64 arrays, so that one
-compiled step (``fwid.config.kernels``) can advance them in place; these descriptors let the
-rest of the plant read and write that state by name, as attributes.
+compiled step (``fwid.config.kernels``) can advance them in place, and their constants in the
+parameter tuples that step reads; these descriptors let the rest of the plant read and write
+that state, and read those constants, by name, as attributes.
 """
 
 from __future__ import annotations
 
-from typing import Any
+import operator
+from typing import Any, Generic, TypeVar
 
 import numpy as np
+
+T = TypeVar("T")
 
 
 class Scalar:
@@ -37,3 +41,17 @@ class Row:
 
     def __set__(self, obj: Any, value: Any) -> None:
         getattr(obj, self.array)[self.index] = value
+
+
+class Param(Generic[T]):
+    """``obj.<path>`` (dotted, e.g. ``params.suspension.mass``): a constant of the step's
+    parameter tuples as a read-only attribute, so it cannot disagree with what the step uses."""
+
+    def __init__(self, path: str) -> None:
+        self.path, self._get = path, operator.attrgetter(path)
+
+    def __get__(self, obj: Any, owner: type | None = None) -> T:
+        return self._get(obj)
+
+    def __set__(self, obj: Any, value: Any) -> None:
+        raise AttributeError(f"read-only: {self.path} of the step's parameters")

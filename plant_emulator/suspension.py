@@ -66,7 +66,7 @@ import numpy as np
 from fwid.config.kernels import kernel_part
 from fwid.config.vehicle import GRAVITY, VehicleConfig
 from fwid.plant_emulator.settings import PlantSettings
-from fwid.plant_emulator.state import Row, Scalar
+from fwid.plant_emulator.state import Param, Row, Scalar
 
 Quad = tuple[float, float, float, float]   # one value per corner, FL FR RL RR
 Pair = tuple[float, float]                 # front, rear
@@ -131,6 +131,10 @@ class Suspension:
     wheel_vz = Row("corners", WHEEL_VZ)
     travel = Row("corners", TRAVEL)   # spring compression, m
     loads = Row("corners", LOAD)   # tyre loads, N
+    mass = Param[float]("params.mass")
+    sprung_mass = Param[float]("params.sprung_mass")
+    roll_lever = Param[float]("params.roll_lever")
+    static_loads = Param[Quad]("params.static_loads")
     lift_heights = Row("corners", LIFT)   # m, each tyre's height above the road
 
     def __init__(self, vehicle: VehicleConfig, settings: PlantSettings) -> None:
@@ -184,22 +188,6 @@ class Suspension:
         self.sprung = np.zeros(8)
         self.corners = np.zeros((5, 4))
         self.reset()
-
-    @property
-    def mass(self) -> float:
-        return self.params.mass
-
-    @property
-    def sprung_mass(self) -> float:
-        return self.params.sprung_mass
-
-    @property
-    def roll_lever(self) -> float:
-        return self.params.roll_lever
-
-    @property
-    def static_loads(self) -> Quad:
-        return self.params.static_loads
 
     def reset(self) -> None:
         """Static equilibrium on a flat road."""
