@@ -189,6 +189,11 @@ prediction:
   # 3888-2 at 45 km/h: predicted 0.704 right after a 49 + 27 ms stall against 0.668 in
   # lockstep).
   steering_stall_factor: 2.5   # -, chosen: delivery jitter (<= 9 ms in 10 ms) stays below it
+  # A ramp's end restarts the fit window: an interval at most this share of the rate of the
+  # one before, that one at least this fast, is the driver stopping the wheel (a quadratic
+  # over the ramp and its plateau went on extrapolating the ramp for the window's length).
+  steering_ramp_end_rate_deg_s: 100.0  # deg/s, chosen: 1 deg a 10 ms sample, 10x the noise
+  steering_ramp_end_ratio: 0.25        # -, chosen
 
 mpc:
   step: 0.02                   # s, eq. (23) Euler step Delta T, chosen (10-50 ms typical)

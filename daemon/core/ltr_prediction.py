@@ -64,6 +64,9 @@ class SteeringExtrapolator:
             if time < self.samples[-1][0]:
                 return
             self.samples.pop()
+        if self._ramp_ends_at(time, angle):
+            while len(self.samples) > 1:
+                self.samples.popleft()
         self.sensor_rate = sensor_rate
         self.samples.append((time, angle))
         oldest = time - self.tuning.steering_fit_window + _TIME_TOLERANCE
@@ -112,6 +115,22 @@ class SteeringExtrapolator:
             # bent the fit, the driver is holding. (A reversal moves the window the new way.)
             return coeffs[0], 0.0, 0.0
         return coeffs
+
+    def _ramp_ends_at(self, time: float, angle: float) -> bool:
+        """The newest interval (to ``time``, ``angle``) has stopped the ramp of the one
+        before: at most steering_ramp_end_ratio of its rate, that rate at least
+        steering_ramp_end_rate. Not across a stall of the sender (an interval over
+        steering_stall_factor x the one before), whose samples resume where they stopped."""
+        if len(self.samples) < 2:
+            return False
+        t = self.tuning
+        (t1, y1), (t2, y2) = self.samples[-2], self.samples[-1]
+        if time - t2 > t.steering_stall_factor * (t2 - t1):
+            return False
+        ramp_rate = abs(y2 - y1) / (t2 - t1)
+        rate = abs(angle - y2) / (time - t2)
+        return (ramp_rate >= t.steering_ramp_end_rate
+                and rate <= t.steering_ramp_end_ratio * ramp_rate)
 
     def _gap_in_window(self) -> bool:
         """A spacing over steering_stall_factor x the window's median spacing."""

@@ -105,6 +105,12 @@ class PredictionTuning:
     max_steering_wheel_angle_deg: float = field(metadata=bounds(90.0, 1500.0))
     max_steering_wheel_rate_deg_s: float = field(metadata=bounds(100.0, 3000.0))
     steering_stall_factor: float = field(metadata=bounds(1.5, 100.0))
+    steering_ramp_end_rate_deg_s: float = field(metadata=bounds(10.0, 3000.0))
+    steering_ramp_end_ratio: float = field(metadata=bounds(0.0, 0.9))
+
+    @property
+    def steering_ramp_end_rate(self) -> float:
+        return math.radians(self.steering_ramp_end_rate_deg_s)
 
     @property
     def max_steering_wheel_angle(self) -> float:

@@ -17,14 +17,55 @@ def _profile(tuning, samples):
                             tuning.prediction)
 
 
-def test_ramp_end_does_not_invent_a_reversal(tuning):
+def _without_ramp_end_rule(tuning):
+    """The fit alone: no ramp is fast enough to count as one whose end restarts the window."""
+    return dataclasses.replace(tuning, prediction=dataclasses.replace(
+        tuning.prediction, steering_ramp_end_rate_deg_s=3000.0))
+
+
+@pytest.mark.parametrize("ramp_end_rule", [True, False])
+def test_ramp_end_does_not_invent_a_reversal(tuning, ramp_end_rule):
     """A 720 deg/s ramp ending inside the fit window bends the fit; the extrapolation must stay
     at or beyond the held angle, never swing back (the single-tick sign flips)."""
+    if not ramp_end_rule:
+        tuning = _without_ramp_end_rule(tuning)
     rate, end = math.radians(720.0), 0.25
     samples = [(k * 0.01, rate * min(k * 0.01, end)) for k in range(33)]
     profile = _profile(tuning, samples)
     held = rate * end
     assert all(profile.angle(k * 0.02) > 0.9 * held for k in range(25))
+
+
+def test_a_ramps_end_restarts_the_window_at_its_corner(tuning):
+    """A 500 deg/s step steer to 15 deg: 10 ms after the wheel stopped, the samples before the
+    corner have left the window and the angle is held (the ramp's fit extrapolated it for
+    another 0.16 s). While the ramp runs, it is fitted as before."""
+    p = tuning.prediction
+    rate = math.radians(500.0)
+    ramp = [(k * 0.01, 0.0) for k in range(10)] + [
+        (0.1 + k * 0.01, rate * k * 0.01) for k in range(1, 4)]           # 5, 10, 15 deg
+    during = _fitted(p, ramp).coefficients()
+    assert during[1] > 0.5 * rate
+    held = rate * 0.03
+    ex = _fitted(p, [*ramp, (0.14, held)])
+    assert list(ex.samples) == [(0.13, held), (0.14, held)]
+    assert ex.coefficients() == (held, 0.0, 0.0)
+    later = _fitted(p, ramp + [(0.14 + k * 0.01, held) for k in range(5)]).coefficients()
+    assert later == pytest.approx((held, 0.0, 0.0), abs=1e-9)
+
+
+@pytest.mark.parametrize(("next_rate_share", "restarts"), [(0.2, True), (0.3, False)])
+def test_a_ramp_end_is_a_fall_to_the_ratio_of_the_rate_before(tuning, next_rate_share,
+                                                              restarts):
+    """The rule's two figures: the interval before at least 100 deg/s (config), the newest at
+    most 0.25 of it; and not after a slower one (90 deg/s, ending just as abruptly)."""
+    p = tuning.prediction
+    assert (p.steering_ramp_end_rate_deg_s, p.steering_ramp_end_ratio) == (100.0, 0.25)
+    for ramp_dps, expect in ((120.0, restarts), (90.0, False)):
+        rate = math.radians(ramp_dps)
+        samples = [(k * 0.01, rate * k * 0.01) for k in range(8)]
+        samples.append((0.08, samples[-1][1] + next_rate_share * rate * 0.01))
+        assert (len(_fitted(p, samples).samples) == 2) == expect, ramp_dps
 
 
 def test_extrapolated_rate_is_clamped(tuning):
@@ -184,7 +225,8 @@ def test_a_fit_against_the_net_motion_holds_the_angle(tuning):
     """Ramp, then hold inside the window: the fit's rate at the newest sample opposes the
     window's net motion, so the extrapolation holds (c1 = c2 = 0) at the fitted angle."""
     rate, end = math.radians(720.0), 0.25
-    ex = _fitted(tuning.prediction, [(k * 0.01, rate * min(k * 0.01, end)) for k in range(33)])
+    p = _without_ramp_end_rule(tuning).prediction
+    ex = _fitted(p, [(k * 0.01, rate * min(k * 0.01, end)) for k in range(33)])
     c0, c1, c2 = ex.coefficients()
     assert (c1, c2) == (0.0, 0.0) and c0 == pytest.approx(rate * end, rel=0.05)
 
