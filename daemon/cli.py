@@ -52,6 +52,11 @@ def main(argv: list[str] | None = None) -> int:
         torque_limit_problem,
         torque_rate_problem,
     )
+    from fwid.daemon.solver_clock import (
+        clock_read_cost,
+        clock_warning,
+        osqp_times_its_iterations,
+    )
     from fwid.daemon.tick import ControlTick
 
     try:
@@ -82,8 +87,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.mode is not None:
         tuning = replace(tuning, mode=OperatingMode(args.mode))
     controller = StabilityController(vehicle, tuning)   # compiles the kernels, if asked
-    log_kernel(logging.getLogger("fwid.daemon"), controller.kernel,
-               controller.kernel_unavailable)
+    log = logging.getLogger("fwid.daemon")
+    log_kernel(log, controller.kernel, controller.kernel_unavailable)
+    warning = clock_warning(clock_read_cost(), osqp_times_its_iterations())
+    if warning is not None:
+        log.warning(warning)
     control = ControlTick(settings, vehicle, controller, security=security)
     service = DaemonService(control, channel=settings.bus.channel,
                             interface=settings.bus.interface)
