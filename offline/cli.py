@@ -7,6 +7,7 @@
   sweeps            the issue's sweeps: fishhook left/right and ISO 3888-2 at mu 1.0 and 0.5
   robustness        fishhook 65 km/h and ISO 3888-2 with plant mismatch the controller is not told
   fmvss126          the FMVSS 126 series, both directions, passive and controlled (resumable)
+  step-steers       step steers over amplitude x handwheel rate: false alarms, roll (resumable)
   grid              the regression grid and the safety envelope (parallel, resumable)
   campaign FILE     a robustness campaign on Dask: sampled cases, Parquet, report (resumable)
 """
@@ -65,7 +66,7 @@ def _case(args: argparse.Namespace, modes: tuple[str, ...]) -> Case:
     case = Case(args.manoeuvre, args.speed_kph, args.direction,
                 _mismatch(args.mismatch, args.mu_scale), args.seed, modes,
                 amplitude_factor=args.amplitude_factor, amplitude_deg=args.amplitude_deg,
-                bus=bus)
+                bus=bus, steer_rate_dps=args.steer_rate_dps)
     case.spec(modes[0])   # an impossible bus fault is refused before any run
     return case
 
@@ -242,6 +243,27 @@ def cmd_fmvss126(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_step_steers(args: argparse.Namespace) -> int:
+    from fwid.offline import step_steers as ss
+    from fwid.offline.runner import configs
+
+    speed = args.speed_kph if args.speed_kph is not None else ss.SPEED_KPH
+    points = ss.step_steer_points(speed, args.direction,
+                                  tuple(args.amplitudes or ss.AMPLITUDES_DEG),
+                                  tuple(args.rates or ss.RATES_DPS))
+    records, _ = _grid(points, args.out, args.processes, "step-steers")
+    rows = ss.step_steer_rows(records)
+    plot = ss.plot_step_steers(rows, speed, configs().tuning.supervisor.ltr_max,
+                               args.out / "step_steers.png")
+    table, summary = ss.step_steer_table(rows), ss.step_steer_summary(rows)
+    (args.out / "step_steers.md").write_text(
+        f"# Step steers\n\n{(ss.__doc__ or '').strip()}\n\n{summary}\n\n{table}\n\n"
+        f"![step steers]({plot.name})\n", encoding="utf-8")
+    print(table)
+    print(f"\n{summary}\n\nreport: {args.out / 'step_steers.md'}\nplot: {plot}")
+    return 0
+
+
 def cmd_grid(args: argparse.Namespace) -> int:
     import json
 
@@ -295,6 +317,9 @@ def _add_case_arguments(parser: argparse.ArgumentParser) -> None:
                            help="handwheel amplitude x the 0.3 g angle (default: the file's)")
     amplitude.add_argument("--amplitude-deg", type=float, default=None,
                            help="handwheel amplitude in deg (default: the file's factor x A)")
+    parser.add_argument("--steer-rate-dps", type=float, default=None, metavar="DEG_S",
+                        help="handwheel rate in deg/s (step steer, fishhook, slowly "
+                             "increasing steer; default: the file's)")
     parser.add_argument("--controller", type=Path, default=None, metavar="YAML",
                         help="controller tuning instead of config/controller.yaml (a "
                              "calibration copy; checked against the same schema)")
@@ -380,6 +405,20 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--out", type=Path, default=Path(out),
                        help="results.jsonl there is resumed: done points are not rerun")
         p.set_defaults(func=func)
+
+    steps = sub.add_parser("step-steers", help="step steers over amplitude x handwheel rate: "
+                           "false alarms and the controlled car's roll against passive")
+    # (defaults None: offline/step_steers.py's, not imported to build the parser)
+    steps.add_argument("--speed-kph", type=float, default=None, help="default 80")
+    steps.add_argument("--direction", choices=["left", "right"], default="left")
+    steps.add_argument("--amplitudes", type=float, nargs="+", default=None, metavar="DEG",
+                       help="handwheel amplitudes (default 10 to 60 every 5)")
+    steps.add_argument("--rates", type=float, nargs="+", default=None, metavar="DEG_S",
+                       help="handwheel rates, deg/s (default 50 100 300 500)")
+    steps.add_argument("--processes", type=int, default=os.cpu_count() or 1)
+    steps.add_argument("--out", type=Path, default=Path("reports/step_steers"),
+                       help="results.jsonl there is resumed: done points are not rerun")
+    steps.set_defaults(func=cmd_step_steers)
 
     camp = sub.add_parser("campaign", help="a robustness campaign on Dask (local cluster or "
                                            "--scheduler), Parquet results and a report")

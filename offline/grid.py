@@ -30,7 +30,7 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 from fwid.offline import fmvss126
-from fwid.offline.lockstep import amplitude_label
+from fwid.offline.lockstep import amplitude_label, rate_label
 from fwid.offline.progress import ProgressBar
 from fwid.offline.runner import Case, configs, run_case
 from fwid.plant_emulator.manoeuvres import load_manoeuvre
@@ -55,17 +55,21 @@ class GridPoint:
     speed_kph: float
     amplitude_factor: float | None = None      # FMVSS 126 series runs (x A)
     amplitude_deg: float | None = None         # fishhook: 6.5 x the dry road's A
+    steer_rate_dps: float | None = None        # step steers (offline/step_steers.py)
 
     @property
     def key(self) -> str:
-        return (f"{self.manoeuvre}|{self.direction}|mu{self.mu:g}|{self.speed_kph:g}|"
-                f"{amplitude_label(self.amplitude_factor, self.amplitude_deg)}")
+        key = (f"{self.manoeuvre}|{self.direction}|mu{self.mu:g}|{self.speed_kph:g}|"
+               f"{amplitude_label(self.amplitude_factor, self.amplitude_deg)}")
+        if self.steer_rate_dps is not None:
+            key += f"|{rate_label(self.steer_rate_dps)}"
+        return key
 
     @property
     def case(self) -> Case:
         return Case(self.manoeuvre, self.speed_kph, self.direction,
                     Mismatch(friction_scale=self.mu), amplitude_factor=self.amplitude_factor,
-                    amplitude_deg=self.amplitude_deg)
+                    amplitude_deg=self.amplitude_deg, steer_rate_dps=self.steer_rate_dps)
 
     @property
     def command(self) -> str:
@@ -76,6 +80,8 @@ class GridPoint:
             text += f" --amplitude-factor {self.amplitude_factor!r}"
         if self.amplitude_deg is not None:
             text += f" --amplitude-deg {self.amplitude_deg!r}"
+        if self.steer_rate_dps is not None:
+            text += f" --steer-rate-dps {self.steer_rate_dps:g}"
         return text + " --mode both"
 
 
@@ -135,6 +141,7 @@ def run_point(point: GridPoint) -> dict:
             "cones_struck": m.cones_struck, "speed_loss_kph": m.speed_loss_kph,
             "rollover_time": m.mode_time["ROLLOVER_PREVENTION"],
             "rollover_false_alarm": m.rollover_false_alarm,
+            "max_predicted_ltr": m.max_predicted_ltr,
             "ltr_prediction_rms_error": m.ltr_prediction_rms_error,
             "ltr_prediction_max_error": m.ltr_prediction_max_error,
             "hold_torque_step_rms": m.hold_torque_step_rms,

@@ -14,7 +14,7 @@ from __future__ import annotations
 import random
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import can
@@ -26,7 +26,7 @@ from fwid.daemon.settings import DaemonSettings, load_daemon_settings
 from fwid.daemon.tick import ControlTick
 from fwid.offline.truth import TruthRecorder, TruthTrace
 from fwid.plant_emulator.endpoint import PlantEndpoint
-from fwid.plant_emulator.manoeuvres import Manoeuvre, load_manoeuvre
+from fwid.plant_emulator.manoeuvres import Manoeuvre, ManoeuvreSpec, load_manoeuvre
 from fwid.plant_emulator.plant import Plant
 from fwid.plant_emulator.reference import reference_steer_angle
 from fwid.plant_emulator.settings import Mismatch, PlantSettings, load_plant_settings
@@ -34,6 +34,8 @@ from fwid.plant_emulator.settings import Mismatch, PlantSettings, load_plant_set
 MAX_RUN_TIME = 120.0   # s of simulated time: a manoeuvre that never finishes is cut here
 LATEST_TICK = 0.009    # s after the sensor burst: the tick must come before the next 10 ms burst
 MAX_FRAME_LOSS = 0.5
+_RATE = next(f.metadata for f in fields(ManoeuvreSpec) if f.name == "steer_rate_dps")
+MIN_STEER_RATE, MAX_STEER_RATE = _RATE["min"], _RATE["max"]   # deg/s, as a manoeuvre file's
 # RunSpec's bus knobs and their bounds (campaign files and fwid-offline's flags use these)
 BUS_KNOBS = {"tick_delay": (0.0, LATEST_TICK), "tick_jitter": (0.0, LATEST_TICK),
              "frame_latency": (0.0, LATEST_TICK), "frame_loss": (0.0, MAX_FRAME_LOSS)}
@@ -53,10 +55,15 @@ class RunSpec:
     frame_loss: float = 0.0              # probability that a frame, either way, never arrives
     amplitude_factor: float | None = None  # x the 0.3 g angle, instead of the file's
     amplitude_deg: float | None = None     # handwheel amplitude instead of the file's factor
+    steer_rate_dps: float | None = None    # handwheel rate (deg/s) instead of the file's
 
     def __post_init__(self) -> None:
         if self.amplitude_factor is not None and self.amplitude_deg is not None:
             raise ValueError("give at most one of amplitude_factor and amplitude_deg")
+        if self.steer_rate_dps is not None and not (
+                MIN_STEER_RATE <= self.steer_rate_dps <= MAX_STEER_RATE):
+            raise ValueError(f"steer_rate_dps must be {MIN_STEER_RATE:g}..{MAX_STEER_RATE:g} "
+                             f"deg/s, got {self.steer_rate_dps:g}")
         if self.tick_delay < 0.0 or self.tick_jitter < 0.0 \
                 or self.tick_delay + self.tick_jitter > LATEST_TICK:
             raise ValueError(f"tick_delay + tick_jitter must be 0..{LATEST_TICK} s")
@@ -69,8 +76,9 @@ class RunSpec:
     def label(self) -> str:
         speed = f"{self.entry_speed_kph:g}kph" if self.entry_speed_kph is not None else ""
         amplitude = amplitude_label(self.amplitude_factor, self.amplitude_deg)
-        return "_".join(p for p in (self.manoeuvre, speed, amplitude, self.direction, self.mode)
-                        if p)
+        rate = rate_label(self.steer_rate_dps)
+        return "_".join(p for p in (self.manoeuvre, speed, amplitude, rate, self.direction,
+                                    self.mode) if p)
 
 
 def amplitude_label(factor: float | None, degrees: float | None) -> str:
@@ -78,6 +86,11 @@ def amplitude_label(factor: float | None, degrees: float | None) -> str:
     if factor is not None:
         return f"{factor:.4g}A"
     return f"{degrees:.4g}deg" if degrees is not None else ""
+
+
+def rate_label(steer_rate_dps: float | None) -> str:
+    """'300dps' or '' (the manoeuvre file's handwheel rate)."""
+    return f"{steer_rate_dps:.4g}dps" if steer_rate_dps is not None else ""
 
 
 class BusFaults:
@@ -157,6 +170,12 @@ def run_lockstep(spec: RunSpec, configs: Configs,
     if spec.amplitude_factor is not None or spec.amplitude_deg is not None:
         manoeuvre = Manoeuvre(replace(manoeuvre.spec, amplitude_factor=spec.amplitude_factor,
                                       amplitude_deg=spec.amplitude_deg), manoeuvre.name)
+    if spec.steer_rate_dps is not None:
+        if manoeuvre.spec.steer_rate_dps is None:
+            raise ValueError(f"steer_rate_dps: the {manoeuvre.spec.kind} manoeuvre "
+                             f"{spec.manoeuvre!r} has no handwheel rate to replace")
+        manoeuvre = Manoeuvre(replace(manoeuvre.spec, steer_rate_dps=spec.steer_rate_dps),
+                              manoeuvre.name)
     plant_settings = replace(configs.plant, mismatch=spec.mismatch)
     if manoeuvre.needs_reference_angle:
         manoeuvre.reference_angle = reference_steer_angle(configs.vehicle, plant_settings)

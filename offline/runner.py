@@ -16,7 +16,14 @@ from pathlib import Path
 from fwid.config.loader import ConfigError
 from fwid.daemon.core.tuning import load_tuning
 from fwid.daemon.settings import torque_rate_problem
-from fwid.offline.lockstep import Configs, RunResult, RunSpec, amplitude_label, run_lockstep
+from fwid.offline.lockstep import (
+    Configs,
+    RunResult,
+    RunSpec,
+    amplitude_label,
+    rate_label,
+    run_lockstep,
+)
 from fwid.offline.metrics import RunMetrics, compute_metrics
 from fwid.offline.trace import BusTrace
 from fwid.plant_emulator.manoeuvres import load_manoeuvre
@@ -72,11 +79,13 @@ class Case:
     amplitude_factor: float | None = None   # x the 0.3 g angle; None: the manoeuvre file's
     amplitude_deg: float | None = None      # handwheel amplitude instead of the file's factor
     bus: tuple[tuple[str, float], ...] = ()  # RunSpec's bus knobs off their defaults
+    steer_rate_dps: float | None = None     # handwheel rate instead of the file's, deg/s
 
     def spec(self, mode: str) -> RunSpec:
         return RunSpec(self.manoeuvre, mode, self.speed_kph, self.direction, self.seed,
                        self.mismatch, amplitude_factor=self.amplitude_factor,
-                       amplitude_deg=self.amplitude_deg, **dict(self.bus))
+                       amplitude_deg=self.amplitude_deg, steer_rate_dps=self.steer_rate_dps,
+                       **dict(self.bus))
 
     @property
     def entry_speed_kph(self) -> float:
@@ -91,7 +100,8 @@ class Case:
     @property
     def label(self) -> str:
         parts = [self.manoeuvre, f"{self.entry_speed_kph:g}kph",
-                 amplitude_label(self.amplitude_factor, self.amplitude_deg), self.direction]
+                 amplitude_label(self.amplitude_factor, self.amplitude_deg),
+                 rate_label(self.steer_rate_dps), self.direction]
         if self.mismatch != Mismatch():
             parts.append(self.tag or mismatch_label(self.mismatch))
         if self.bus:
@@ -140,6 +150,8 @@ def verdict_title(case: Case, metrics: dict[str, RunMetrics]) -> str:
     where = f"{case.manoeuvre} {case.entry_speed_kph:g} km/h {case.direction}"
     if case.amplitude_factor is not None or case.amplitude_deg is not None:
         where += f" {amplitude_label(case.amplitude_factor, case.amplitude_deg)}"
+    if case.steer_rate_dps is not None:
+        where += f" at {case.steer_rate_dps:g} deg/s"
     if case.mismatch != Mismatch():
         where += f" [{case.tag or mismatch_label(case.mismatch)}]"
     if case.bus:
