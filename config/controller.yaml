@@ -61,15 +61,17 @@ estimation:
 supervisor:
   min_speed: 3.0               # m/s, chosen: below it the commands are the passive split
   # Quadratic understeer coefficient C of eq. (8)-(9): delta = L a_y / vx^2 + C a_y^2.
-  # Set against the passive vehicle: its steady-state understeer (the plant's own steady-turn
+  # The passive vehicle's own: its steady-state understeer (the plant's own steady-turn
   # balance, tests/plant_emulator/test_steady_state.py _steady_turn_reference) is delta - L a_y/vx^2
   # = K a_y with K a_y / a_y^2 ~ 0.00017-0.00025 rad s^4/m^2 for a_y 3-7 m/s^2 at 14-18 m/s.
-  # The reference must ask for LESS understeer than passive, else yaw tracking makes the car
-  # slower to respond than with no controller (the previous 0.0008, ~4x passive, did: ISO
-  # 3888-2 yaw rate 0.36 vs passive 0.51 rad/s at the first gate, more path deviation).
-  # 0.0001 is about half the passive value: a sharper but still understeering target
-  # (+0.006 rad road-wheel angle at 8 m/s^2); mu g still caps it.
-  understeer_quad: 0.0001      # rad s^4 / m^2, chosen (passive ~0.0002)
+  # More understeer than that and yaw tracking slows the car's response (0.0008, ~4x passive:
+  # ISO 3888-2 yaw rate 0.36 vs passive 0.51 rad/s at the first gate). Less, and the car is
+  # turned, and rolled, further than it turns itself in every steady corner: at 0.0001 (half)
+  # the 80 km/h step steers at 50-100 deg/s reached max |LTR| 0.76-0.79, over LTR_max, where
+  # the passive car stays at 0.70-0.76 (rollover prevention aims at the driver's wish capped
+  # at LTR_max, and the wish was sharper than the car; fwid-offline step-steers). Grid against
+  # 0.0001: no verdict changed; FMVSS 126 5A 1.94 / 1.93 -> 1.90 / 1.89 m.
+  understeer_quad: 0.0002      # rad s^4 / m^2, chosen: the passive car's (0.00017-0.00025)
   # Eq. (12): rear slip angle where the blend toward the stable yaw rate starts / is complete
   # (typical dry-road sideslip limits 3-5 deg, REFERENCES.md).
   beta_act_deg: 3.0            # deg, chosen; also the LATERAL_STABILITY entry threshold
