@@ -27,7 +27,6 @@ from fwid.plant_emulator.endpoint import PlantEndpoint
 log = logging.getLogger("fwid.plant")
 
 MAX_LAG = 0.05        # s behind the wall clock before the plant gives up catching up
-SAMPLE_AT_DUE_WITHIN = 0.02   # s overdue within which a frame is sampled at its due time
 _STEP_ROUNDING = 1e-6  # of a step: due times on the step grid despite the times' rounding
 RECEIVE_BATCH = 64    # frames read per pass at most: a flood must not stop the sensor frames
 
@@ -73,8 +72,12 @@ class PlantNode:
         sensors late: a frame due 5 ms ago would carry the state 5 ms on and the next one the
         state 5 ms after that, and the controller reads that as the handwheel moving unevenly
         (a 6.6 deg step between two frames of a 3.4 deg-per-cycle ramp, seen in a real-time
-        run). Frames more than SAMPLE_AT_DUE_WITHIN overdue (a node that cannot keep up with
-        its sends) go out with the present state, so the plant keeps pace with the clock."""
+        run). Every frame is sampled at its due time, however late, up to MAX_LAG behind the
+        clock, where the plant gives up the lost time instead (a resynchronisation). Frames
+        more than 20 ms overdue once went out with the present state: after a stall of the
+        guest two frames in a row carried the same handwheel angle and the next a double step,
+        which the controller read as a ramp's end followed by a ramp at twice the rate
+        (predicted LTR 1.04 for a true 0.45 in a real-time ISO 3888-2 at 45 km/h)."""
         now = self._clock()
         behind = now - origin - self.plant.time
         if behind > MAX_LAG:
@@ -84,7 +87,7 @@ class PlantNode:
                 log.warning("plant fell behind real time: resynchronised (%d times)",
                             self.resyncs)
         target = min(until, now) - origin
-        while now - origin - SAMPLE_AT_DUE_WITHIN <= self.endpoint.next_due() <= target:
+        while self.endpoint.next_due() <= target:
             self._step_to(self.endpoint.next_due())
             if not self._send_due():
                 break   # a due time off the step grid: the frame goes at the next pass
@@ -137,7 +140,7 @@ class PlantNode:
             wait = origin + self.endpoint.next_due() - self._clock()
             origin = self._take(self.bus.recv(timeout=max(wait, 0.0)), origin)
             origin = self._catch_up(origin, self._clock())
-            self._send_due()   # overdue by more than SAMPLE_AT_DUE_WITHIN, or off the step grid
+            self._send_due()   # a due time off the step grid
         if self.stop_requested:
             # Stopped (SIGTERM): what the bus delivered before is still judged, so that the
             # summary counts every command sent to the plant while it ran (a replayed frame

@@ -103,7 +103,7 @@ def test_a_node_late_on_its_send_schedule_still_takes_every_command(vehicle, set
     received = sum(verdicts.values())
     assert received >= 40, verdicts                        # what arrived while it ran
     assert verdicts[Verdict.OK] >= received - 4, verdicts  # the freshness sync at the start
-    assert node.endpoint.next_due() < node.plant.time - 0.05   # its sends ran late
+    assert node.resyncs > 0          # it could not keep up: the plant gave up lost time
     first_applied = next(i for i, t in enumerate(bus.timed_out_at_send) if not t)
     assert not any(bus.timed_out_at_send[first_applied:])
 
@@ -167,6 +167,23 @@ def test_a_node_that_wakes_late_samples_each_frame_at_its_due_time(vehicle, sett
     sent_at = [round(t, 9) for t in bus.plant_time_at_send]
     assert sent_at and all(abs(t * 100 - round(t * 100)) < 1e-6 for t in sent_at), sent_at
     assert 0.1 in sent_at
+
+
+def test_after_a_stall_under_max_lag_every_frame_carries_its_own_cycles_state(vehicle,
+                                                                             settings):
+    """The clock stalls 35 ms (a stalled guest; under MAX_LAG, so no resynchronisation): the
+    frames of the cycles missed go out late, each sampled at its own due time: at the same
+    plant times as a node that never stalled. Sampled at the present state once more than 20 ms
+    overdue, two frames of a message carried the same state and the next one a double step."""
+    frame_id = Contract().messages["MOTOR_TORQUE_CMD"].frame_id
+    sampled = []
+    for stall in (0.0, 0.035):
+        bus = ScriptedBus([], frame_id, stall_at=START + 0.0995, stall=stall)
+        node = node_on(bus, vehicle, settings, duration=0.2)
+        node.run()
+        assert node.resyncs == 0
+        sampled.append([round(t, 9) for t in bus.plant_time_at_send])
+    assert sampled[1] == sampled[0]
 
 
 def test_due_times_off_the_integration_grid_do_not_stall_the_node(vehicle, settings):
